@@ -1,0 +1,97 @@
+"""Global assembly of element blocks into sparse arrays.
+
+This is the only module that touches scikit-fem's assembly internals and the
+only place where the element-array layout meets skfem's. Element arrays in
+bipanto are ``(m, nd)`` vectors and ``(m, nd, nd)`` matrices (element axis
+first); skfem's :class:`COOData` stores ``data[i, j, e]`` flattened with the
+element axis last, so the conversion happens here.
+
+Two paths:
+
+* :func:`assemble_coo` builds skfem ``COOData`` blocks (one per term) and
+  sums them to CSR with skfem's machinery — general, used for one-off
+  assembly and for terms whose connectivity changes (contact);
+* :class:`Pattern` builds the CSR sparsity pattern of a fixed connectivity
+  once and refills its data with :func:`numpy.bincount` on every Newton
+  iteration, which is ~10x faster (``benchmarks/bench_assembly.py``).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+from skfem.assembly.form.coo_data import COOData
+
+
+def to_coo(dofs: np.ndarray, blocks: np.ndarray, n_dof: int) -> COOData:
+    """Element matrices ``(m, nd, nd)`` on ``dofs`` ``(m, nd)`` as skfem ``COOData``."""
+    m, nd = dofs.shape
+    rows = np.broadcast_to(dofs[:, :, None], (m, nd, nd))
+    cols = np.broadcast_to(dofs[:, None, :], (m, nd, nd))
+    # skfem layout: local index first, element last
+    indices = np.stack([np.moveaxis(rows, 0, -1).ravel(), np.moveaxis(cols, 0, -1).ravel()])
+    data = np.moveaxis(blocks, 0, -1).ravel()
+    return COOData(indices, data, (n_dof, n_dof), (nd, nd))
+
+
+def assemble_coo(
+    dofs: Sequence[np.ndarray], blocks: Sequence[np.ndarray], n_dof: int
+) -> sp.csr_matrix:
+    """Sum element matrices of several terms into a CSR matrix via skfem ``COOData``."""
+    total = sum((to_coo(d, b, n_dof) for d, b in zip(dofs, blocks) if len(d)), start=0)
+    if isinstance(total, int):
+        return sp.csr_matrix((n_dof, n_dof))
+    return total.tocsr()
+
+
+def assemble_vector(
+    dofs: Sequence[np.ndarray], vectors: Sequence[np.ndarray], n_dof: int
+) -> np.ndarray:
+    """Sum element vectors ``(m, nd)`` on ``dofs`` ``(m, nd)`` into ``(n_dof,)``."""
+    out = np.zeros(n_dof)
+    for d, v in zip(dofs, vectors):
+        if len(d):
+            out += np.bincount(d.ravel(), weights=v.ravel(), minlength=n_dof)
+    return out
+
+
+class Pattern:
+    """CSR sparsity pattern of a fixed set of element connectivities, refilled in place.
+
+    Parameters
+    ----------
+    dofs
+        One ``(m_t, nd_t)`` dof array per term, in the order the blocks will be
+        passed to :meth:`fill`.
+    n_dof
+        Matrix size.
+    """
+
+    def __init__(self, dofs: Sequence[np.ndarray], n_dof: int) -> None:
+        self.n_dof = int(n_dof)
+        self.shapes = [tuple(d.shape) for d in dofs]
+        rows, cols = [], []
+        for d in dofs:
+            m, nd = d.shape
+            rows.append(np.broadcast_to(d[:, :, None], (m, nd, nd)).ravel())
+            cols.append(np.broadcast_to(d[:, None, :], (m, nd, nd)).ravel())
+        r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
+        c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
+        # row-major keys sort exactly into CSR order
+        keys, self._slot = np.unique(r * self.n_dof + c, return_inverse=True)
+        self.indices = (keys % self.n_dof).astype(np.int32)
+        self.indptr = np.searchsorted(keys // self.n_dof, np.arange(self.n_dof + 1)).astype(
+            np.int32
+        )
+        self.nnz = len(keys)
+
+    def fill(self, blocks: Sequence[np.ndarray]) -> sp.csr_matrix:
+        """CSR matrix with the summed element matrices ``(m_t, nd_t, nd_t)``."""
+        for b, s in zip(blocks, self.shapes):
+            if b.shape != (s[0], s[1], s[1]):
+                raise ValueError(f"block of shape {b.shape} does not fit pattern term {s}")
+        vals = np.concatenate([b.ravel() for b in blocks]) if blocks else np.zeros(0)
+        data = np.bincount(self._slot, weights=vals, minlength=self.nnz)
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n_dof, self.n_dof))

@@ -1,0 +1,11 @@
+"""Spring elements: kinematics (length, turn angle) kept apart from constitutive laws."""
+
+from .kinematics import bar_length, bar_length_derivatives, turn_angle, turn_angle_derivatives
+from .laws import Exponential, Law, Linear, Polynomial
+from .springs import ElementValues, SpringTerm, element_dofs
+
+__all__ = [
+    "ElementValues", "Exponential", "Law", "Linear", "Polynomial", "SpringTerm",
+    "bar_length", "bar_length_derivatives", "element_dofs", "turn_angle",
+    "turn_angle_derivatives",
+]

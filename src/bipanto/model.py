@@ -1,0 +1,170 @@
+"""The spring model: a network, stiffness parameters and energy terms.
+
+``E(q) = Σ_terms Σ_springs psi(s(q))``. The model evaluates the total energy,
+the internal force ``f = dE/dq`` and the tangent ``K = d²E/dq²`` and knows how
+the force depends on each named parameter (for identification).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping, Protocol, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from .assembly import Pattern, assemble_coo, assemble_vector
+from .elements.laws import Law
+from .elements.springs import ElementValues, SpringTerm
+from .lattice.network import SpringNetwork
+
+#: which parameter sets the stiffness of each spring family by default
+DEFAULT_FAMILY_PARAMETERS: dict[str, str] = {
+    "bar": "k_e",
+    "pin": "k_r1",
+    "bend_cell": "k_r2",
+    "bend_vertex": "k_r2",
+}
+#: parameter names of the paper's model and their units
+PARAMETER_UNITS: dict[str, str] = {"k_e": "N/mm", "k_r1": "N·mm/rad", "k_r2": "N·mm/rad"}
+
+
+class EnergyTerm(Protocol):
+    """Anything that adds energy: spring blocks, contact, ..."""
+
+    def evaluate(self, q: np.ndarray, order: int = 2) -> ElementValues:
+        """Element energies, forces, tangents and their dofs at ``q``."""
+        ...
+
+
+def validate_params(params: Mapping[str, float], required: Sequence[str]) -> dict[str, float]:
+    """Check stiffness parameters: present, finite and > 0. Returns a plain dict."""
+    if not isinstance(params, Mapping):
+        raise TypeError(f"params must be a mapping like {{'k_e': 15.0, ...}}, got {params!r}")
+    out = {}
+    for name in required:
+        if name not in params:
+            raise ValueError(f"params is missing {name!r} (needs {', '.join(required)})")
+        try:
+            v = float(params[name])
+        except (TypeError, ValueError):
+            raise ValueError(f"params[{name!r}] must be a number, got {params[name]!r}") from None
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"params[{name!r}] must be a positive finite stiffness, got {v}")
+        out[name] = v
+    for name, v in params.items():
+        out.setdefault(name, v)
+    return out
+
+
+@dataclass(eq=False)
+class SpringModel:
+    """Energy, force and tangent of a spring network.
+
+    Parameters
+    ----------
+    network
+        The spring network.
+    params
+        Stiffness per parameter name (``k_e`` N/mm, ``k_r1``/``k_r2`` N·mm/rad).
+    family_parameters
+        Which parameter each spring family uses.
+    laws
+        Optional constitutive law per family (Hookean if absent).
+    extra_terms
+        Further energy terms (e.g. contact); they may change connectivity
+        between calls and are assembled through skfem ``COOData``.
+    """
+
+    network: SpringNetwork
+    params: Mapping[str, float]
+    family_parameters: Mapping[str, str] = field(
+        default_factory=lambda: dict(DEFAULT_FAMILY_PARAMETERS)
+    )
+    laws: Mapping[str, Law] = field(default_factory=dict)
+    extra_terms: Sequence[EnergyTerm] = ()
+
+    def __post_init__(self) -> None:
+        net = self.network
+        missing = [f for f in net.families() if f not in self.family_parameters]
+        if missing:
+            raise ValueError(f"no parameter assigned to spring families {missing}")
+        needed = sorted({self.family_parameters[f] for f in net.families()})
+        self.params = validate_params(self.params, needed)
+        terms: list[SpringTerm] = []
+        for fam in net.families():
+            p = self.family_parameters[fam]
+            law = self.laws.get(fam)
+            for kind, conn, rest, mask in (
+                ("truss", net.bars, net.l0, net.bar_family == fam),
+                ("rotation", net.hinges, net.phi0, net.hinge_family == fam),
+            ):
+                if mask.any():
+                    kw = {} if law is None else {"law": law}
+                    terms.append(
+                        SpringTerm(kind, conn[mask], rest[mask], self.params[p], parameter=p,
+                                   name=fam, **kw)
+                    )
+        self.terms = terms
+        self._pattern: Pattern | None = None
+
+    @property
+    def n_dof(self) -> int:
+        """Number of generalised coordinates."""
+        return self.network.n_dof
+
+    @property
+    def pattern(self) -> Pattern:
+        """Sparsity pattern of the spring terms (built on first use)."""
+        if self._pattern is None:
+            self._pattern = Pattern([t.dofs for t in self.terms], self.n_dof)
+        return self._pattern
+
+    def with_params(self, params: Mapping[str, float]) -> "SpringModel":
+        """Same network, terms and sparsity pattern with new stiffnesses."""
+        new = SpringModel(self.network, params, self.family_parameters, self.laws,
+                          self.extra_terms)
+        new._pattern = self._pattern
+        return new
+
+    def energy(self, q: np.ndarray) -> float:
+        """Total energy at ``q``, N·mm."""
+        vals = [t.evaluate(q, order=0) for t in [*self.terms, *self.extra_terms]]
+        return float(sum(v.energy.sum() for v in vals))
+
+    def evaluate(
+        self, q: np.ndarray, order: int = 2
+    ) -> tuple[float, np.ndarray, sp.csr_matrix | None]:
+        """Energy (N·mm), internal force ``dE/dq`` (N) and tangent (N/mm, CSR).
+
+        Parameters
+        ----------
+        q
+            Generalised coordinates ``(n_dof,)``, mm.
+        order
+            1 skips the tangent (returned as ``None``).
+        """
+        q = np.asarray(q, dtype=float)
+        vals = [t.evaluate(q, order) for t in self.terms]
+        extra = [t.evaluate(q, order) for t in self.extra_terms]
+        allv = vals + extra
+        E = float(sum(v.energy.sum() for v in allv))
+        f = assemble_vector([v.dofs for v in allv], [v.force for v in allv], self.n_dof)
+        if order < 2:
+            return E, f, None
+        K = self.pattern.fill([v.tangent for v in vals])
+        if extra:
+            K = K + assemble_coo([v.dofs for v in extra], [v.tangent for v in extra], self.n_dof)
+        return E, f, K
+
+    def force_parameter_derivatives(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """``∂f/∂p`` at fixed ``q`` for every stiffness parameter ``p``, ``(n_dof,)`` each.
+
+        Uses that every law is linear in its stiffness, so ``∂f/∂k = f / k``.
+        """
+        out = {p: np.zeros(self.n_dof) for p in {t.parameter for t in self.terms}}
+        for t in self.terms:
+            v = t.evaluate(q, order=1)
+            out[t.parameter] += assemble_vector([v.dofs], [v.force / t.k[:, None]], self.n_dof)
+        return out

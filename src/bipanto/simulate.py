@@ -1,0 +1,77 @@
+"""The scripting entry point: :func:`simulate`."""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .experiments import Experiment, preset
+from .model import SpringModel
+from .solver.newton import PathSolver, check_path
+from .solver.options import NewtonOptions
+from .solver.result import PathResult
+
+
+def as_experiment(experiment: str | Experiment) -> Experiment:
+    """A preset name or an :class:`Experiment`, as an :class:`Experiment`."""
+    if isinstance(experiment, Experiment):
+        return experiment
+    if isinstance(experiment, str):
+        return preset(experiment)
+    raise TypeError(f"experiment must be a preset name or an Experiment, got {experiment!r}")
+
+
+def simulate(
+    experiment: str | Experiment,
+    params: Mapping[str, float],
+    displacements: Sequence[float] | np.ndarray,
+    options: NewtonOptions | None = None,
+    *,
+    model: SpringModel | None = None,
+    sensitivities: bool = False,
+    progress: bool = False,
+) -> PathResult:
+    """Equilibrium path of an experiment.
+
+    Parameters
+    ----------
+    experiment
+        Preset name (``"A1"``, ``"B1"``, ``"A2"``, ``"B2"``, ``"A3"``) or an
+        :class:`~bipanto.experiments.Experiment`.
+    params
+        ``k_e`` (N/mm), ``k_r1`` and ``k_r2`` (N·mm/rad), all > 0.
+    displacements
+        Strictly monotone load parameters, mm, starting away from 0.
+    options
+        Newton options (defaults: tangent predictor, line search, step cutting,
+        raise :class:`~bipanto.solver.result.ConvergenceError` on failure).
+    model
+        A prepared model for ``experiment.network`` (extensions such as contact
+        or nonlinear laws); its parameters are replaced by ``params``.
+    sensitivities
+        Also compute ``dF/dp`` and ``dx/dp`` by implicit differentiation.
+    progress
+        Show a progress bar (tqdm) over the recorded states.
+
+    Returns
+    -------
+    PathResult
+        ``.displacement`` (mm), ``.force`` (N), ``.positions`` ``(n, n_nodes, 2)``
+        (mm), ``.iterations`` and more.
+    """
+    exp = as_experiment(experiment)
+    path = check_path(displacements)
+    if model is None:
+        model = SpringModel(exp.network, params)
+    else:
+        if model.network is not exp.network:
+            raise ValueError("model was built for another network than the experiment's")
+        model = model.with_params({**model.params, **dict(params)})
+    solver = PathSolver(model, exp.reduction(), options)
+    if progress:
+        from tqdm.auto import tqdm
+
+        with tqdm(total=len(path), desc=exp.name, unit="state", leave=False) as bar:
+            return solver.solve_path(path, sensitivities, bar.update, exp.name)
+    return solver.solve_path(path, sensitivities, None, exp.name)

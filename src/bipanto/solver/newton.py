@@ -1,0 +1,367 @@
+"""Newton–Raphson along a prescribed displacement path.
+
+Equilibrium in reduced coordinates ``z`` (see :mod:`bipanto.constraints`)::
+
+    r(z, u) = J(z)^T f(q(z, u)) (+ G^T λ) = 0,   g(q(z, u)) = 0
+
+with the reduced tangent ``K_r = J^T K J + Σ f_i ∂²q_i/∂z²`` (+ multiplier
+terms). Each recorded displacement is reached from the previous one with a
+tangent predictor, Newton iterations with a residual line search, and step
+halving on failure followed by re-growth.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..constraints import Reduction
+from ..model import SpringModel
+from .linear import SingularTangentError, factorize
+from .options import NewtonOptions
+from .result import ConvergenceError, PathResult
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class _State:
+    z: np.ndarray
+    lam: np.ndarray
+    u: float
+    q: np.ndarray
+    energy: float
+    f: np.ndarray
+    K: sp.csr_matrix | None
+    J: sp.csr_matrix
+    r: np.ndarray
+    c: np.ndarray
+    G: sp.csr_matrix | None
+    res: float
+    level: float
+
+
+class PathSolver:
+    """Solves equilibria of ``model`` under ``reduction`` along load paths.
+
+    Parameters
+    ----------
+    model
+        Energy, force and tangent.
+    reduction
+        Eliminated constraints and the load map ``q(z, u)``.
+    options
+        Newton options.
+    """
+
+    def __init__(
+        self, model: SpringModel, reduction: Reduction, options: NewtonOptions | None = None
+    ) -> None:
+        self.model = model
+        self.red = reduction
+        self.opt = options or NewtonOptions()
+        self.n_mult = reduction.n_multipliers
+        self.n_solves = 0
+        self.n_factorizations = 0
+
+    # -- one state ----------------------------------------------------------
+    def _state(self, z: np.ndarray, lam: np.ndarray, u: float, order: int = 2) -> _State:
+        red = self.red
+        q = red.q(z, u)
+        E, f, K = self.model.evaluate(q, order)
+        J = red.J(z)
+        r = J.T @ f
+        c = np.zeros(0)
+        G = None
+        if red.bilateral:
+            gs, Gs = [], []
+            for b in red.bilateral:
+                gs.append(np.atleast_1d(np.asarray(b.g(q), float)))
+                Gs.append(sp.csr_matrix(b.g_q(q)).reshape(len(gs[-1]), red.n_dof))
+            c = np.concatenate(gs)
+            Gq = sp.vstack(Gs).tocsr()
+            G = (Gq @ J).tocsr()
+            r = r + G.T @ lam
+        level = float(np.abs(f[red.constrained]).max()) if red.constrained.size else 0.0
+        if lam.size:
+            level = max(level, float(np.abs(lam).max()))
+        res = float(np.abs(r).max()) if r.size else 0.0
+        return _State(z, lam, u, q, E, f, K, J, r, c, G, res, level)
+
+    def _converged(self, s: _State) -> bool:
+        o = self.opt
+        ok = s.res <= o.rtol * s.level + o.atol
+        if s.c.size:
+            ok = ok and float(np.abs(s.c).max()) <= o.ctol
+        return ok
+
+    def _merit(self, s: _State) -> float:
+        m = float(s.r @ s.r)
+        if s.c.size:
+            # constraint violation weighted by the tangent scale so units match
+            m += float(s.c @ s.c) * max(s.level, 1.0) ** 2
+        return np.sqrt(m)
+
+    def reduced_tangent(self, s: _State) -> sp.spmatrix:
+        """Reduced tangent at a state (augmented with constraint rows if any)."""
+        red = self.red
+        J = s.J
+        Kr = (J.T @ s.K @ J).tocsr()
+        C = red.curvature(s.z, s.f)
+        if C is not None:
+            Kr = Kr + C
+        if s.G is None:
+            return Kr
+        lamterm = None
+        for b in red.bilateral:
+            if b.g_qq is not None:
+                # all multipliers belong to one block per condition, in order
+                lamterm = b.g_qq(s.q, s.lam) if lamterm is None else lamterm + b.g_qq(s.q, s.lam)
+        if lamterm is not None:
+            Kr = Kr + J.T @ sp.csr_matrix(lamterm) @ J
+        k = s.G.shape[0]
+        return sp.bmat([[Kr, s.G.T], [s.G, sp.csr_matrix((k, k))]], format="csc")
+
+    def _factor(self, s: _State):
+        A = self.reduced_tangent(s)
+        self.n_factorizations += 1
+        method = self.opt.linear_solver if s.G is None else "splu"
+        return factorize(A, method), A
+
+    # -- Newton -------------------------------------------------------------
+    def newton(self, z: np.ndarray, lam: np.ndarray, u: float):
+        """Newton iterations at fixed ``u`` from the guess ``(z, lam)``.
+
+        Returns ``(ok, state, iterations, history, solve)`` where ``solve`` is
+        the last factorisation (of the state before the final update).
+        """
+        o = self.opt
+        s = self._state(z, lam, u)
+        hist = [s.res]
+        solve = None
+        nz = self.red.nz
+        for it in range(o.max_iter + 1):
+            if not np.isfinite(s.res):
+                return False, s, it, hist, solve
+            if self._converged(s):
+                return True, s, it, hist, solve
+            if it == o.max_iter:
+                break
+            try:
+                solve, _ = self._factor(s)
+            except SingularTangentError:
+                return False, s, it, hist, solve
+            rhs = np.concatenate([s.r, s.c]) if s.c.size else s.r
+            d = -solve(rhs)
+            self.n_solves += 1
+            if not np.all(np.isfinite(d)):
+                return False, s, it, hist, solve
+            m0 = self._merit(s)
+            alpha, best = 1.0, None
+            for _ in range(o.max_backtracks + 1 if o.line_search else 1):
+                zt = s.z + alpha * d[:nz]
+                lt = s.lam + alpha * d[nz:] if s.lam.size else s.lam
+                t = self._state(zt, lt, u, order=2)
+                mt = self._merit(t)
+                if np.isfinite(mt) and (best is None or mt < best[0]):
+                    best = (mt, t)
+                if not o.line_search or (np.isfinite(mt) and mt <= (1 - 1e-4 * alpha) * m0):
+                    break
+                alpha *= 0.5
+            if best is None:
+                return False, s, it + 1, hist, solve
+            if o.line_search and best[0] >= m0 and not self._converged(best[1]):
+                return False, best[1], it + 1, hist + [best[1].res], solve
+            s = best[1]
+            hist.append(s.res)
+        return False, s, o.max_iter, hist, solve
+
+    # -- path -----------------------------------------------------------------
+    def solve_path(
+        self,
+        displacements: Sequence[float] | np.ndarray,
+        sensitivities: bool = False,
+        progress: Callable[[int], None] | None = None,
+        name: str = "",
+    ) -> PathResult:
+        """Equilibria at each displacement of a monotone path starting from 0.
+
+        Parameters
+        ----------
+        displacements
+            Strictly monotone load parameters, mm (the path starts at the
+            stress-free reference state, u = 0).
+        sensitivities
+            Also return ``dF/dp`` and ``dx/dp`` for every stiffness parameter
+            (one extra factorisation and solve per recorded state).
+        progress
+            Called with 1 after each recorded state (e.g. ``tqdm.update``).
+        name
+            Experiment name for messages.
+        """
+        o = self.opt
+        red = self.red
+        path = check_path(displacements)
+        z = red.z0()
+        lam = np.zeros(self.n_mult)
+        u_now = 0.0
+        dz_du: np.ndarray | None = None
+        prev: tuple[float, np.ndarray] | None = None
+        rec: dict[str, list] = {k: [] for k in (
+            "u", "F", "x", "E", "it", "res", "cuts", "rot", "hist", "eig")}
+        sens_F: dict[str, list] = {}
+        sens_x: dict[str, list] = {}
+        message = ""
+        complete = True
+        for ut in path:
+            h_full = ut - u_now
+            h = h_full
+            its, cuts, hist = 0, 0, []
+            while True:
+                du = h if abs(ut - u_now) > abs(h) * (1 + 1e-12) else ut - u_now
+                z_guess = z
+                if o.predictor == "tangent" and dz_du is not None:
+                    z_guess = z + du * dz_du
+                elif o.predictor == "secant" and prev is not None and u_now != prev[0]:
+                    z_guess = z + du * (z - prev[1]) / (u_now - prev[0])
+                ok, s, it, hh, solve = self.newton(z_guess, lam, u_now + du)
+                its += it
+                hist.extend(hh)
+                if ok:
+                    prev = (u_now, z)
+                    z, lam, u_now = s.z, s.lam, s.u
+                    need_fresh = sensitivities or o.stability or solve is None
+                    if need_fresh:
+                        solve, A = self._factor(s)
+                    if o.predictor == "tangent":
+                        dz_du = self._tangent_direction(s, solve)
+                    if abs(u_now - ut) <= 1e-12 * max(1.0, abs(ut)):
+                        break
+                    h = h * 2 if abs(2 * h) <= abs(h_full) else h_full  # re-grow after a cut
+                    continue
+                cuts += 1
+                log.info("%s: step cut at u = %.6g mm (residual %.3g N), new step %.3g mm",
+                         name, u_now + du, s.res, du / 2)
+                h = du / 2
+                if cuts > o.max_cuts:
+                    message = (
+                        f"{name or 'path'}: Newton failed to converge beyond u = {u_now:.6g} mm "
+                        f"(attempted u = {u_now + du:.6g} mm after {cuts - 1} step cuts; "
+                        f"residual {s.res:.3g} N, load level {s.level:.3g} N)"
+                    )
+                    complete = False
+                    break
+            if not complete:
+                failed = (u_now + du, s.res)
+                break
+            rec["u"].append(u_now)
+            rec["F"].append(float(s.f @ red.q_u))
+            rec["x"].append(s.q.reshape(-1, 2).copy())
+            rec["E"].append(s.energy)
+            rec["it"].append(its)
+            rec["res"].append(s.res)
+            rec["cuts"].append(cuts)
+            rec["rot"].append(red.rotations(s.z))
+            rec["hist"].append(hist)
+            if o.stability:
+                rec["eig"].append(self._min_eig(A))
+            if sensitivities:
+                for p, (dF, dx) in self._sensitivities(s, solve).items():
+                    sens_F.setdefault(p, []).append(dF)
+                    sens_x.setdefault(p, []).append(dx)
+            if progress is not None:
+                progress(1)
+        n_nodes = red.n_dof // 2
+        result = PathResult(
+            displacement=np.asarray(rec["u"], float),
+            force=np.asarray(rec["F"], float),
+            positions=np.asarray(rec["x"], float).reshape(-1, n_nodes, 2),
+            energy=np.asarray(rec["E"], float),
+            iterations=np.asarray(rec["it"], dtype=np.int64),
+            residual=np.asarray(rec["res"], float),
+            cuts=np.asarray(rec["cuts"], dtype=np.int64),
+            rotations=np.asarray(rec["rot"], float).reshape(len(rec["u"]), len(red.rigid)),
+            residual_history=rec["hist"],
+            min_eigenvalue=np.asarray(rec["eig"], float) if o.stability else None,
+            force_sensitivity={p: np.asarray(v) for p, v in sens_F.items()} if sensitivities
+            else None,
+            position_sensitivity={p: np.asarray(v) for p, v in sens_x.items()}
+            if sensitivities else None,
+            complete=complete,
+            message=message,
+            requested=path,
+            experiment=name,
+            params=dict(self.model.params),
+        )
+        if not complete:
+            if o.on_failure == "raise":
+                raise ConvergenceError(message, u_now, failed[0], failed[1], result)
+            warnings.warn(message, RuntimeWarning, stacklevel=2)
+        return result
+
+    def _tangent_direction(self, s: _State, solve) -> np.ndarray:
+        """``dz/du`` at an equilibrium: ``K_r dz/du = -J^T K q_u``."""
+        rhs = s.J.T @ (s.K @ self.red.q_u)
+        if s.c.size:
+            rhs = np.concatenate([rhs, np.zeros(s.c.size)])
+        self.n_solves += 1
+        return -solve(rhs)[: self.red.nz]
+
+    def _sensitivities(self, s: _State, solve) -> dict[str, tuple[float, np.ndarray]]:
+        """``dF/dp`` and ``dx/dp`` by implicit differentiation of the equilibrium."""
+        red = self.red
+        f_p = self.model.force_parameter_derivatives(s.q)
+        names = sorted(f_p)
+        B = np.stack([s.J.T @ f_p[p] for p in names], axis=1)
+        if s.c.size:
+            B = np.vstack([B, np.zeros((s.c.size, len(names)))])
+        dz = -solve(B)[: red.nz]
+        self.n_solves += 1
+        Kqu = s.K @ red.q_u
+        out = {}
+        for k, p in enumerate(names):
+            dq = s.J @ dz[:, k]
+            out[p] = (float(f_p[p] @ red.q_u + Kqu @ dq), dq.reshape(-1, 2))
+        return out
+
+    @staticmethod
+    def _min_eig(A: sp.spmatrix) -> float:
+        """Eigenvalue of smallest magnitude (shift-invert about 0)."""
+        n = A.shape[0]
+        if n <= 400:
+            w = np.linalg.eigvalsh(A.toarray())
+            return float(w[np.argmin(np.abs(w))])
+        try:
+            w = spla.eigsh(A, k=1, sigma=0.0, which="LM", return_eigenvectors=False)
+            return float(w[0])
+        except (RuntimeError, spla.ArpackError):
+            return float("nan")
+
+
+def check_path(displacements: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Validate a displacement path: 1-D, finite, strictly monotone away from 0."""
+    try:
+        u = np.asarray(displacements, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError("displacements must be a 1-D array of numbers (mm)") from None
+    if u.ndim == 0:
+        u = u.reshape(1)
+    if u.ndim != 1 or u.size == 0:
+        raise ValueError(f"displacements must be a non-empty 1-D array, got shape {u.shape}")
+    if not np.all(np.isfinite(u)):
+        bad = int(np.flatnonzero(~np.isfinite(u))[0])
+        raise ValueError(f"displacements[{bad}] is {u[bad]}: must be finite (mm)")
+    steps = np.diff(np.r_[0.0, u])
+    if not (np.all(steps > 0) or np.all(steps < 0)):
+        bad = int(np.flatnonzero(np.sign(steps) != np.sign(steps[np.argmax(np.abs(steps))]))[0])
+        raise ValueError(
+            "displacements must be strictly monotone starting away from 0 "
+            f"(displacements[{bad}] = {u[bad]} breaks that)"
+        )
+    return u

@@ -1,0 +1,77 @@
+"""Validated solver options."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class NewtonOptions:
+    """Options of the Newton–Raphson path solver.
+
+    Attributes
+    ----------
+    rtol
+        Residual tolerance relative to the load level (the largest reaction
+        force on a constrained dof): converged when
+        ``‖r‖∞ ≤ rtol · level + atol``.
+    atol
+        Absolute residual floor, N.
+    ctol
+        Tolerance on general constraint violations ``‖g‖∞``, mm.
+    max_iter
+        Newton iterations per (sub)step before the step is cut.
+    line_search
+        Backtrack on the residual norm when a full step does not reduce it.
+    max_backtracks
+        Halvings of the step length per line search.
+    predictor
+        ``"tangent"`` (extrapolate with dz/du from the last tangent),
+        ``"secant"`` (extrapolate the last two converged states) or ``"none"``.
+    max_cuts
+        Step halvings allowed per recorded displacement before giving up.
+    on_failure
+        ``"raise"`` a :class:`ConvergenceError` (carrying the partial result) or
+        ``"return"`` the converged part with ``complete=False`` and a warning.
+    linear_solver
+        ``"splu"`` (SuperLU, always available) or ``"cholmod"``
+        (scikit-sparse, SPD tangents only; falls back to SuperLU).
+    stability
+        Also compute the eigenvalue of smallest magnitude of the reduced
+        tangent at every recorded state (costs an eigen-solve per state).
+    """
+
+    rtol: float = 1e-8
+    atol: float = 1e-9
+    ctol: float = 1e-10
+    max_iter: int = 25
+    line_search: bool = True
+    max_backtracks: int = 8
+    predictor: str = "tangent"
+    max_cuts: int = 10
+    on_failure: str = "raise"
+    linear_solver: str = "splu"
+    stability: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("rtol", "atol", "ctol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"NewtonOptions.{name} must be a finite number >= 0, got {v!r}")
+        for name in ("max_iter", "max_backtracks", "max_cuts"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 0):
+                raise ValueError(f"NewtonOptions.{name} must be an integer >= 0, got {v!r}")
+        if self.max_iter < 1:
+            raise ValueError("NewtonOptions.max_iter must be >= 1")
+        choices = {
+            "predictor": ("tangent", "secant", "none"),
+            "on_failure": ("raise", "return"),
+            "linear_solver": ("splu", "cholmod"),
+        }
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(
+                    f"NewtonOptions.{name} must be one of {allowed}, got {getattr(self, name)!r}"
+                )
