@@ -95,3 +95,49 @@ class Pattern:
         vals = np.concatenate([b.ravel() for b in blocks]) if blocks else np.zeros(0)
         data = np.bincount(self._slot, weights=vals, minlength=self.nnz)
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n_dof, self.n_dof))
+
+
+class ReducedPattern:
+    """Sparsity pattern of ``J^T K J`` for an elimination map with diagonal-like ``J``.
+
+    Each global dof ``i`` maps to at most one reduced coordinate ``index[i]``
+    (``-1``: eliminated) with a weight ``w[i] = ∂q_i/∂z_index[i]``. Then
+    ``(J^T K J)_{ab} = Σ_{i→a, j→b} w_i K_ij w_j`` is refilled directly from the
+    element blocks, without forming ``K`` or sparse products.
+
+    Parameters
+    ----------
+    dofs
+        One ``(m_t, nd_t)`` dof array per term.
+    index
+        Reduced coordinate of every global dof, ``(n_dof,)``, ``-1`` if none.
+    nz
+        Number of reduced coordinates.
+    """
+
+    def __init__(self, dofs: Sequence[np.ndarray], index: np.ndarray, nz: int) -> None:
+        self.nz = int(nz)
+        self.shapes = [tuple(d.shape) for d in dofs]
+        rows, cols = [], []
+        for d in dofs:
+            m, nd = d.shape
+            rows.append(np.broadcast_to(d[:, :, None], (m, nd, nd)).ravel())
+            cols.append(np.broadcast_to(d[:, None, :], (m, nd, nd)).ravel())
+        r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
+        c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
+        ri, ci = index[r], index[c]
+        self._keep = np.flatnonzero((ri >= 0) & (ci >= 0))
+        self._rdof, self._cdof = r[self._keep], c[self._keep]
+        keys, self._slot = np.unique(ri[self._keep] * self.nz + ci[self._keep],
+                                     return_inverse=True)
+        self.indices = (keys % self.nz).astype(np.int32)
+        self.indptr = np.searchsorted(keys // self.nz, np.arange(self.nz + 1)).astype(np.int32)
+        self.nnz = len(keys)
+
+    def fill(self, blocks: Sequence[np.ndarray], w: np.ndarray | None = None) -> sp.csr_matrix:
+        """Reduced CSR matrix from element blocks and dof weights ``w`` (``None``: all 1)."""
+        vals = np.concatenate([b.ravel() for b in blocks])[self._keep]
+        if w is not None:
+            vals = vals * (w[self._rdof] * w[self._cdof])
+        data = np.bincount(self._slot, weights=vals, minlength=self.nnz)
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nz, self.nz))

@@ -163,6 +163,12 @@ class Reduction:
         self.nz = self.nf + len(self.rigid)
         self.q_u = np.zeros(n)
         self.q_u[self.prescribed] = self.prescribed_dir
+        # every dof feeds at most one reduced coordinate: J is "diagonal-like"
+        self.index = np.full(n, -1, dtype=np.int64)
+        self.index[self.free] = np.arange(self.nf)
+        for r, (dofs, _, _) in enumerate(self.rigid):
+            self.index[dofs] = self.nf + r
+        self._active = np.flatnonzero(self.index >= 0)
         # constant part of J: identity on the free dofs
         self._J_free = sp.csr_matrix(
             (np.ones(self.nf), (self.free, np.arange(self.nf))), shape=(n, self.nz)
@@ -202,6 +208,31 @@ class Reduction:
             shape=(self.n_dof, self.nz),
         )
         return self._J_free + Jr
+
+    def weights(self, z: np.ndarray) -> np.ndarray | None:
+        """``w_i = ∂q_i/∂z_index[i]`` per dof ``(n_dof,)``; ``None`` when all are 1."""
+        if not self.rigid:
+            return None
+        w = np.zeros(self.n_dof)
+        w[self.free] = 1.0
+        for r, (dofs, Xr, _) in enumerate(self.rigid):
+            th = z[self.nf + r]
+            dR = np.array([[-np.sin(th), -np.cos(th)], [np.cos(th), -np.sin(th)]])
+            w[dofs] = (Xr @ dR.T).ravel()
+        return w
+
+    def JT(self, v: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
+        """``J^T v`` for a global vector ``v`` ``(n_dof,)`` → ``(nz,)``."""
+        a = self._active
+        vals = v[a] if w is None else v[a] * w[a]
+        return np.bincount(self.index[a], weights=vals, minlength=self.nz)
+
+    def Jv(self, dz: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
+        """``J dz`` for a reduced vector ``dz`` ``(nz,)`` → ``(n_dof,)``."""
+        out = np.zeros(self.n_dof)
+        a = self._active
+        out[a] = dz[self.index[a]] if w is None else dz[self.index[a]] * w[a]
+        return out
 
     def curvature(self, z: np.ndarray, f: np.ndarray) -> sp.csr_matrix | None:
         """``Σ_i f_i ∂²q_i/∂z²`` (the rigid-body rotation term of the reduced tangent)."""

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .assembly import Pattern, assemble_coo, assemble_vector
-from .elements.laws import Law
+from .elements.laws import Law, Linear
 from .elements.springs import ElementValues, SpringTerm
 from .lattice.network import SpringNetwork
 
@@ -92,20 +92,26 @@ class SpringModel:
             raise ValueError(f"no parameter assigned to spring families {missing}")
         needed = sorted({self.family_parameters[f] for f in net.families()})
         self.params = validate_params(self.params, needed)
-        terms: list[SpringTerm] = []
+        # one block per (kind, law): families sharing a law are evaluated in one
+        # vectorised call with per-spring stiffness (fewer, larger numpy calls)
+        groups: dict[tuple, list[str]] = {}
         for fam in net.families():
-            p = self.family_parameters[fam]
-            law = self.laws.get(fam)
-            for kind, conn, rest, mask in (
-                ("truss", net.bars, net.l0, net.bar_family == fam),
-                ("rotation", net.hinges, net.phi0, net.hinge_family == fam),
+            law = self.laws.get(fam, Linear())
+            groups.setdefault((law,), []).append(fam)
+        terms: list[SpringTerm] = []
+        for (law,), fams in groups.items():
+            for kind, conn, rest, labels in (
+                ("truss", net.bars, net.l0, net.bar_family),
+                ("rotation", net.hinges, net.phi0, net.hinge_family),
             ):
-                if mask.any():
-                    kw = {} if law is None else {"law": law}
-                    terms.append(
-                        SpringTerm(kind, conn[mask], rest[mask], self.params[p], parameter=p,
-                                   name=fam, **kw)
-                    )
+                mask = np.isin(labels, fams)
+                if not mask.any():
+                    continue
+                pnames = np.array([self.family_parameters[f] for f in labels[mask]])
+                k = np.array([self.params[p] for p in pnames], dtype=float)
+                terms.append(SpringTerm(kind, conn[mask], rest[mask], k, law=law,
+                                        parameter=pnames, name="+".join(
+                                            f for f in fams if f in set(labels[mask]))))
         self.terms = terms
         self._pattern: Pattern | None = None
 
@@ -132,6 +138,14 @@ class SpringModel:
         """Total energy at ``q``, N·mm."""
         vals = [t.evaluate(q, order=0) for t in [*self.terms, *self.extra_terms]]
         return float(sum(v.energy.sum() for v in vals))
+
+    def element_values(
+        self, q: np.ndarray, order: int = 2
+    ) -> tuple[list[ElementValues], list[ElementValues]]:
+        """Element values of the spring terms (fixed connectivity) and of the extra terms."""
+        q = np.asarray(q, dtype=float)
+        return ([t.evaluate(q, order) for t in self.terms],
+                [t.evaluate(q, order) for t in self.extra_terms])
 
     def evaluate(
         self, q: np.ndarray, order: int = 2
@@ -163,8 +177,13 @@ class SpringModel:
 
         Uses that every law is linear in its stiffness, so ``∂f/∂k = f / k``.
         """
-        out = {p: np.zeros(self.n_dof) for p in {t.parameter for t in self.terms}}
+        out: dict[str, np.ndarray] = {}
         for t in self.terms:
             v = t.evaluate(q, order=1)
-            out[t.parameter] += assemble_vector([v.dofs], [v.force / t.k[:, None]], self.n_dof)
+            labels = t.parameter_labels()
+            unit = v.force / t.k[:, None]
+            for p in map(str, np.unique(labels)):
+                m = labels == p
+                vec = assemble_vector([v.dofs[m]], [unit[m]], self.n_dof)
+                out[p] = out[p] + vec if p in out else vec
         return out

@@ -64,7 +64,8 @@ class SpringTerm:
     law
         Constitutive law (linear in ``k``); Hookean by default.
     parameter
-        Name of the model parameter that ``k`` equals (``"k_e"`` ...), so
+        Name of the model parameter that ``k`` equals (``"k_e"`` ...), or one
+        name per spring ``(m,)`` when one block mixes families, so that
         identification can differentiate with respect to it.
     name
         Label for reports (e.g. the family).
@@ -75,7 +76,7 @@ class SpringTerm:
     rest: np.ndarray
     k: np.ndarray
     law: Law = field(default_factory=Linear)
-    parameter: str | None = None
+    parameter: str | np.ndarray | None = None
     name: str = ""
 
     def __post_init__(self) -> None:
@@ -90,6 +91,17 @@ class SpringTerm:
         object.__setattr__(self, "rest", rest)
         object.__setattr__(self, "k", k)
         object.__setattr__(self, "_dofs", element_dofs(conn))
+        if self.parameter is not None and not isinstance(self.parameter, str):
+            labels = np.asarray(self.parameter, dtype=str).reshape(-1)
+            if labels.shape != (m,):
+                raise ValueError("SpringTerm.parameter needs one name per spring")
+            object.__setattr__(self, "parameter", labels)
+
+    def parameter_labels(self) -> np.ndarray:
+        """Parameter name of each spring, ``(m,)`` (empty strings if unnamed)."""
+        if isinstance(self.parameter, np.ndarray):
+            return self.parameter
+        return np.full(self.conn.shape[0], self.parameter or "")
 
     @property
     def dofs(self) -> np.ndarray:

@@ -25,6 +25,65 @@ class SingularTangentError(RuntimeError):
     """The (reduced) tangent could not be factorised."""
 
 
+def cholmod_available() -> bool:
+    """Whether scikit-sparse's CHOLMOD can be imported."""
+    try:
+        import sksparse.cholmod  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class Factorizer:
+    """Repeated factorisations of matrices with one sparsity pattern.
+
+    With CHOLMOD the symbolic analysis (fill-reducing ordering) is done once per
+    pattern and reused by every Newton iteration; an indefinite matrix falls
+    back to SuperLU for that factorisation.
+
+    Parameters
+    ----------
+    method
+        ``"auto"`` (CHOLMOD if installed, else SuperLU), ``"cholmod"`` or ``"splu"``.
+    """
+
+    def __init__(self, method: str = "auto") -> None:
+        if method not in ("auto", "cholmod", "splu"):
+            raise ValueError(f"linear solver must be auto, cholmod or splu, got {method!r}")
+        use = method != "splu" and cholmod_available()
+        self.method = "cholmod" if use else "splu"
+        self._symbolic = None
+        self._key: tuple | None = None
+        self.fallbacks = 0
+
+    def __call__(self, A: sp.spmatrix, symmetric: bool = True) -> Solve:
+        """Factorise ``A``; return ``solve(b)``."""
+        if self.method != "cholmod" or not symmetric:
+            return factorize(A, "splu", symmetric)
+        from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
+
+        A = sp.csc_matrix(A)
+        A.sort_indices()
+        key = (A.shape, A.nnz)
+        if self._key is None or self._key[0] != key or not (
+            np.array_equal(self._key[1], A.indptr) and np.array_equal(self._key[2], A.indices)
+        ):
+            # METIS nested dissection: on the 30×30-cell sheet (18k unknowns)
+            # it halves the fill of AMD (1.2M vs 3.8M) and factorises 4x faster;
+            # simplicial wins on small systems, supernodal on large ones
+            mode = "simplicial" if A.shape[0] < 5000 else "supernodal"
+            try:
+                self._symbolic = analyze(A, mode=mode, ordering_method="metis")
+            except Exception:  # a SuiteSparse build without METIS
+                self._symbolic = analyze(A, mode=mode)
+            self._key = (key, A.indptr.copy(), A.indices.copy())
+        try:
+            return self._symbolic.cholesky(A)
+        except CholmodNotPositiveDefiniteError:
+            self.fallbacks += 1
+            return factorize(A, "splu", symmetric)
+
+
 def factorize(A: sp.spmatrix, method: str = "splu", symmetric: bool = True) -> Solve:
     """Factorise ``A`` and return a function solving ``A x = b`` (b 1-D or 2-D)."""
     if method == "cholmod":

@@ -22,8 +22,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..constraints import Reduction
+from ..assembly import ReducedPattern, assemble_coo, assemble_vector
+from ..elements.springs import ElementValues
 from ..model import SpringModel
-from .linear import SingularTangentError, factorize
+from .linear import Factorizer, SingularTangentError
 from .options import NewtonOptions
 from .result import ConvergenceError, PathResult
 
@@ -38,8 +40,9 @@ class _State:
     q: np.ndarray
     energy: float
     f: np.ndarray
-    K: sp.csr_matrix | None
-    J: sp.csr_matrix
+    vals: list[ElementValues]
+    extra: list[ElementValues]
+    w: np.ndarray | None
     r: np.ndarray
     c: np.ndarray
     G: sp.csr_matrix | None
@@ -69,17 +72,23 @@ class PathSolver:
         self.n_mult = reduction.n_multipliers
         self.n_solves = 0
         self.n_factorizations = 0
+        self._rpattern: ReducedPattern | None = None
+        self.factorizer = Factorizer(self.opt.linear_solver)
 
     # -- one state ----------------------------------------------------------
     def _state(self, z: np.ndarray, lam: np.ndarray, u: float, order: int = 2) -> _State:
         red = self.red
         q = red.q(z, u)
-        E, f, K = self.model.evaluate(q, order)
-        J = red.J(z)
-        r = J.T @ f
+        vals, extra = self.model.element_values(q, order)
+        allv = vals + extra
+        E = float(sum(v.energy.sum() for v in allv))
+        f = assemble_vector([v.dofs for v in allv], [v.force for v in allv], red.n_dof)
+        w = red.weights(z)
+        r = red.JT(f, w)
         c = np.zeros(0)
         G = None
         if red.bilateral:
+            J = red.J(z)
             gs, Gs = [], []
             for b in red.bilateral:
                 gs.append(np.atleast_1d(np.asarray(b.g(q), float)))
@@ -92,7 +101,18 @@ class PathSolver:
         if lam.size:
             level = max(level, float(np.abs(lam).max()))
         res = float(np.abs(r).max()) if r.size else 0.0
-        return _State(z, lam, u, q, E, f, K, J, r, c, G, res, level)
+        return _State(z, lam, u, q, E, f, vals, extra, w, r, c, G, res, level)
+
+    def tangent_times(self, s: _State, v: np.ndarray) -> np.ndarray:
+        """``K v`` for a global vector ``v`` ``(n_dof,)`` from the element blocks of ``s``."""
+        allv = s.vals + s.extra
+        prods = [np.einsum("eij,ej->ei", x.tangent, v[x.dofs]) for x in allv]
+        return assemble_vector([x.dofs for x in allv], prods, self.red.n_dof)
+
+    def full_tangent(self, s: _State) -> sp.csr_matrix:
+        """Global tangent ``K`` ``(n_dof, n_dof)`` at a state."""
+        allv = s.vals + s.extra
+        return assemble_coo([x.dofs for x in allv], [x.tangent for x in allv], self.red.n_dof)
 
     def _converged(self, s: _State) -> bool:
         o = self.opt
@@ -111,8 +131,14 @@ class PathSolver:
     def reduced_tangent(self, s: _State) -> sp.spmatrix:
         """Reduced tangent at a state (augmented with constraint rows if any)."""
         red = self.red
-        J = s.J
-        Kr = (J.T @ s.K @ J).tocsr()
+        if self._rpattern is None:
+            self._rpattern = ReducedPattern([t.dofs for t in self.model.terms], red.index, red.nz)
+        Kr = self._rpattern.fill([v.tangent for v in s.vals], s.w)
+        if s.extra or s.G is not None:
+            J = red.J(s.z)
+        if s.extra:
+            Kx = assemble_coo([v.dofs for v in s.extra], [v.tangent for v in s.extra], red.n_dof)
+            Kr = Kr + (J.T @ Kx @ J)
         C = red.curvature(s.z, s.f)
         if C is not None:
             Kr = Kr + C
@@ -131,8 +157,7 @@ class PathSolver:
     def _factor(self, s: _State):
         A = self.reduced_tangent(s)
         self.n_factorizations += 1
-        method = self.opt.linear_solver if s.G is None else "splu"
-        return factorize(A, method), A
+        return self.factorizer(A, symmetric=s.G is None), A
 
     # -- Newton -------------------------------------------------------------
     def newton(self, z: np.ndarray, lam: np.ndarray, u: float):
@@ -307,7 +332,7 @@ class PathSolver:
 
     def _tangent_direction(self, s: _State, solve) -> np.ndarray:
         """``dz/du`` at an equilibrium: ``K_r dz/du = -J^T K q_u``."""
-        rhs = s.J.T @ (s.K @ self.red.q_u)
+        rhs = self.red.JT(self.tangent_times(s, self.red.q_u), s.w)
         if s.c.size:
             rhs = np.concatenate([rhs, np.zeros(s.c.size)])
         self.n_solves += 1
@@ -318,15 +343,15 @@ class PathSolver:
         red = self.red
         f_p = self.model.force_parameter_derivatives(s.q)
         names = sorted(f_p)
-        B = np.stack([s.J.T @ f_p[p] for p in names], axis=1)
+        B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
         if s.c.size:
             B = np.vstack([B, np.zeros((s.c.size, len(names)))])
         dz = -solve(B)[: red.nz]
         self.n_solves += 1
-        Kqu = s.K @ red.q_u
+        Kqu = self.tangent_times(s, red.q_u)
         out = {}
         for k, p in enumerate(names):
-            dq = s.J @ dz[:, k]
+            dq = red.Jv(dz[:, k], s.w)
             out[p] = (float(f_p[p] @ red.q_u + Kqu @ dq), dq.reshape(-1, 2))
         return out
 

@@ -35,8 +35,9 @@ class NewtonOptions:
         ``"raise"`` a :class:`ConvergenceError` (carrying the partial result) or
         ``"return"`` the converged part with ``complete=False`` and a warning.
     linear_solver
-        ``"splu"`` (SuperLU, always available) or ``"cholmod"``
-        (scikit-sparse, SPD tangents only; falls back to SuperLU).
+        ``"auto"`` (CHOLMOD when scikit-sparse is installed, else SuperLU),
+        ``"splu"`` (SuperLU, always available) or ``"cholmod"`` (SPD tangents;
+        an indefinite tangent falls back to SuperLU).
     stability
         Also compute the eigenvalue of smallest magnitude of the reduced
         tangent at every recorded state (costs an eigen-solve per state).
@@ -51,7 +52,7 @@ class NewtonOptions:
     predictor: str = "tangent"
     max_cuts: int = 10
     on_failure: str = "raise"
-    linear_solver: str = "splu"
+    linear_solver: str = "auto"
     stability: bool = False
 
     def __post_init__(self) -> None:
@@ -68,7 +69,7 @@ class NewtonOptions:
         choices = {
             "predictor": ("tangent", "secant", "none"),
             "on_failure": ("raise", "return"),
-            "linear_solver": ("splu", "cholmod"),
+            "linear_solver": ("auto", "splu", "cholmod"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
