@@ -1,11 +1,13 @@
 """Sparse direct factorisations behind one interface.
 
 SuperLU (scipy) is always available. The reduced tangent is symmetric, so
-SuperLU runs in its symmetric mode (``MMD_AT_PLUS_A`` ordering, diagonal
-pivots preferred): on the 9×9-cell A1 tangent (1618 unknowns) that factorises
-in 2.9 ms against 5.1 ms for the default COLAMD with partial pivoting
-(median of 20, this machine). Should the diagonal pivots fail (an exactly
-singular pivot), it refactorises with the default threshold pivoting.
+SuperLU runs in its symmetric mode (diagonal pivots preferred). The column
+ordering is chosen by size, as measured by ``benchmarks/bench_linear.py``:
+on the A1 tangent (1618 unknowns) MMD(AᵀA+A) takes 3.1 ms against 5.7 ms for
+the default COLAMD with partial pivoting; on a 30×30-cell sheet (18k unknowns)
+MMD takes 0.7–0.8 s but COLAMD in symmetric mode 0.3 s. Should the diagonal
+pivots fail (an exactly singular pivot), it refactorises with threshold
+pivoting.
 CHOLMOD (scikit-sparse) is used when asked for and importable, for SPD
 tangents; a failed Cholesky falls back to SuperLU.
 """
@@ -100,7 +102,8 @@ def factorize(A: sp.spmatrix, method: str = "splu", symmetric: bool = True) -> S
     A = sp.csc_matrix(A)
     if symmetric:
         try:
-            lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+            order = "MMD_AT_PLUS_A" if A.shape[0] < 5000 else "COLAMD"
+            lu = spla.splu(A, permc_spec=order, diag_pivot_thresh=0.0,
                            options={"SymmetricMode": True})
             return lu.solve
         except RuntimeError:
