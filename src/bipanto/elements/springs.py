@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import compiled
 from .kinematics import bar_length_derivatives, turn_angle_derivatives
 from .laws import Law, Linear
 
@@ -131,6 +132,8 @@ class SpringTerm:
         order
             0: energy only, 1: energy and force, 2: also the tangent.
         """
+        if compiled.AVAILABLE:
+            return self._evaluate_compiled(q, order)
         s, s_q, s_qq = self._kinematics(q, order=2 if order >= 2 else 1)
         psi, psi_s, psi_ss = self.law(s, self.k)
         force = psi_s[:, None] * s_q
@@ -139,6 +142,19 @@ class SpringTerm:
             tangent = psi_ss[:, None, None] * s_q[:, :, None] * s_q[:, None, :]
             tangent += psi_s[:, None, None] * s_qq
         return ElementValues(psi, force, tangent, self.dofs)
+
+    def _evaluate_compiled(self, q: np.ndarray, order: int) -> ElementValues:
+        x = np.ascontiguousarray(q.reshape(-1, 2)[self.conn])
+        if self.kind == "truss":
+            strain, force_tangent = compiled.truss_strain, compiled.truss_force_tangent
+        else:
+            strain, force_tangent = compiled.rotation_strain, compiled.rotation_force_tangent
+        s = strain(x, self.rest)
+        psi, psi_s, psi_ss = self.law(s, self.k)
+        psi_s = np.ascontiguousarray(np.broadcast_to(psi_s, s.shape), dtype=float)
+        psi_ss = np.ascontiguousarray(np.broadcast_to(psi_ss, s.shape), dtype=float)
+        force, tangent = force_tangent(x, psi_s, psi_ss, order >= 2)
+        return ElementValues(psi, force, tangent if order >= 2 else None, self.dofs)
 
     def with_stiffness(self, k: float | np.ndarray) -> "SpringTerm":
         """A copy with new stiffness (scalar or per spring)."""

@@ -238,6 +238,15 @@ class PathSolver:
         u_now = 0.0
         dz_du: np.ndarray | None = None
         prev: tuple[float, np.ndarray] | None = None
+        prev_slope: tuple[float, np.ndarray] | None = None  # (u, dz/du) one state back
+        if o.predictor in ("tangent", "quadratic"):
+            # slope at the reference state: saves Newton iterations on the first step
+            s0 = self._state(z, lam, 0.0)
+            try:
+                solve0, _ = self._factor(s0)
+                dz_du = self._tangent_direction(s0, solve0)
+            except SingularTangentError:
+                dz_du = None
         rec: dict[str, list] = {k: [] for k in (
             "u", "F", "x", "E", "it", "res", "cuts", "rot", "hist", "eig")}
         sens_F: dict[str, list] = {}
@@ -251,8 +260,12 @@ class PathSolver:
             while True:
                 du = h if abs(ut - u_now) > abs(h) * (1 + 1e-12) else ut - u_now
                 z_guess = z
-                if o.predictor == "tangent" and dz_du is not None:
+                if o.predictor in ("tangent", "quadratic") and dz_du is not None:
                     z_guess = z + du * dz_du
+                    if o.predictor == "quadratic" and prev_slope is not None:
+                        # curvature of the path from the change of slope between states
+                        z_guess = z_guess + 0.5 * du * du * (dz_du - prev_slope[1]) / (
+                            u_now - prev_slope[0])
                 elif o.predictor == "secant" and prev is not None and u_now != prev[0]:
                     z_guess = z + du * (z - prev[1]) / (u_now - prev[0])
                 ok, s, it, hh, solve = self.newton(z_guess, lam, u_now + du)
@@ -264,7 +277,9 @@ class PathSolver:
                     need_fresh = sensitivities or o.stability or solve is None
                     if need_fresh:
                         solve, A = self._factor(s)
-                    if o.predictor == "tangent":
+                    if o.predictor in ("tangent", "quadratic"):
+                        if dz_du is not None and u_now != prev[0]:
+                            prev_slope = (prev[0], dz_du)
                         dz_du = self._tangent_direction(s, solve)
                     if abs(u_now - ut) <= 1e-12 * max(1.0, abs(ut)):
                         break

@@ -27,7 +27,9 @@ class NewtonOptions:
     max_backtracks
         Halvings of the step length per line search.
     predictor
-        ``"tangent"`` (extrapolate with dz/du from the last tangent),
+        ``"quadratic"`` (tangent plus the path curvature estimated from the
+        change of dz/du between the last two states), ``"tangent"``
+        (extrapolate with dz/du from the last tangent),
         ``"secant"`` (extrapolate the last two converged states) or ``"none"``.
     max_cuts
         Step halvings allowed per recorded displacement before giving up.
@@ -49,7 +51,7 @@ class NewtonOptions:
     max_iter: int = 25
     line_search: bool = True
     max_backtracks: int = 8
-    predictor: str = "tangent"
+    predictor: str = "quadratic"
     max_cuts: int = 10
     on_failure: str = "raise"
     linear_solver: str = "auto"
@@ -67,7 +69,7 @@ class NewtonOptions:
         if self.max_iter < 1:
             raise ValueError("NewtonOptions.max_iter must be >= 1")
         choices = {
-            "predictor": ("tangent", "secant", "none"),
+            "predictor": ("quadratic", "tangent", "secant", "none"),
             "on_failure": ("raise", "return"),
             "linear_solver": ("auto", "splu", "cholmod"),
         }
