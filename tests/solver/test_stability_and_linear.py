@@ -1,0 +1,72 @@
+"""Stability monitor against an analytic buckling case; linear solvers and kernels agree.
+
+Buckling reference (derived here): two bars of rest length L joined by a
+rotational spring k at the middle node, ends pinned, the far end pushed in by
+u. In the straight state each bar has length l = L - u/2 and axial force
+N = k_e (l - L). The lateral stiffness of the middle node is the hinge's
+k (2/l)² (the turn angle is -2 atan(w/l)) plus the geometric stiffness N/l of
+each bar: λ = 4k/l² + 2N/l, which crosses zero at the discrete Euler load
+N = -2k/l.
+"""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import bipanto
+from bipanto.constraints import Fixed, Prescribed
+from bipanto.experiments import Experiment
+from bipanto.lattice import chain
+from bipanto.solver import NewtonOptions
+from bipanto.solver.linear import cholmod_available
+
+
+def test_stability_monitor_matches_discrete_euler_buckling():
+    L, k_e, k = 10.0, 100.0, 50.0
+    net = chain(2, length=L)
+    exp = Experiment(
+        "column", net, (Fixed("first"), Prescribed("last", direction=(-1.0, 0.0)))
+    )
+    model = bipanto.SpringModel(net, {"k_e": k_e, "k_r": k},
+                                family_parameters={"bar": "k_e", "bend": "k_r"})
+    u_cr = 4 * k / (L * k_e)  # from N = -2k/l with l ≈ L (first order)
+    u = np.linspace(0.2, 2.0, 10) * u_cr
+    res = bipanto.simulate(exp, model.params, u, NewtonOptions(stability=True), model=model)
+    l = L - u / 2
+    N = k_e * (l - L)
+    lam = 4 * k / l**2 + 2 * N / l
+    assert res.min_eigenvalue is not None
+    np.testing.assert_allclose(res.min_eigenvalue, lam, rtol=1e-9, atol=1e-9)
+    assert res.min_eigenvalue[0] > 0 > res.min_eigenvalue[-1]  # stability is lost
+    # the reported force is the reaction along the driving direction (-x): +N·(-1)
+    np.testing.assert_allclose(res.force, -N, rtol=1e-9)
+
+
+@pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed")
+def test_cholmod_and_superlu_give_the_same_curve():
+    u = np.linspace(2.5, 50, 20)
+    a = bipanto.simulate("A3", bipanto.PAPER_PARAMS, u, NewtonOptions(linear_solver="splu"))
+    b = bipanto.simulate("A3", bipanto.PAPER_PARAMS, u, NewtonOptions(linear_solver="cholmod"))
+    np.testing.assert_allclose(a.force, b.force, rtol=1e-8)
+    np.testing.assert_allclose(a.rotations, b.rotations, rtol=1e-8, atol=1e-12)
+
+
+def test_numpy_kernels_without_numba_give_the_same_curve():
+    code = (
+        "import numpy as np, bipanto, json;"
+        "from bipanto.elements import compiled;"
+        "r = bipanto.simulate('B1', bipanto.PAPER_PARAMS, np.linspace(5, 40, 8));"
+        "print(json.dumps([compiled.AVAILABLE, r.force.tolist()]))"
+    )
+    env = dict(os.environ, BIPANTO_NUMBA="0")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True)
+    import json
+
+    flag, force = json.loads(out.stdout.strip().splitlines()[-1])
+    assert flag is False
+    ref = bipanto.simulate("B1", bipanto.PAPER_PARAMS, np.linspace(5, 40, 8))
+    np.testing.assert_allclose(force, ref.force, rtol=1e-8)
