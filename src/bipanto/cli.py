@@ -83,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--cols", type=_count("--cols"), help="override the preset's cell columns M")
     s.add_argument("--out", type=_out_dir, default=Path("out"), help="output directory")
     s.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    s.add_argument("--export", choices=("vtu", "xdmf"),
+                   help="also write the path for ParaView (xdmf: <name>.xdmf + .h5; "
+                        "vtu: <name>_*.vtu + <name>.pvd)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     for mod in _plugins():
         COMMANDS.update(mod.register(sub))
@@ -145,6 +148,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         plot_force_curves({name: (res.displacement, res.force)}, args.out / "force.png",
                           title=f"{name}: k_e={args.k_e:g}, k_r1={args.k_r1:g}, k_r2={args.k_r2:g}")
         files.append("force.png")
+    if args.export and res.n_steps:
+        from .io.mesh import export_result
+
+        files += [p.name for p in export_result(args.out, exp.network, res, args.export)]
     print(res.report())
     print(f"  wall time {wall:.3f} s; wrote {', '.join(str(args.out / f) for f in files)}")
     if not res.complete:

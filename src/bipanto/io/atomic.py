@@ -59,3 +59,24 @@ def write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` to ``path`` atomically (UTF-8)."""
     with atomic_open(path, "w") as fh:
         fh.write(text)
+
+
+def make_readable(path: str | os.PathLike) -> None:
+    """Give a file the permissions of a plain ``open()`` (``0o666`` less the umask).
+
+    Temporary files from :func:`atomic_path` are created ``0o600``; exports
+    meant for other programs and users call this before the rename.
+    """
+    os.chmod(path, 0o666 & ~_umask())
+
+
+def _umask() -> int:
+    """The process umask, read without changing it where the OS allows."""
+    with contextlib.suppress(OSError, ValueError):
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    mask = os.umask(0o022)  # fallback: briefly set, then restore
+    os.umask(mask)
+    return mask
