@@ -1,0 +1,346 @@
+"""Where do simulation and recording disagree? Tests on a force residual series.
+
+The residual ``e = F_measured − F_simulated`` at the recorded displacements
+is white noise of standard deviation ``σ`` if the model is right. A missing
+piece of physics leaves a *systematic* residual: long runs of one sign, lag-1
+correlation, block means beyond ``σ/√w`` — usually from some displacement on.
+
+* :func:`noise_sigma` — ``σ`` from the recording itself (robust scale of the
+  second differences of a dense force record, which removes the curve's slope);
+* :func:`runs_test` (Wald–Wolfowitz), :func:`lag1_test`, :func:`block_chi2`;
+* :func:`onset` — where the residual departs beyond ``k σ`` for good, refined
+  by a least-squares change point (step or ramp);
+* :func:`scan` (all tests, whole range and windows), :func:`locate` (the
+  significant ones, Bonferroni-corrected, plus the onset);
+* :func:`position_residuals` — node-wise mismatch of positions (DIC), by
+  specimen row and column.
+
+Every finding is a :class:`Mismatch` record.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from ..lattice.network import SpringNetwork
+
+MAD_TO_SD = 1.482602218505602  # 1 / Φ⁻¹(3/4)
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """One located disagreement (or test result) between model and recording.
+
+    Attributes
+    ----------
+    experiment : str
+    from_mm, to_mm : float
+        Displacement range the finding refers to, mm.
+    signal : str
+        What was found, in words.
+    statistic : float
+        The test statistic (see ``signal``).
+    p_value : float
+        Probability of a statistic at least as extreme under white noise.
+    """
+
+    experiment: str
+    from_mm: float
+    to_mm: float
+    signal: str
+    statistic: float
+    p_value: float
+
+
+def _series(displacement: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    u = np.asarray(displacement, dtype=float).ravel()
+    e = np.asarray(residual, dtype=float).ravel()
+    if u.shape != e.shape:
+        raise ValueError(f"displacement {u.shape} and residual {e.shape} differ in length")
+    ok = np.isfinite(u) & np.isfinite(e)
+    if ok.sum() < 3:
+        raise ValueError("need at least 3 finite residuals")
+    order = np.argsort(u[ok], kind="stable")
+    return u[ok][order], e[ok][order]
+
+
+def noise_sigma(force: np.ndarray, method: str = "diff2", robust: bool = True) -> float:
+    """Noise standard deviation of a dense force record, N.
+
+    Parameters
+    ----------
+    force
+        Recorded force samples in recording order ``(n,)``, N.
+    method
+        ``"diff"``: ``σ = sd(Δf)/√2``; ``"diff2"``: ``σ = sd(Δ²f)/√6``
+        (insensitive to a linear trend over three samples).
+    robust
+        Use ``1.4826 · MAD`` instead of the standard deviation.
+    """
+    f = np.asarray(force, dtype=float).ravel()
+    f = f[np.isfinite(f)]
+    order, scale = {"diff": (1, np.sqrt(2.0)), "diff2": (2, np.sqrt(6.0))}[method]
+    d = np.diff(f, n=order)
+    if d.size < 2:
+        raise ValueError("noise_sigma needs a record of at least 4 samples")
+    s = MAD_TO_SD * np.median(np.abs(d - np.median(d))) if robust else np.std(d, ddof=1)
+    return float(s / scale)
+
+
+def runs_test(residual: np.ndarray) -> tuple[float, float]:
+    """Wald–Wolfowitz runs test of the residual signs.
+
+    Returns ``(z, p)``: ``z`` of the number of runs (negative = too few
+    runs, i.e. long stretches of one sign) and the one-sided ``p = Φ(z)``.
+    """
+    s = np.sign(np.asarray(residual, dtype=float))
+    s = s[s != 0]
+    n1, n2 = int((s > 0).sum()), int((s < 0).sum())
+    n = n1 + n2
+    if n < 2:
+        return 0.0, 1.0
+    if n1 == 0 or n2 == 0:  # one run: probability 2 · 2⁻ⁿ under H0
+        return -np.inf, min(1.0, 2.0 * 0.5**n)
+    runs = 1 + int(np.count_nonzero(s[1:] != s[:-1]))
+    mu = 2.0 * n1 * n2 / n + 1.0
+    var = 2.0 * n1 * n2 * (2.0 * n1 * n2 - n) / (n * n * (n - 1.0))
+    z = (runs - mu) / np.sqrt(var) if var > 0 else 0.0
+    return float(z), float(stats.norm.cdf(z))
+
+
+def lag1_test(residual: np.ndarray) -> tuple[float, float]:
+    """Lag-1 autocorrelation ``r1`` and the one-sided p-value of ``r1 > 0``.
+
+    Under white noise ``r1 ≈ N(-1/n, 1/n)``.
+    """
+    e = np.asarray(residual, dtype=float)
+    n = e.size
+    c = e - e.mean()
+    den = float(c @ c)
+    if den == 0.0 or n < 3:
+        return 0.0, 1.0
+    r1 = float(c[:-1] @ c[1:]) / den
+    return r1, float(stats.norm.sf((r1 + 1.0 / n) * np.sqrt(n)))
+
+
+def block_chi2(residual: np.ndarray, sigma: float, n_blocks: int = 20) -> tuple[float, int, float]:
+    """Chi-square of block means against the noise level.
+
+    The series is cut into ``min(n_blocks, n)`` consecutive blocks; with block
+    means ``m_b`` of ``w_b`` samples, ``χ² = Σ w_b m_b² / σ²`` is χ² with one
+    degree of freedom per block under white noise (independent blocks).
+
+    Returns ``(chi2, dof, p)``.
+    """
+    if not (np.isfinite(sigma) and sigma > 0):
+        raise ValueError(f"sigma must be a positive noise level (N), got {sigma!r}")
+    e = np.asarray(residual, dtype=float)
+    blocks = np.array_split(e, min(int(n_blocks), e.size))
+    chi2 = float(sum(b.size * b.mean() ** 2 for b in blocks) / sigma**2)
+    return chi2, len(blocks), float(stats.chi2.sf(chi2, len(blocks)))
+
+
+def _changepoint(u: np.ndarray, e: np.ndarray, last: int) -> tuple[int, str, float]:
+    """Best step or ramp change point at index ``≤ last``: ``(index, kind, SSE)``.
+
+    Step: ``e ≈ μ 1[i ≥ c]``; ramp: ``e ≈ a (u − u_c)₊``; both by reverse
+    cumulative sums in O(n).
+    """
+    def tail(v: np.ndarray) -> np.ndarray:
+        return np.cumsum(v[::-1])[::-1][: last + 1]
+
+    n = e.size
+    idx = np.arange(last + 1)
+    ee = float(e @ e)
+    se, su, suu, seu = tail(e), tail(u), tail(u * u), tail(e * u)
+    sse_step = ee - se**2 / (n - idx)
+    uc = u[idx]
+    hh = suu - 2.0 * uc * su + (n - idx) * uc * uc
+    eh = seu - uc * se
+    good = hh > 1e-12 * max(1.0, float(hh.max(initial=0.0)))
+    sse_ramp = np.where(good, ee - eh**2 / np.where(good, hh, 1.0), np.inf)
+    i_s, i_r = int(np.argmin(sse_step)), int(np.argmin(sse_ramp))
+    if sse_ramp[i_r] < sse_step[i_s]:
+        return i_r, "ramp", float(sse_ramp[i_r])
+    return i_s, "step", float(sse_step[i_s])
+
+
+def onset(
+    displacement: np.ndarray, residual: np.ndarray, sigma: float, k: float = 3.0,
+    block: int | None = None, min_blocks: int = 2,
+) -> tuple[float, str, float] | None:
+    """Displacement from which the residual departs beyond ``k σ`` for good.
+
+    Block means of ``block`` samples (default ``max(1, n // 25)``) are compared
+    with ``k σ/√block``; the departure is the first block from which every
+    later block exceeds (at least ``min_blocks`` of them). The onset is then
+    refined by the least-squares change point (step or ramp) before it.
+
+    Returns
+    -------
+    (u_onset mm, kind "step"/"ramp", Δχ² of the change-point model) or None
+    """
+    u, e = _series(displacement, residual)
+    n = e.size
+    w = max(1, n // 25) if block is None else int(block)
+    nb = n // w
+    if nb < min_blocks:
+        return None
+    m = e[: nb * w].reshape(nb, w).mean(axis=1)
+    out = np.abs(m) > k * sigma / np.sqrt(w)
+    if not out[-min_blocks:].all():
+        return None
+    inside = np.flatnonzero(~out)
+    first = 0 if inside.size == 0 else int(inside[-1]) + 1
+    last = min(n - 1, (first + 1) * w - 1)
+    c, kind, sse = _changepoint(u, e, last)
+    return float(u[c]), kind, float(((e @ e) - sse) / sigma**2)
+
+
+def scan(
+    experiment: str, displacement: np.ndarray, residual: np.ndarray, sigma: float,
+    n_windows: int = 4, n_blocks: int = 20,
+) -> list[Mismatch]:
+    """All tests on the whole series and block chi-square on ``n_windows`` windows."""
+    u, e = _series(displacement, residual)
+    lo, hi = float(u[0]), float(u[-1])
+    z, p = runs_test(e)
+    r1, p1 = lag1_test(e)
+    chi, dof, pc = block_chi2(e, sigma, n_blocks)
+    out = [
+        Mismatch(experiment, lo, hi, "runs test: too few sign runs (z)", z, p),
+        Mismatch(experiment, lo, hi, "lag-1 autocorrelation of the residual (r1)", r1, p1),
+        Mismatch(experiment, lo, hi, f"block-mean chi-square vs sigma ({dof} dof)", chi, pc),
+    ]
+    for part_u, part_e in zip(np.array_split(u, n_windows), np.array_split(e, n_windows)):
+        if part_e.size < 2:
+            continue
+        chi, dof, pc = block_chi2(part_e, sigma, max(1, n_blocks // n_windows))
+        mean = float(part_e.mean())
+        out.append(Mismatch(experiment, float(part_u[0]), float(part_u[-1]),
+                            f"window chi-square ({dof} dof), mean residual {mean:+.3g} N",
+                            chi, pc))
+    return out
+
+
+def locate(
+    experiment: str, displacement: np.ndarray, residual: np.ndarray, sigma: float,
+    alpha: float = 0.01, n_windows: int = 4, n_blocks: int = 20, k: float = 3.0,
+) -> list[Mismatch]:
+    """Significant mismatches (Bonferroni over the :func:`scan` tests) and their onset.
+
+    Returns an empty list when the residual is consistent with noise ``sigma``
+    (family-wise false-alarm rate ≤ ``alpha``).
+    """
+    tests = scan(experiment, displacement, residual, sigma, n_windows, n_blocks)
+    level = alpha / len(tests)
+    found = [t for t in tests if t.p_value < level]
+    if found:
+        on = onset(displacement, residual, sigma, k)
+        if on is not None:
+            u0, kind, dchi = on
+            u, _ = _series(displacement, residual)
+            found.append(Mismatch(experiment, u0, float(u[-1]),
+                                  f"onset: residual leaves ±{k:g}σ for good ({kind} change "
+                                  f"point, Δχ²)", dchi, float(stats.chi2.sf(dchi, 2))))
+    return sorted(found, key=lambda m: (m.from_mm, m.p_value))
+
+
+@dataclass(frozen=True)
+class PositionMismatch:
+    """Node-wise position residuals and where in the specimen they concentrate.
+
+    Attributes
+    ----------
+    node_error : (n_nodes,) mm
+        RMS over states of ``|x_measured − x_simulated|`` (NaN where never measured).
+    row_error : (N,) mm, col_error : (M,) mm
+        RMS of ``node_error`` over the nodes of each cell row / column.
+    worst_rows, worst_cols, worst_nodes : int arrays
+        Indices by decreasing error.
+    record : Mismatch
+        The finding as a record (p-value of ``χ² = Σ|Δx|²/σ²`` if ``sigma`` given).
+    """
+
+    node_error: np.ndarray
+    row_error: np.ndarray
+    col_error: np.ndarray
+    worst_rows: np.ndarray
+    worst_cols: np.ndarray
+    worst_nodes: np.ndarray
+    record: Mismatch
+
+
+def cell_index(network: SpringNetwork) -> tuple[np.ndarray, np.ndarray]:
+    """Cell row and column ``(n_nodes,)`` of every node from its reference position."""
+    if network.vertex_ids is None:
+        raise ValueError("cell_index needs a network with a vertex map")
+    n1, m1 = network.vertex_ids.shape
+    V = network.X[network.vertex_ids.ravel()]
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    size = (hi - lo) / np.array([m1 - 1, n1 - 1])
+    rel = (network.X - lo) / size
+    col = np.clip(np.floor(rel[:, 0] + 1e-9), 0, m1 - 2).astype(np.int64)
+    row = np.clip(np.floor(rel[:, 1] + 1e-9), 0, n1 - 2).astype(np.int64)
+    return row, col
+
+
+def position_residuals(
+    network: SpringNetwork, measured: np.ndarray, simulated: np.ndarray,
+    displacement: np.ndarray | None = None, experiment: str = "", sigma: float | None = None,
+    top: int = 3,
+) -> PositionMismatch:
+    """Where in the specimen measured and simulated node positions disagree.
+
+    Parameters
+    ----------
+    network
+        The specimen (with a vertex map, for rows and columns).
+    measured, simulated
+        Positions ``(n_states, n_nodes, 2)`` or ``(n_nodes, 2)``, mm; NaN in
+        ``measured`` marks nodes not measured (e.g. lost by DIC).
+    displacement
+        Machine displacement of each state ``(n_states,)``, mm (for the record).
+    sigma
+        Measurement noise of a position component, mm (for the p-value).
+    top
+        How many worst rows / columns / nodes to name.
+    """
+    xm = np.asarray(measured, dtype=float)
+    xs = np.asarray(simulated, dtype=float)
+    xm, xs = (xm[None] if xm.ndim == 2 else xm), (xs[None] if xs.ndim == 2 else xs)
+    n = network.n_nodes
+    if xm.shape[0] != xs.shape[0] or xm.shape[1] < n or xs.shape[1] < n:
+        raise ValueError(f"positions must be (n_states, {n}, 2); got {xm.shape} and {xs.shape}")
+    d = xm[:, :n] - xs[:, :n]
+    sq = np.einsum("snc,snc->sn", d, d)
+    valid = np.isfinite(sq)
+    cnt = valid.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        node = np.sqrt(np.where(valid, sq, 0.0).sum(axis=0) / cnt)
+    row, col = cell_index(network)
+    nr, nc = int(row.max()) + 1, int(col.max()) + 1
+
+    def group(idx: np.ndarray, k: int) -> np.ndarray:
+        ok = np.isfinite(node)
+        s = np.bincount(idx[ok], weights=node[ok] ** 2, minlength=k)
+        c = np.bincount(idx[ok], minlength=k)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.sqrt(s / c)
+
+    rows, cols = group(row, nr), group(col, nc)
+    rank = lambda v: np.argsort(np.where(np.isfinite(v), -v, np.inf), kind="stable")[:top]  # noqa: E731
+    wr, wc, wn = rank(rows), rank(cols), rank(node)
+    stat, p = float("nan"), float("nan")
+    if sigma is not None and valid.any():
+        stat = float(sq[valid].sum() / sigma**2)
+        p = float(stats.chi2.sf(stat, 2 * int(valid.sum())))
+    u = np.asarray(displacement, dtype=float) if displacement is not None else np.array([np.nan])
+    signal = (f"positions: largest RMS error {np.nanmax(node):.3g} mm at node {wn[0]}; "
+              f"rows {wr.tolist()} ({', '.join(f'{v:.3g}' for v in rows[wr])} mm), "
+              f"cols {wc.tolist()} ({', '.join(f'{v:.3g}' for v in cols[wc])} mm)")
+    rec = Mismatch(experiment, float(np.nanmin(u)), float(np.nanmax(u)), signal, stat, p)
+    return PositionMismatch(node, rows, cols, wr, wc, wn, rec)
