@@ -43,15 +43,14 @@ def pantographic(rows: int, cols: int, spacing: float = 1.0) -> SpringNetwork:
         np.stack([ids[:, :-2].ravel(), ids[:, 1:-1].ravel(), ids[:, 2:].ravel()], 1),
         np.stack([ids[:-2, :].ravel(), ids[1:-1, :].ravel(), ids[2:, :].ravel()], 1),
     ])
-    pins = np.stack([ids[1:, 1:-1].ravel(), ids[1:, 1:].ravel() * 0 + ids[1:, 1:-1].ravel(),
-                     ids[1:, 1:-1].ravel()], 1)[:0]
-    # pivot spring at each node with a neighbour along both fibres: (a-1 node, node, b+1 node)
+    # pivot spring at every node with a neighbour along both fibres:
+    # (previous node along fibre 2, node, next node along fibre 1), a right-angle turn
     ii, jj = np.meshgrid(np.arange(1, rows + 1), np.arange(0, cols), indexing="ij")
     pins = np.stack([ids[ii - 1, jj].ravel(), ids[ii, jj].ravel(), ids[ii, jj + 1].ravel()], 1)
     hinges = np.concatenate([bends, pins])
     fam = np.array(["bend"] * len(bends) + ["pin"] * len(pins))
-    layer = np.r_[np.zeros(rows * (cols + 1) * 0 + (rows + 1) * cols, int),
-                  np.ones(rows * (cols + 1), int)]
+    # fibre family per bar: 0 along (1, 1) (first block of bars), 1 along (1, -1)
+    layer = np.r_[np.zeros((rows + 1) * cols, int), np.ones(rows * (cols + 1), int)]
     return SpringNetwork(
         X=X, bars=bars, hinges=hinges, bar_family=np.full(len(bars), "bar"),
         hinge_family=fam, vertex_ids=ids, bar_layer=layer,
