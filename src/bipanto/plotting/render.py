@@ -253,7 +253,7 @@ def _draw_panel(pv, plotter, panel: Panel, clim, cmap, label, line_width, point_
                          scalar_bar_args={"title": label or "field", "vertical": True,
                                           "position_x": 1.0 - 0.8 * BAR_STRIP,
                                           "position_y": 0.12, "width": 0.35 * BAR_STRIP,
-                                          "height": 0.76, "color": "black", "fmt": "%.3g",
+                                          "height": 0.76, "color": "black", "fmt": "%.4g",
                                           "title_font_size": 14, "label_font_size": 12},
                          lighting=False)
     else:
