@@ -13,6 +13,7 @@ halving on failure followed by re-growth.
 from __future__ import annotations
 
 import logging
+import time
 import warnings
 from dataclasses import dataclass
 from typing import Callable, Sequence
@@ -74,12 +75,16 @@ class PathSolver:
         self.n_factorizations = 0
         self._rpattern: ReducedPattern | None = None
         self.factorizer = Factorizer(self.opt.linear_solver)
+        #: wall time (s) spent per phase, accumulated over all solves
+        self.timings = {"elements": 0.0, "assembly": 0.0, "factorization": 0.0, "solve": 0.0}
 
     # -- one state ----------------------------------------------------------
     def _state(self, z: np.ndarray, lam: np.ndarray, u: float, order: int = 2) -> _State:
         red = self.red
+        t0 = time.perf_counter()
         q = red.q(z, u)
         vals, extra = self.model.element_values(q, order)
+        self.timings["elements"] += time.perf_counter() - t0
         allv = vals + extra
         E = float(sum(v.energy.sum() for v in allv))
         f = assemble_vector([v.dofs for v in allv], [v.force for v in allv], red.n_dof)
@@ -155,9 +160,15 @@ class PathSolver:
         return sp.bmat([[Kr, s.G.T], [s.G, sp.csr_matrix((k, k))]], format="csc")
 
     def _factor(self, s: _State):
+        t0 = time.perf_counter()
         A = self.reduced_tangent(s)
+        t1 = time.perf_counter()
         self.n_factorizations += 1
-        return self.factorizer(A, symmetric=s.G is None), A
+        solve = self.factorizer(A, symmetric=s.G is None)
+        t2 = time.perf_counter()
+        self.timings["assembly"] += t1 - t0
+        self.timings["factorization"] += t2 - t1
+        return solve, A
 
     # -- Newton -------------------------------------------------------------
     def newton(self, z: np.ndarray, lam: np.ndarray, u: float):
@@ -183,7 +194,9 @@ class PathSolver:
             except SingularTangentError:
                 return False, s, it, hist, solve
             rhs = np.concatenate([s.r, s.c]) if s.c.size else s.r
+            t0 = time.perf_counter()
             d = -solve(rhs)
+            self.timings["solve"] += time.perf_counter() - t0
             self.n_solves += 1
             if not np.all(np.isfinite(d)):
                 return False, s, it, hist, solve

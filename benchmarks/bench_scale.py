@@ -1,0 +1,86 @@
+"""Scaling benchmark: bias extension of n×n-cell sheets, 10 steps.
+
+Prints a table — cells, DOF, steps, wall time, Newton iterations, peak memory,
+time per DOF and the split into element kernels / assembly / factorisation /
+solves — and fits the exponent p of ``time ∝ DOF^p``. Each size runs in a
+fresh subprocess so peak RSS is its own. The sheet is stretched to 10 %
+nominal strain (u = 1.7 n mm for 17 mm cells) in 10 equal steps.
+
+Usage::
+
+    python benchmarks/bench_scale.py [--sizes 10,20,30,50,100] [--huge] [--json out.json]
+
+``--huge`` adds the 300×300-cell sheet (≈1.8M DOF; minutes, several GB).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+
+CHILD = textwrap.dedent(
+    """
+    import json, resource, sys, time
+    import numpy as np
+    import bipanto
+    from bipanto.experiments import build
+    from bipanto.solver import NewtonOptions, PathSolver
+
+    n, solver = int(sys.argv[1]), sys.argv[2]
+    t0 = time.perf_counter()
+    exp = build("sheet", "extension", n, n)
+    model = bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS)
+    S = PathSolver(model, exp.reduction(), NewtonOptions(linear_solver=solver))
+    t1 = time.perf_counter()
+    r = S.solve_path(np.linspace(0.1, 1.0, 10) * 1.7 * n)
+    t2 = time.perf_counter()
+    print(json.dumps({
+        "cells": n, "n_dof": exp.network.n_dof, "steps": 10, "setup_s": t1 - t0,
+        "solve_s": t2 - t1, "wall_s": t2 - t0, "newton_iterations": int(r.iterations.sum()),
+        "factorizations": S.n_factorizations, "phases_s": S.timings,
+        "linear_solver": S.factorizer.method, "force_N": float(r.force[-1]),
+        "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }))
+    """
+)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="10,20,30,50,100")
+    ap.add_argument("--huge", action="store_true", help="add 300x300 cells")
+    ap.add_argument("--solver", default="auto", choices=["auto", "splu", "cholmod"])
+    ap.add_argument("--json", help="write the rows to this file")
+    args = ap.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")] + ([300] if args.huge else [])
+    rows = []
+    head = (f"{'cells':>7s} {'DOF':>9s} {'steps':>5s} {'wall s':>8s} {'iters':>5s} "
+            f"{'peak MB':>8s} {'µs/DOF':>7s}  elements/assembly/factor/solve s")
+    print(head)
+    for n in sizes:
+        out = subprocess.run([sys.executable, "-c", CHILD, str(n), args.solver],
+                             check=True, capture_output=True, text=True)
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        rows.append(r)
+        ph = r["phases_s"]
+        print(f"{n:>3d}x{n:<3d} {r['n_dof']:>9d} {r['steps']:>5d} {r['wall_s']:>8.2f} "
+              f"{r['newton_iterations']:>5d} {r['peak_rss_MB']:>8.0f} "
+              f"{1e6 * r['wall_s'] / r['n_dof']:>7.1f}  {ph['elements']:.2f}/"
+              f"{ph['assembly']:.2f}/{ph['factorization']:.2f}/{ph['solve']:.2f}"
+              f"  [{r['linear_solver']}]", flush=True)
+    if len(rows) >= 3:
+        big = [r for r in rows if r["n_dof"] > 5000] or rows
+        p = np.polyfit(np.log([r["n_dof"] for r in big]), np.log([r["wall_s"] for r in big]), 1)
+        print(f"fitted exponent: wall time ∝ DOF^{p[0]:.2f} (sizes with > 5000 DOF)")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
