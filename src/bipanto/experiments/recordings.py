@@ -1,0 +1,480 @@
+"""Force–displacement recordings: read, validate and write the data-set format.
+
+A data set is a directory of experiment directories, each holding
+``experiment.toml``, ``force.csv`` and optionally ``shapes.csv`` and
+``image_<u>.png`` (format: ``../shared/spec/recordings.md``). Everything is
+validated when the set is loaded, before any fitting: :func:`load_dataset`
+collects every problem of every recording and raises one
+:class:`RecordingError` naming each file with its line or key.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+import tomllib
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..io.atomic import write_text
+from .experiment import KINDS, PAPER_PIVOT, Experiment, build
+
+FORCE_COLUMNS = ("displacement_mm", "force_N")
+SHAPE_COLUMNS = ("displacement_mm", "row", "col", "x_mm", "y_mm")
+_IMAGE = re.compile(r"^image_(.+)\.png$")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One validation problem: ``file``, then ``line`` (1-based) or ``key``."""
+
+    file: str
+    message: str
+    line: int | None = None
+    key: str | None = None
+
+    def __str__(self) -> str:
+        where = f", line {self.line}" if self.line is not None else ""
+        where += f", key {self.key!r}" if self.key is not None else ""
+        return f"{self.file}{where}: {self.message}"
+
+
+class RecordingError(ValueError):
+    """Invalid recording(s). ``problems`` lists every problem found (≥ 1)."""
+
+    def __init__(self, problems: list[Problem]) -> None:
+        self.problems = list(problems)
+        head = str(self.problems[0])
+        more = len(self.problems) - 1
+        text = head if not more else head + f" (and {more} more problem(s))\n" + "\n".join(
+            str(p) for p in self.problems[1:])
+        super().__init__(text)
+
+    def one_line(self) -> str:
+        """All problems joined on one line (for command-line messages)."""
+        return "; ".join(str(p) for p in self.problems)
+
+
+@dataclass(frozen=True, eq=False)
+class Shapes:
+    """Tracked vertex positions (DIC). Arrays of one length ``m``.
+
+    Attributes
+    ----------
+    displacement : (m,) mm
+    row, col : (m,) int
+        Cell vertex ``(row, col)``.
+    xy : (m, 2) mm
+        Measured position in the specimen's reference frame.
+    """
+
+    displacement: np.ndarray
+    row: np.ndarray
+    col: np.ndarray
+    xy: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Recording:
+    """One experiment's recording (``experiment.toml`` + ``force.csv`` ...).
+
+    Attributes
+    ----------
+    name, kind
+        Experiment name and test kind (``"extension"``, ``"shear"``, ``"point"``).
+    rows, columns
+        Cells N (vertical) and M (horizontal).
+    eps_mm, beta_deg
+        Half cell diagonal ε (mm) and rhombus bar angle (degrees).
+    reinforced
+        Boundary cells' centre nodes held by the clamps.
+    pivot_mm, load_vertex
+        Point test only: pivot relative to vertex (0, 0) (mm) and the driven
+        vertex ``(i, j)`` (``None``: top-right).
+    displacement, force : (n,)
+        The machine record, mm and N; displacement strictly increasing from ≥ 0.
+    shapes
+        Optional tracked vertex positions.
+    images
+        Displacement (mm) -> photograph path.
+    provenance
+        The ``[provenance]`` table (``source``, ``synthetic``, ...).
+    extra
+        Unknown top-level keys and tables, kept and ignored.
+    path
+        The recording directory (``None`` if built in memory).
+    """
+
+    name: str
+    kind: str
+    rows: int
+    columns: int
+    eps_mm: float
+    displacement: np.ndarray
+    force: np.ndarray
+    beta_deg: float = 30.0
+    reinforced: bool = False
+    pivot_mm: tuple[float, float] = PAPER_PIVOT
+    load_vertex: tuple[int, int] | None = None
+    shapes: Shapes | None = None
+    images: dict[float, Path] = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
+    path: Path | None = None
+
+    @property
+    def build_args(self) -> tuple:
+        """Hashable arguments of :func:`~bipanto.experiments.build` for this specimen."""
+        return (self.name, self.kind, int(self.rows), int(self.columns), float(self.eps_mm),
+                math.radians(self.beta_deg), bool(self.reinforced),
+                tuple(map(float, self.pivot_mm)), self.load_vertex)
+
+    def experiment(self) -> Experiment:
+        """The :class:`~bipanto.experiments.Experiment` this recording describes."""
+        n, k, r, c, e, b, reinf, piv, lv = self.build_args
+        return build(n, k, r, c, e, b, reinf, piv, lv)
+
+    @property
+    def u_max(self) -> float:
+        """Largest recorded displacement, mm."""
+        return float(self.displacement[-1])
+
+    @property
+    def f_max(self) -> float:
+        """Largest measured force magnitude, N."""
+        return float(np.abs(self.force).max())
+
+    def save(self, directory: str | Path) -> Path:
+        """Write this recording into ``directory`` (created), files written atomically."""
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        write_text(d / "experiment.toml", _toml_text(self))
+        rows = "".join(f"{u:.10g},{f:.10g}\n" for u, f in zip(self.displacement, self.force))
+        write_text(d / "force.csv", ",".join(FORCE_COLUMNS) + "\n" + rows)
+        if self.shapes is not None:
+            s = self.shapes
+            body = "".join(f"{u:.10g},{i},{j},{x:.10g},{y:.10g}\n" for u, i, j, (x, y)
+                           in zip(s.displacement, s.row, s.col, s.xy))
+            write_text(d / "shapes.csv", ",".join(SHAPE_COLUMNS) + "\n" + body)
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class DataSet:
+    """A validated set of recordings with unique names (in directory order)."""
+
+    recordings: tuple[Recording, ...]
+    path: Path | None = None
+
+    @property
+    def names(self) -> list[str]:
+        """Experiment names."""
+        return [r.name for r in self.recordings]
+
+    def __len__(self) -> int:
+        return len(self.recordings)
+
+    def __iter__(self) -> Iterator[Recording]:
+        return iter(self.recordings)
+
+    def __getitem__(self, name: str) -> Recording:
+        for r in self.recordings:
+            if r.name == name:
+                return r
+        raise KeyError(f"no experiment {name!r} in the data set (has {', '.join(self.names)})")
+
+    def subset(self, names: list[str] | tuple[str, ...]) -> DataSet:
+        """The recordings named, in the given order (unknown names: ``KeyError``)."""
+        return DataSet(tuple(self[n] for n in names), self.path)
+
+    def save(self, directory: str | Path) -> Path:
+        """Write every recording into ``directory/<name>/``."""
+        d = Path(directory)
+        for r in self.recordings:
+            r.save(d / r.name)
+        return d
+
+
+# -- reading -------------------------------------------------------------------
+def load_dataset(path: str | Path) -> DataSet:
+    """Read and validate every recording of a data set directory.
+
+    A subdirectory is a recording when it holds ``experiment.toml`` or
+    ``force.csv``; other entries (README, hidden directories) are ignored.
+
+    Raises
+    ------
+    RecordingError
+        Listing every problem of every recording (files named with line/key).
+    """
+    root = Path(path)
+    if not root.is_dir():
+        raise RecordingError([Problem(str(root), "data set directory does not exist")])
+    dirs = sorted(d for d in root.iterdir() if d.is_dir() and not d.name.startswith((".", "_"))
+                  and ((d / "experiment.toml").exists() or (d / "force.csv").exists()))
+    if not dirs:
+        raise RecordingError([Problem(str(root), "no recordings (subdirectories with "
+                                                 "experiment.toml and force.csv)")])
+    problems: list[Problem] = []
+    recs: list[Recording] = []
+    for d in dirs:
+        try:
+            recs.append(load_recording(d))
+        except RecordingError as err:
+            problems.extend(err.problems)
+    seen: dict[str, Path] = {}
+    for r in recs:
+        if r.name in seen:
+            problems.append(Problem(str(r.path / "experiment.toml"),
+                                    f"name {r.name!r} is also used by {seen[r.name]}", key="name"))
+        seen.setdefault(r.name, r.path)
+    if problems:
+        raise RecordingError(problems)
+    return DataSet(tuple(recs), root)
+
+
+def load_recording(path: str | Path) -> Recording:
+    """Read and validate one recording directory (raises :class:`RecordingError`)."""
+    d = Path(path)
+    P: list[Problem] = []
+    meta = _read_toml(d / "experiment.toml", P)
+    u, f = _read_force(d / "force.csv", P)
+    shapes = None
+    if meta is not None and u is not None and (d / "shapes.csv").exists():
+        shapes = _read_shapes(d / "shapes.csv", meta, float(u[-1]), P)
+    images: dict[float, Path] = {}
+    for p in sorted(d.glob("image_*.png")):
+        try:
+            images[float(_IMAGE.match(p.name).group(1))] = p
+        except (AttributeError, ValueError):
+            P.append(Problem(str(p), "image name must be image_<displacement mm>.png"))
+    if P:
+        raise RecordingError(P)
+    rec = Recording(displacement=u, force=f, shapes=shapes, images=images, path=d, **meta)
+    try:
+        rec.experiment()
+    except ValueError as err:
+        key = "test.load_vertex" if "load vertex" in str(err) else "specimen"
+        raise RecordingError([Problem(str(d / "experiment.toml"),
+                                      f"the specimen cannot be built: {err}", key=key)]) from None
+    return rec
+
+
+def _get(tbl: dict, key: str, kinds: tuple, P: list, fname: str, required: bool,
+         default: Any = None) -> Any:
+    node: Any = tbl
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            if required:
+                P.append(Problem(fname, "required key is missing", key=key))
+            return default
+        node = node[part]
+    if not isinstance(node, kinds) or (isinstance(node, bool) and bool not in kinds):
+        names = " or ".join(k.__name__ for k in kinds)
+        P.append(Problem(fname, f"must be {names}, got {node!r}", key=key))
+        return default
+    return node
+
+
+def _read_toml(path: Path, P: list[Problem]) -> dict[str, Any] | None:
+    fn = str(path)
+    if not path.exists():
+        P.append(Problem(fn, "file is missing (every recording needs experiment.toml)"))
+        return None
+    try:
+        t = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        m = re.search(r"line (\d+)", str(err))
+        P.append(Problem(fn, f"not valid TOML: {err}", line=int(m.group(1)) if m else None))
+        return None
+    n0 = len(P)
+    num = (int, float)
+    out: dict[str, Any] = {
+        "name": _get(t, "name", (str,), P, fn, True),
+        "rows": _get(t, "specimen.rows", (int,), P, fn, True),
+        "columns": _get(t, "specimen.columns", (int,), P, fn, True),
+        "eps_mm": _get(t, "specimen.eps_mm", num, P, fn, True),
+        "beta_deg": float(_get(t, "specimen.beta_deg", num, P, fn, False, 30.0)),
+        "kind": _get(t, "test.kind", (str,), P, fn, True),
+        "reinforced": _get(t, "test.reinforced", (bool,), P, fn, False, False),
+        "provenance": _get(t, "provenance", (dict,), P, fn, False, {}),
+    }
+    checks = [("name", "must not be empty", out["name"] is not None and not out["name"].strip()),
+              ("specimen.rows", "must be >= 1", out["rows"] is not None and out["rows"] < 1),
+              ("specimen.columns", "must be >= 1",
+               out["columns"] is not None and out["columns"] < 1),
+              ("specimen.eps_mm", "must be a positive finite length (mm)",
+               out["eps_mm"] is not None and not (math.isfinite(out["eps_mm"])
+                                                  and out["eps_mm"] > 0)),
+              ("specimen.beta_deg", "must lie strictly between 0 and 90 degrees",
+               not 0.0 < out["beta_deg"] < 90.0)]
+    for key, msg, bad in checks:
+        if bad:
+            P.append(Problem(fn, msg, key=key))
+    if out["kind"] is not None and out["kind"] not in KINDS:
+        P.append(Problem(fn, f"unknown test kind {out['kind']!r}; expected one of "
+                             f"{', '.join(KINDS)}", key="test.kind"))
+    piv = _get(t, "test.pivot_mm", (list,), P, fn, False, list(PAPER_PIVOT))
+    if len(piv) != 2 or not all(isinstance(v, num) and not isinstance(v, bool)
+                                and math.isfinite(v) for v in piv):
+        P.append(Problem(fn, f"must be two finite numbers (mm), got {piv!r}", key="test.pivot_mm"))
+        piv = list(PAPER_PIVOT)
+    out["pivot_mm"] = (float(piv[0]), float(piv[1]))
+    lv = _get(t, "test.load_vertex", (list,), P, fn, False, None)
+    if lv is not None:
+        if len(lv) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in lv):
+            P.append(Problem(fn, f"must be two integers [row, col], got {lv!r}",
+                             key="test.load_vertex"))
+            lv = None
+        elif (out["rows"] is not None and out["columns"] is not None
+              and not (0 <= lv[0] <= out["rows"] and 0 <= lv[1] <= out["columns"])):
+            P.append(Problem(fn, f"vertex {lv} is outside the {out['rows']}x{out['columns']}-cell "
+                                 "specimen", key="test.load_vertex"))
+        lv = tuple(lv) if lv is not None else None
+    out["load_vertex"] = lv
+    known = {"name": None, "specimen": {"rows", "columns", "eps_mm", "beta_deg"},
+             "test": {"kind", "reinforced", "pivot_mm", "load_vertex"}, "provenance": None}
+    extra = {k: v for k, v in t.items() if k not in known}
+    for tbl in ("specimen", "test"):
+        if isinstance(t.get(tbl), dict):
+            rest = {k: v for k, v in t[tbl].items() if k not in known[tbl]}
+            if rest:
+                extra[tbl] = rest
+    out["extra"] = extra
+    if out["eps_mm"] is not None:
+        out["eps_mm"] = float(out["eps_mm"])
+    return out if len(P) == n0 else None
+
+
+def _read_table(path: Path, columns: tuple[str, ...], P: list[Problem]):
+    """Rows of a CSV with exactly ``columns`` (any order) as float arrays, or None."""
+    fn = str(path)
+    if not path.exists():
+        P.append(Problem(fn, "file is missing"))
+        return None
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as err:
+        P.append(Problem(fn, f"not UTF-8 text: {err}"))
+        return None
+    lines = [(k + 1, row) for k, row in enumerate(csv.reader(io.StringIO(text)))
+             if any(c.strip() for c in row)]
+    if not lines:
+        P.append(Problem(fn, f"empty file (expected header {','.join(columns)})", line=1))
+        return None
+    hline, header = lines[0]
+    header = [h.strip() for h in header]
+    missing = [c for c in columns if c not in header]
+    extra = [h for h in header if h not in columns]
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if missing or extra or dup:
+        msg = "; ".join(m for m in (
+            f"missing column(s) {', '.join(missing)}" if missing else "",
+            f"extra column(s) {', '.join(extra)}" if extra else "",
+            f"duplicate column(s) {', '.join(dup)}" if dup else "") if m)
+        P.append(Problem(fn, f"bad header ({msg}); expected {','.join(columns)}", line=hline))
+        return None
+    order = [header.index(c) for c in columns]
+    data, n0 = [], len(P)
+    for ln, row in lines[1:]:
+        if len(row) != len(columns):
+            P.append(Problem(fn, f"expected {len(columns)} cells, got {len(row)}", line=ln))
+            continue
+        vals = []
+        for c, k in zip(columns, order):
+            cell = row[k].strip()
+            try:
+                v = float(cell)
+            except ValueError:
+                P.append(Problem(fn, f"column {c}: {cell!r} is not a number", line=ln))
+                break
+            if not math.isfinite(v):
+                P.append(Problem(fn, f"column {c}: {cell!r} is not a finite number", line=ln))
+                break
+            vals.append(v)
+        else:
+            data.append((ln, vals))
+        if len(P) - n0 >= 20:
+            P.append(Problem(fn, "too many problems; stopped reading", line=ln))
+            return None
+    if len(P) > n0:
+        return None
+    if not data:
+        P.append(Problem(fn, "no data rows after the header", line=hline))
+        return None
+    return np.array([ln for ln, _ in data]), np.array([v for _, v in data], float)
+
+
+def _read_force(path: Path, P: list[Problem]):
+    got = _read_table(path, FORCE_COLUMNS, P)
+    if got is None:
+        return None, None
+    lines, a = got
+    fn, u = str(path), a[:, 0]
+    n0 = len(P)
+    if u[0] < 0:
+        P.append(Problem(fn, f"displacement {u[0]:g} mm is negative (records start at 0)",
+                         line=int(lines[0])))
+    for k in np.flatnonzero(np.diff(u) <= 0)[:10]:
+        what = "duplicate displacement" if u[k + 1] == u[k] else "decreasing displacement"
+        P.append(Problem(fn, f"{what} {u[k + 1]:g} mm after {u[k]:g} mm on line {lines[k]} "
+                             "(displacements must increase strictly)", line=int(lines[k + 1])))
+    if len(P) == n0 and (u.size < 2 or u[-1] <= 0):
+        P.append(Problem(fn, "need at least two samples reaching a displacement > 0"))
+    return (u, a[:, 1]) if len(P) == n0 else (None, None)
+
+
+def _read_shapes(path: Path, meta: dict, u_max: float, P: list[Problem]) -> Shapes | None:
+    got = _read_table(path, SHAPE_COLUMNS, P)
+    if got is None:
+        return None
+    lines, a = got
+    fn, n0 = str(path), len(P)
+    seen: dict[tuple, int] = {}
+    for ln, (u, i, j, _, _) in zip(lines, a):
+        if not (float(i).is_integer() and float(j).is_integer()):
+            P.append(Problem(fn, f"row/col must be integers, got {i:g}, {j:g}", line=int(ln)))
+        elif not (0 <= i <= meta["rows"] and 0 <= j <= meta["columns"]):
+            P.append(Problem(fn, f"vertex ({i:g}, {j:g}) is outside the {meta['rows']}x"
+                                 f"{meta['columns']}-cell specimen", line=int(ln)))
+        if not 0 <= u <= u_max * (1 + 1e-12):
+            P.append(Problem(fn, f"displacement {u:g} mm is outside the force record "
+                                 f"[0, {u_max:g}] mm", line=int(ln)))
+        if (u, i, j) in seen:
+            P.append(Problem(fn, f"vertex ({i:g}, {j:g}) at {u:g} mm repeats line "
+                                 f"{seen[(u, i, j)]}", line=int(ln)))
+        seen.setdefault((u, i, j), int(ln))
+    if len(P) > n0:
+        return None
+    return Shapes(a[:, 0].copy(), a[:, 1].astype(int), a[:, 2].astype(int), a[:, 3:5].copy())
+
+
+def _toml_text(r: Recording) -> str:
+    def val(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+    test = {"kind": r.kind, "reinforced": r.reinforced}
+    if r.kind == "point":
+        test["pivot_mm"] = list(r.pivot_mm)
+        if r.load_vertex is not None:
+            test["load_vertex"] = list(r.load_vertex)
+    tables = {"specimen": {"rows": r.rows, "columns": r.columns, "eps_mm": float(r.eps_mm),
+                           "beta_deg": float(r.beta_deg)}, "test": test,
+              "provenance": dict(r.provenance)}
+    out = [f"name = {val(r.name)}"]
+    for name, tbl in tables.items():
+        out.append(f"\n[{name}]")
+        out += [f"{k} = {val(v)}" for k, v in tbl.items() if not isinstance(v, dict)]
+    return "\n".join(out) + "\n"

@@ -1,0 +1,159 @@
+"""Checkpoint of a long fit: every finished evaluation, replayed on resume.
+
+The file (JSON lines) starts with a header holding a *fingerprint* of the
+problem (data, model, cost settings, method, start, ...), then one line per
+evaluation. It is rewritten atomically after each evaluation, so a killed run
+loses at most the evaluation in progress. Rerunning the same fit replays the
+cached evaluations bit for bit (keys are the exact parameter values), so the
+deterministic optimiser retraces its steps and continues where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from ..io.atomic import write_text
+from .evaluation import Evaluation
+
+FORMAT = "bipanto-checkpoint/1"
+
+
+class CheckpointMismatch(ValueError):
+    """An existing checkpoint belongs to another problem (message names the file)."""
+
+
+def params_key(params: Mapping[str, float], names: Sequence[str]) -> tuple[str, ...]:
+    """Exact cache key of a parameter set (hex floats, in ``names`` order)."""
+    return tuple(float(params[n]).hex() for n in names)
+
+
+def _clean(obj):
+    """JSON-ready copy: arrays to lists, non-finite floats to strings."""
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        return f if math.isfinite(f) else repr(f)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def _floats(v) -> np.ndarray:
+    return np.array([[float(x) for x in row] for row in v] if v and isinstance(v[0], list)
+                    else [float(x) for x in v], float)
+
+
+def evaluation_to_record(ev: Evaluation) -> dict:
+    """JSON-ready record of an evaluation."""
+    return _clean({
+        "params": {k: float(v) for k, v in ev.params.items()},
+        "residuals": ev.residuals,
+        "jacobian": ev.jacobian,
+        "jac_names": list(ev.jac_names),
+        "failed": ev.failed,
+        "solves": ev.solves,
+        "wall_s": ev.wall_s,
+    })
+
+
+def evaluation_from_record(rec: Mapping) -> Evaluation:
+    """Inverse of :func:`evaluation_to_record` (marked ``replayed``)."""
+    jac = rec.get("jacobian")
+    names = tuple(rec.get("jac_names", ()))
+    return Evaluation(
+        params={k: float(v) for k, v in rec["params"].items()},
+        residuals={k: _floats(v) for k, v in rec["residuals"].items()},
+        jacobian=None if jac is None else {
+            k: _floats(v).reshape(-1, len(names)) for k, v in jac.items()},
+        jac_names=names,
+        failed=dict(rec.get("failed", {})),
+        solves=int(rec.get("solves", 0)),
+        wall_s=float(rec.get("wall_s", 0.0)),
+        replayed=True,
+    )
+
+
+class Checkpoint:
+    """Cache of evaluations persisted to ``path``.
+
+    Parameters
+    ----------
+    path
+        The checkpoint file (JSON lines).
+    fingerprint
+        JSON-ready description of the problem; an existing file with another
+        fingerprint raises :class:`CheckpointMismatch` unless ``restart``.
+    names
+        Parameter names in key order.
+    restart
+        Ignore (and overwrite) an existing checkpoint.
+    """
+
+    def __init__(self, path: str | Path, fingerprint: Mapping, names: Sequence[str],
+                 restart: bool = False) -> None:
+        self.path = Path(path)
+        self.names = tuple(names)
+        self.fingerprint = json.loads(json.dumps(_clean(dict(fingerprint))))
+        self._lines = [json.dumps({"format": FORMAT, "fingerprint": self.fingerprint})]
+        self._cache: dict[tuple[str, ...], Evaluation] = {}
+        self.loaded = 0
+        if self.path.exists() and not restart:
+            self._load()
+
+    def _load(self) -> None:
+        text = self.path.read_text(encoding="utf-8").splitlines()
+        try:
+            head = json.loads(text[0]) if text else {}
+        except json.JSONDecodeError:
+            head = {}
+        if head.get("format") != FORMAT:
+            raise CheckpointMismatch(f"{self.path}, line 1: not a bipanto checkpoint "
+                                     "(delete it or restart the fit)")
+        if head.get("fingerprint") != self.fingerprint:
+            old, new = head.get("fingerprint", {}), self.fingerprint
+            diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+            raise CheckpointMismatch(
+                f"{self.path}: the checkpoint belongs to a different fit (differs in "
+                f"{', '.join(diff)}); rerun the original command, use another output "
+                "directory, or restart")
+        for line in text[1:]:
+            try:
+                ev = evaluation_from_record(json.loads(line))
+            except (json.JSONDecodeError, KeyError, ValueError, TypeError):
+                break  # a torn last line cannot happen with atomic writes; stop anyway
+            self._store(ev, line)
+        self.loaded = len(self._cache)
+
+    def _store(self, ev: Evaluation, line: str) -> None:
+        key = params_key(ev.params, self.names)
+        old = self._cache.get(key)
+        if old is None or len(ev.jac_names) >= len(old.jac_names):
+            self._cache[key] = ev
+        self._lines.append(line)
+
+    def __len__(self) -> int:
+        return len(self._cache)
+
+    def lookup(self, params: Mapping[str, float], jac_names: Sequence[str] = ()
+               ) -> Evaluation | None:
+        """The cached evaluation at exactly ``params`` with at least ``jac_names`` derivatives."""
+        ev = self._cache.get(params_key(params, self.names))
+        if ev is None or not set(jac_names) <= set(ev.jac_names):
+            return None
+        return replace(ev, replayed=True, solves=0, wall_s=0.0)
+
+    def add(self, ev: Evaluation) -> None:
+        """Append an evaluation and rewrite the file atomically."""
+        self._store(ev, json.dumps(evaluation_to_record(ev)))
+        write_text(self.path, "\n".join(self._lines) + "\n")

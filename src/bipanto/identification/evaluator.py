@@ -1,0 +1,181 @@
+"""Cost evaluations of a data set through a :class:`~bipanto.modelspec.ModelSpec`.
+
+The evaluator turns parameter sets into :class:`Evaluation` s: one solve task
+per (parameter set, experiment) mapped over an executor (serial, processes or
+Dask), analytic sensitivities where the spec provides them and finite
+differences for the other parameters, and a checkpoint cache in front.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..experiments.recordings import DataSet
+from ..modelspec import BaseSpec, ModelSpec
+from .checkpoint import Checkpoint
+from .cost import CostSettings, Target, experiment_jacobian, experiment_residuals, make_target
+from .evaluation import Evaluation
+from .executors import Executor, SerialExecutor
+from .tasks import Simulated, Task, run_task
+
+
+class Evaluator:
+    """Evaluates the cost of ``dataset`` for parameter sets.
+
+    Parameters
+    ----------
+    dataset
+        The recordings (all are used).
+    spec
+        Model specification (default :class:`~bipanto.modelspec.BaseSpec`).
+    settings
+        Cost settings (paper: 20 points, force only).
+    executor
+        Where solves run (default serial).
+    checkpoint
+        Evaluation cache replayed before solving and appended after.
+    on_evaluation
+        Called with every finished :class:`Evaluation` (progress bars).
+
+    Attributes
+    ----------
+    targets
+        One :class:`~bipanto.identification.cost.Target` per experiment.
+    evaluations, solves, replayed
+        Counters: evaluations returned, path solves run, evaluations replayed.
+    """
+
+    def __init__(
+        self, dataset: DataSet, spec: ModelSpec | None = None,
+        settings: CostSettings | None = None, executor: Executor | None = None,
+        checkpoint: Checkpoint | None = None,
+        on_evaluation: Callable[[Evaluation], None] | None = None,
+    ) -> None:
+        if len(dataset) == 0:
+            raise ValueError("the data set has no recordings")
+        self.dataset = dataset
+        self.spec = spec if spec is not None else BaseSpec()
+        if not isinstance(self.spec, ModelSpec):
+            raise TypeError(f"spec must implement bipanto.modelspec.ModelSpec, got {spec!r}")
+        self.settings = settings or CostSettings()
+        self.executor = executor or SerialExecutor()
+        self.checkpoint = checkpoint
+        self.on_evaluation = on_evaluation
+        self.targets: list[Target] = [make_target(r, self.settings) for r in dataset]
+        self.names = tuple(self.spec.parameters)
+        self.evaluations = self.solves = self.replayed = 0
+
+    @property
+    def experiments(self) -> list[str]:
+        """Experiment names."""
+        return [t.name for t in self.targets]
+
+    def _check(self, params: Mapping[str, float]) -> dict[str, float]:
+        missing = [n for n in self.names if n not in params]
+        if missing:
+            raise ValueError(f"parameters missing: {', '.join(missing)} (model "
+                             f"{self.spec.name!r} needs {', '.join(self.names)})")
+        return {n: float(params[n]) for n in self.names}
+
+    def _task(self, t: Target, params: dict[str, float], sens: bool) -> Task:
+        return Task(self.spec, t.build_args, params, t.path, sens, self.settings.options,
+                    t.shape_nodes, t.shape_index)
+
+    def evaluate(self, params: Mapping[str, float], jacobian: Sequence[str] = ()) -> Evaluation:
+        """One evaluation; ``jacobian`` names the parameters to differentiate by."""
+        return self.evaluate_many([params], jacobian)[0]
+
+    def evaluate_many(
+        self, params_list: Sequence[Mapping[str, float]], jacobian: Sequence[str] = ()
+    ) -> list[Evaluation]:
+        """Evaluations of several parameter sets; all their solves go to the executor at once."""
+        jac = tuple(jacobian)
+        unknown = [p for p in jac if p not in self.names]
+        if unknown:
+            raise ValueError(f"cannot differentiate by unknown parameter(s) {', '.join(unknown)}")
+        plist = [self._check(p) for p in params_list]
+        out: list[Evaluation | None] = [None] * len(plist)
+        todo = []
+        for k, p in enumerate(plist):
+            hit = self.checkpoint.lookup(p, jac) if self.checkpoint is not None else None
+            if hit is not None:
+                out[k] = hit
+            else:
+                todo.append(k)
+        t0 = time.perf_counter()
+        sims = self._run([(plist[k], t, bool(jac)) for k in todo for t in self.targets])
+        nt = len(self.targets)
+        base = {k: sims[i * nt:(i + 1) * nt] for i, k in enumerate(todo)}
+        fd = self._finite_differences({k: plist[k] for k in todo}, base, jac)
+        wall = (time.perf_counter() - t0) / max(len(todo), 1)
+        for k in todo:
+            out[k] = self._assemble(plist[k], base[k], fd.get(k, {}), jac, wall)
+        for ev in out:
+            self.evaluations += 1
+            if ev.replayed:
+                self.replayed += 1
+            elif self.checkpoint is not None:
+                self.checkpoint.add(ev)
+            if self.on_evaluation is not None:
+                self.on_evaluation(ev)
+        return out  # type: ignore[return-value]
+
+    def _run(self, jobs: list[tuple[dict[str, float], Target, bool]]) -> list[Simulated]:
+        self.solves += len(jobs)
+        return self.executor.map(run_task, [self._task(t, p, s) for p, t, s in jobs])
+
+    def _finite_differences(self, plist: dict[int, dict[str, float]],
+                            base: dict[int, list[Simulated]], jac: tuple[str, ...]):
+        """``{k: {(experiment, param): (dF (p,), dxy (s, 2))}}`` for derivatives not analytic."""
+        s = self.settings
+        jobs, keys = [], []
+        for k, p in plist.items():
+            for t, sim in zip(self.targets, base[k]):
+                need_shape = t.weight > 0 and t.shape_nodes.size > 0
+                for name in jac:
+                    if name in sim.dforce and (not need_shape or name in sim.dshape):
+                        continue
+                    h = s.fd_step * max(abs(p[name]), 1e-8)
+                    steps = (h, -h) if s.fd_scheme == "central" else (h,)
+                    for st in steps:
+                        jobs.append(({**p, name: p[name] + st}, t, False))
+                    keys.append((k, t.name, name, h, len(steps)))
+        sims = self._run(jobs) if jobs else []
+        out: dict[int, dict] = {}
+        i = 0
+        for k, exp, name, h, ns in keys:
+            sim0 = base[k][self.experiments.index(exp)]
+            if ns == 2:
+                a, b = sims[i], sims[i + 1]
+                d = ((a.force - b.force) / (2 * h), (a.shape_xy - b.shape_xy) / (2 * h))
+            else:
+                a = sims[i]
+                d = ((a.force - sim0.force) / h, (a.shape_xy - sim0.shape_xy) / h)
+            out.setdefault(k, {})[(exp, name)] = d
+            i += ns
+        return out
+
+    def _assemble(self, params: dict[str, float], sims: list[Simulated], fd: dict,
+                  jac: tuple[str, ...], wall: float) -> Evaluation:
+        residuals, jacobian, failed = {}, {}, {}
+        for t, sim in zip(self.targets, sims):
+            residuals[t.name] = experiment_residuals(t, sim.force, sim.shape_xy)
+            if not sim.complete:
+                failed[t.name] = sim.message
+            if jac:
+                dF = {n: fd[(t.name, n)][0] if (t.name, n) in fd else sim.dforce[n] for n in jac}
+                dX = {n: fd[(t.name, n)][1] if (t.name, n) in fd else sim.dshape.get(
+                    n, np.zeros((t.shape_nodes.size, 2))) for n in jac}
+                jacobian[t.name] = experiment_jacobian(t, dF, dX, jac)
+        nsolve = len(sims) + sum(1 for (e, _n) in fd) * (2 if self.settings.fd_scheme ==
+                                                         "central" else 1)
+        return Evaluation(params, residuals, jacobian if jac else None, jac, failed,
+                          nsolve, wall)
+
+    def subset(self, names: Sequence[str]) -> Evaluator:
+        """An evaluator on some experiments, sharing spec, settings and executor."""
+        return Evaluator(self.dataset.subset(list(names)), self.spec, self.settings,
+                         self.executor)

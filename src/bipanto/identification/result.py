@@ -1,0 +1,195 @@
+"""Results of a fit: :class:`FitResult` (JSON round trip, written atomically)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field, fields
+
+from ..io.atomic import write_text
+from .checkpoint import _clean
+from .cost import Target
+from .evaluation import Evaluation
+
+FORMAT = "bipanto-fit/1"
+
+
+@dataclass
+class ExperimentFit:
+    """One experiment at the fitted parameters.
+
+    Attributes
+    ----------
+    cost
+        ``K_i = ½‖δ_i‖`` (eq. 20 for this experiment alone).
+    u_mm, measured_N, simulated_N, residuals
+        Cost displacements, interpolated record, simulated force and ``δ_ij``
+        (20 values each for the paper's settings).
+    f_max_N
+        Largest measured |force|.
+    shape_rms_mm
+        RMS vertex position error of the full-field samples used (``None``: none).
+    failed
+        Solver message if the path did not converge.
+    """
+
+    cost: float
+    u_mm: list[float]
+    measured_N: list[float]
+    simulated_N: list[float]
+    residuals: list[float]
+    f_max_N: float
+    shape_rms_mm: float | None = None
+    failed: str = ""
+
+    @classmethod
+    def from_evaluation(cls, ev: Evaluation, t: Target) -> ExperimentFit:
+        d = ev.residuals[t.name]
+        n = t.u.size
+        sim = t.measured + d[:n] * t.f_max
+        rms = None
+        if d.size > n:
+            rms = float(math.sqrt(float((d[n:] ** 2).mean()) * 2) * t.length
+                        / math.sqrt(t.weight))
+        return cls(ev.costs[t.name], t.u.tolist(), t.measured.tolist(), sim.tolist(),
+                   d[:n].tolist(), t.f_max, rms, ev.failed.get(t.name, ""))
+
+
+@dataclass
+class FitResult:
+    """Outcome of :func:`~bipanto.identification.optimize.fit`.
+
+    Attributes
+    ----------
+    method
+        ``"nelder-mead"`` or ``"least-squares"``.
+    params
+        Fitted values of all parameters (k_e N/mm, k_r1/k_r2 N·mm/rad, extras).
+    start
+        Start values.
+    varied
+        Names of the varied parameters.
+    cost
+        ``K`` (eq. 20) over the fitted experiments.
+    per_experiment
+        Name -> :class:`ExperimentFit` of the fitted experiments.
+    evaluations
+        Cost evaluations requested by the optimiser (including replayed ones
+        and the final Jacobian evaluation).
+    solves
+        Path solves actually run (replayed evaluations cost none).
+    replayed
+        Evaluations taken from the checkpoint.
+    wall_s
+        Wall time, s.
+    success, message
+        Optimiser status and message.
+    history
+        One entry per evaluation: ``{"params", "cost", "replayed"}``.
+    stderr, stderr_residual, correlation, noise_N, residual_ratio
+        Uncertainty (see :class:`~bipanto.identification.stats.Uncertainty`);
+        ``correlation`` is ordered as ``varied``.
+    test
+        Train/test split: ``{"experiments", "cost", "per_experiment"}`` of the
+        experiments not fitted, predicted at ``params``; ``None`` without split.
+    dataset, spec, settings, workers
+        What was fitted, with which model and cost settings, where it ran.
+    """
+
+    method: str
+    params: dict[str, float]
+    start: dict[str, float]
+    varied: list[str]
+    cost: float
+    per_experiment: dict[str, ExperimentFit]
+    evaluations: int
+    solves: int
+    replayed: int
+    wall_s: float
+    success: bool
+    message: str
+    history: list[dict] = field(default_factory=list)
+    stderr: dict[str, float] = field(default_factory=dict)
+    stderr_residual: dict[str, float] = field(default_factory=dict)
+    correlation: list[list[float]] = field(default_factory=list)
+    noise_N: dict[str, float] = field(default_factory=dict)
+    residual_ratio: float = math.nan
+    test: dict | None = None
+    dataset: str = ""
+    spec: str = "baseline"
+    settings: dict = field(default_factory=dict)
+    workers: str = "serial"
+
+    def to_dict(self) -> dict:
+        """JSON-ready dictionary (non-finite numbers as strings)."""
+        d = asdict(self)
+        return {"format": FORMAT, **_clean(d)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> FitResult:
+        """Inverse of :meth:`to_dict`."""
+        known = {f.name for f in fields(cls)}
+        kw = {k: _num(v) for k, v in d.items() if k in known}
+        kw["per_experiment"] = {k: ExperimentFit(**_num(v)) for k, v in
+                                kw["per_experiment"].items()}
+        if kw.get("test"):
+            t = kw["test"]
+            t["per_experiment"] = {k: ExperimentFit(**v) for k, v in t["per_experiment"].items()}
+        return cls(**kw)
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write JSON atomically."""
+        write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> FitResult:
+        """Read a file written by :meth:`save`."""
+        with open(path, encoding="utf-8") as fh:
+            d = json.load(fh)
+        if d.get("format") != FORMAT:
+            raise ValueError(f"{path}: not a bipanto fit result (format {d.get('format')!r})")
+        return cls.from_dict(d)
+
+    def report(self) -> str:
+        """Human-readable summary."""
+        lines = [f"fit ({self.method}, model {self.spec}) of {', '.join(self.per_experiment)}:"
+                 f" K = {self.cost:.6g}"]
+        for n, v in self.params.items():
+            se = self.stderr.get(n)
+            tag = "" if n in self.varied else " (fixed)"
+            err = f" ± {se:.3g}" if se is not None and math.isfinite(se) else ""
+            lines.append(f"  {n:6s} = {v:.6g}{err}  (start {self.start.get(n, math.nan):.4g})"
+                         f"{tag}")
+        for n, e in self.per_experiment.items():
+            extra = f", shape RMS {e.shape_rms_mm:.3g} mm" if e.shape_rms_mm is not None else ""
+            lines.append(f"  {n}: K_i = {e.cost:.4g}, f_max = {e.f_max_N:.4g} N{extra}"
+                         + (f"  FAILED: {e.failed}" if e.failed else ""))
+        if self.test:
+            lines.append(f"  test prediction on {', '.join(self.test['experiments'])}: "
+                         f"K = {self.test['cost']:.4g}")
+        if len(self.varied) > 1 and self.correlation:
+            i, j = max(((i, j) for i in range(len(self.varied)) for j in range(i)),
+                       key=lambda ij: abs(_f(self.correlation[ij[0]][ij[1]])))
+            lines.append(f"  largest correlation {self.varied[i]}–{self.varied[j]}: "
+                         f"{_f(self.correlation[i][j]):+.3f}; residual/noise ratio "
+                         f"{self.residual_ratio:.3g}")
+        lines.append(f"  {self.evaluations} evaluations ({self.replayed} replayed), "
+                     f"{self.solves} path solves, {self.wall_s:.1f} s on {self.workers}; "
+                     f"{'converged' if self.success else 'NOT converged'}: {self.message}")
+        return "\n".join(lines)
+
+
+def _f(v) -> float:
+    return float(v)  # "nan" strings of a loaded result too
+
+
+def _num(v):
+    """Undo :func:`_clean`'s strings for non-finite floats."""
+    if isinstance(v, str) and v in ("nan", "inf", "-inf"):
+        return float(v)
+    if isinstance(v, dict):
+        return {k: _num(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_num(x) for x in v]
+    return v
