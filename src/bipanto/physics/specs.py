@@ -87,12 +87,16 @@ class SelfContactSpec(PhysicsSpec):
         return [ContactTerm.build(experiment.network, self.settings)]
 
 
-#: default (start, lower, upper) of the law coefficient per form
+#: default (start, lower, upper) of the law coefficient per form. Softening
+#: bounds keep the bars' tangent positive up to strain ≈ 3.3 × strain_scale
+#: (cubic, c ≥ -0.03; A1 at 50 mm reaches 2 ×), hinges up to ≈ 1.8 × angle_scale;
+#: beyond, a softening spring has a limit point and the path solver fails.
 LAW_BOUNDS: dict[str, Bounds] = {
-    "cubic": (0.0, -0.1, 20.0),
+    "cubic": (0.0, -0.03, 20.0),
     "quadratic": (0.0, -0.5, 0.5),
     "exponential": (1.0, 0.0, 5.0),
 }
+ROTATION_LAW_BOUNDS: dict[str, Bounds] = {**LAW_BOUNDS, "cubic": (0.0, -0.1, 20.0)}
 
 
 @dataclass(frozen=True)
@@ -153,7 +157,7 @@ class NonlinearRotationSpec(PhysicsSpec):
     hinges
         ``"all"``, ``"pin"`` or ``"bending"`` (:data:`HINGE_SETS`).
     c_r
-        ``(start, lower, upper)`` of the coefficient; default from :data:`LAW_BOUNDS`.
+        ``(start, lower, upper)`` of the coefficient; default from :data:`ROTATION_LAW_BOUNDS`.
     """
 
     name: str = "nonlinear_rotation"
@@ -164,7 +168,7 @@ class NonlinearRotationSpec(PhysicsSpec):
 
     @property
     def extra_defaults(self) -> dict[str, Bounds]:
-        return {"c_r": tuple(self.c_r or LAW_BOUNDS[self.form])}
+        return {"c_r": tuple(self.c_r or ROTATION_LAW_BOUNDS[self.form])}
 
     def parametric_laws(self, experiment: Experiment) -> dict[str, ParametricLaw]:
         if self.hinges not in HINGE_SETS:
@@ -186,7 +190,7 @@ class ClampComplianceSpec(PhysicsSpec):
     """
 
     name: str = "clamp_compliance"
-    k_clamp: Bounds = (50.0, 0.1, float("inf"))
+    k_clamp: Bounds = (50.0, 0.01, float("inf"))
 
     @property
     def extra_defaults(self) -> dict[str, Bounds]:
