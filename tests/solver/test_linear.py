@@ -1,0 +1,99 @@
+"""Sparse direct solves behind ``factorize``: SPD, symmetric indefinite, singular."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from bipanto.solver import SingularTangentError, factorize
+from bipanto.solver.linear import Factorizer, cholmod_available
+
+
+def _spd(n=30, seed=0):
+    rng = np.random.default_rng(seed)
+    B = sp.random(n, n, density=0.2, random_state=rng) + sp.eye(n)
+    return (B @ B.T + sp.eye(n)).tocsr()
+
+
+@pytest.mark.parametrize("method", ["splu", "cholmod"])
+def test_spd_solve(method):
+    A = _spd()
+    b = np.arange(30.0)
+    x = factorize(A, method)(b)
+    np.testing.assert_allclose(A @ x, b, rtol=1e-10, atol=1e-10)
+
+
+def test_saddle_point_solve():
+    """Indefinite KKT matrix [[K, Gᵀ], [G, 0]] (as used with Bilateral constraints)."""
+    K = _spd(10)
+    G = sp.csr_matrix(np.eye(10)[:3])
+    A = sp.bmat([[K, G.T], [G, None]], format="csc")
+    b = np.ones(13)
+    x = factorize(A, "splu")(b)
+    np.testing.assert_allclose(A @ x, b, rtol=1e-10, atol=1e-10)
+
+
+def test_multiple_right_hand_sides():
+    A = _spd()
+    B = np.random.default_rng(1).standard_normal((30, 3))
+    X = factorize(A)(B)
+    np.testing.assert_allclose(A @ X, B, rtol=1e-10, atol=1e-10)
+
+
+def test_singular_raises():
+    A = sp.csr_matrix(np.diag([1.0, 2.0, 0.0]))
+    with pytest.raises(SingularTangentError):
+        factorize(A)
+
+
+@pytest.mark.parametrize("method", ["auto", "splu", "cholmod"])
+def test_factorizer_reuses_pattern_with_new_values(method):
+    """Same sparsity, new values: the solve uses the new values (symbolic reuse only);
+    a different sparsity pattern is analysed afresh."""
+    fac = Factorizer(method)
+    A1 = _spd(40, seed=3)
+    A2 = (A1 + A1.multiply(A1 > 0) * 0.5 + 3 * sp.eye(40)).tocsr()  # same pattern
+    b = np.linspace(-1.0, 1.0, 40)
+    for A in (A1, A2, _spd(40, seed=9), A1):
+        np.testing.assert_allclose(A @ fac(A)(b), b, rtol=1e-9, atol=1e-10)
+
+
+def test_factorizer_indefinite_symmetric():
+    """A symmetric indefinite matrix (e.g. a tangent past a bifurcation) is solved
+    accurately, whichever backend is used (CHOLMOD may not take it as SPD)."""
+    fac = Factorizer("auto")
+    A = sp.csr_matrix(np.diag([2.0, -1.0, 3.0]) + 0.1 * np.ones((3, 3)))
+    b = np.array([1.0, 2.0, 3.0])
+    np.testing.assert_allclose(A @ fac(A)(b), b, rtol=1e-12)
+    np.testing.assert_allclose(A @ fac(A, symmetric=False)(b), b, rtol=1e-12)
+
+
+_CHOLMOD_PIVOT_BUG = [
+    pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed"),
+    pytest.mark.xfail(
+        strict=True,
+        reason="BUG: src/bipanto/solver/linear.py Factorizer uses CHOLMOD in simplicial "
+        "mode (n < 5000), i.e. an unpivoted LDLᵀ that does not raise "
+        "CholmodNotPositiveDefiniteError on indefinite matrices, so the documented "
+        "SuperLU fallback never happens; for [[1e-20, 1], [1, 1]] (cond ≈ 2.6) "
+        "Factorizer('auto')(A)(b) has residual ~1 (1e-8 pivot: residual ~1e-8)",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    "method", ["splu", pytest.param("cholmod", marks=_CHOLMOD_PIVOT_BUG)]
+)
+def test_factorizer_indefinite_needs_pivoting(method):
+    """Indefinite and well conditioned (eigenvalues ≈ 1.618, -0.618) but with a tiny
+    leading diagonal pivot: only a pivoting factorisation solves it accurately."""
+    A = sp.csr_matrix(np.array([[1e-20, 1.0], [1.0, 1.0]]))
+    b = np.array([1.0, 2.0])  # exact solution (1, 1)
+    x = Factorizer(method)(A)(b)
+    np.testing.assert_allclose(x, [1.0, 1.0], rtol=1e-10)
+
+
+def test_factorizer_rejects_unknown_method():
+    with pytest.raises(ValueError, match="umfpack"):
+        Factorizer("umfpack")

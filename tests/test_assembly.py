@@ -1,0 +1,115 @@
+"""Global assembly: the refilled CSR Pattern, the skfem COOData path and a dense loop.
+
+The reference is the textbook scatter ``K[dofs[e, a], dofs[e, b]] += k_e[a, b]`` written
+as a plain Python loop over elements, and ``f[dofs[e, a]] += f_e[a]`` for vectors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from bipanto import PAPER_PARAMS, SpringModel, bipantographic
+from bipanto.assembly import Pattern, assemble_coo, assemble_vector, to_coo
+from tests._helpers import perturbed
+
+
+def dense_matrix(dofs_list, blocks_list, n):
+    K = np.zeros((n, n))
+    for dofs, blocks in zip(dofs_list, blocks_list):
+        for d, b in zip(dofs, blocks):
+            for a in range(len(d)):
+                for c in range(len(d)):
+                    K[d[a], d[c]] += b[a, c]
+    return K
+
+
+def dense_vector(dofs_list, vecs_list, n):
+    f = np.zeros(n)
+    for dofs, vecs in zip(dofs_list, vecs_list):
+        for d, v in zip(dofs, vecs):
+            for a in range(len(d)):
+                f[d[a]] += v[a]
+    return f
+
+
+def random_terms(n: int, seed: int):
+    """Two terms (4- and 6-dof elements) with random dofs, repeated dofs and random data."""
+    rng = np.random.default_rng(seed)
+    dofs = [rng.integers(0, n, size=(30, 4)), rng.integers(0, n, size=(20, 6))]
+    dofs[0][0] = [1, 1, 2, 2]  # a dof repeated inside one element
+    blocks = [rng.standard_normal((30, 4, 4)), rng.standard_normal((20, 6, 6))]
+    vecs = [rng.standard_normal((30, 4)), rng.standard_normal((20, 6))]
+    return dofs, blocks, vecs
+
+
+def test_pattern_coo_and_dense_agree():
+    n = 25
+    dofs, blocks, _ = random_terms(n, 0)
+    ref = dense_matrix(dofs, blocks, n)
+    pat = Pattern(dofs, n)
+    A = pat.fill(blocks)
+    B = assemble_coo(dofs, blocks, n)
+    assert sp.issparse(A) and sp.issparse(B) and A.shape == B.shape == (n, n)
+    np.testing.assert_allclose(A.toarray(), ref, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(B.toarray(), ref, rtol=1e-13, atol=1e-13)
+    # the pattern is a valid canonical CSR structure covering exactly the touched entries
+    assert A.has_sorted_indices
+    touched = dense_matrix(dofs, [np.ones_like(b) for b in blocks], n) > 0
+    assert pat.nnz == int(touched.sum())
+    # refilling with other data reuses the structure
+    blocks2 = [2.0 * b + 1.0 for b in blocks]
+    np.testing.assert_allclose(pat.fill(blocks2).toarray(), dense_matrix(dofs, blocks2, n),
+                               rtol=1e-13, atol=1e-13)
+
+
+def test_to_coo_single_term():
+    """skfem COOData of one term converts to the same matrix as the dense scatter."""
+    n = 12
+    dofs, blocks, _ = random_terms(n, 1)
+    M = to_coo(dofs[1], blocks[1], n).tocsr()
+    np.testing.assert_allclose(M.toarray(), dense_matrix(dofs[1:], blocks[1:], n), atol=1e-13)
+
+
+def test_assemble_vector_vs_loop():
+    n = 25
+    dofs, _, vecs = random_terms(n, 2)
+    f = assemble_vector(dofs, vecs, n)
+    np.testing.assert_allclose(f, dense_vector(dofs, vecs, n), rtol=1e-13, atol=1e-13)
+    ref = np.zeros(n)
+    for d, v in zip(dofs, vecs):
+        np.add.at(ref, d.ravel(), v.ravel())
+    np.testing.assert_allclose(f, ref, rtol=1e-13, atol=1e-13)
+
+
+def test_empty_terms():
+    n = 5
+    empty = np.zeros((0, 4), dtype=np.int64)
+    assert assemble_coo([empty], [np.zeros((0, 4, 4))], n).nnz == 0
+    assert assemble_coo([], [], n).shape == (n, n)
+    np.testing.assert_array_equal(assemble_vector([empty], [np.zeros((0, 4))], n), 0.0)
+
+
+def test_pattern_rejects_wrong_block_shape():
+    dofs, blocks, _ = random_terms(10, 3)
+    pat = Pattern(dofs, 10)
+    with pytest.raises(ValueError, match="does not fit pattern"):
+        pat.fill([blocks[0][:5], blocks[1]])
+
+
+def test_model_tangent_both_paths():
+    """On a real sheet: the model's Pattern tangent equals the COOData path and a dense loop."""
+    net = bipantographic(2, 2)
+    model = SpringModel(net, PAPER_PARAMS)
+    q = perturbed(net.q0, 0.3, seed=4)
+    vals = [t.evaluate(q) for t in model.terms]
+    dofs = [v.dofs for v in vals]
+    blocks = [v.tangent for v in vals]
+    ref = dense_matrix(dofs, blocks, net.n_dof)
+    _, f, K = model.evaluate(q)
+    np.testing.assert_allclose(K.toarray(), ref, rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(assemble_coo(dofs, blocks, net.n_dof).toarray(), ref,
+                               rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(f, dense_vector(dofs, [v.force for v in vals], net.n_dof),
+                               rtol=1e-12, atol=1e-12)
