@@ -168,16 +168,34 @@ def _changepoint(u: np.ndarray, e: np.ndarray, last: int) -> tuple[int, str, flo
     return i_s, "step", float(sse_step[i_s])
 
 
+def _departure(e: np.ndarray, sigma: float, k: float, w: int, min_blocks: int) -> int | None:
+    """First sample of the final run of block means beyond ``k σ/√w`` (None if none)."""
+    nb = e.size // w
+    if nb < min_blocks:
+        return None
+    m = e[e.size - nb * w:].reshape(nb, w).mean(axis=1)  # blocks aligned to the end
+    out = np.abs(m) > k * sigma / np.sqrt(w)
+    same = np.sign(m) == np.sign(m[-1])
+    good = out & same
+    if not good[-min_blocks:].all():
+        return None
+    inside = np.flatnonzero(~good)
+    first = 0 if inside.size == 0 else int(inside[-1]) + 1
+    return e.size - nb * w + first * w
+
+
 def onset(
     displacement: np.ndarray, residual: np.ndarray, sigma: float, k: float = 3.0,
-    block: int | None = None, min_blocks: int = 2,
+    blocks: tuple[int, ...] = (50, 25, 10, 5), min_blocks: int = 2,
 ) -> tuple[float, str, float] | None:
     """Displacement from which the residual departs beyond ``k σ`` for good.
 
-    Block means of ``block`` samples (default ``max(1, n // 25)``) are compared
-    with ``k σ/√block``; the departure is the first block from which every
-    later block exceeds (at least ``min_blocks`` of them). The onset is then
-    refined by the least-squares change point (step or ramp) before it.
+    The residual is averaged over blocks (``n // b`` samples for each ``b`` in
+    ``blocks``, finest first, so weak but persistent offsets are seen at a
+    coarser scale); it has departed for good from the first block of the final
+    run of blocks whose means all exceed ``k σ/√w`` with one sign (at least
+    ``min_blocks`` of them). The onset is then refined by the least-squares
+    change point (step or ramp) up to the end of that block.
 
     Returns
     -------
@@ -185,18 +203,14 @@ def onset(
     """
     u, e = _series(displacement, residual)
     n = e.size
-    w = max(1, n // 25) if block is None else int(block)
-    nb = n // w
-    if nb < min_blocks:
+    for b in blocks:
+        w = max(1, n // int(b))
+        start = _departure(e, sigma, k, w, min_blocks)
+        if start is not None:
+            break
+    else:
         return None
-    m = e[: nb * w].reshape(nb, w).mean(axis=1)
-    out = np.abs(m) > k * sigma / np.sqrt(w)
-    if not out[-min_blocks:].all():
-        return None
-    inside = np.flatnonzero(~out)
-    first = 0 if inside.size == 0 else int(inside[-1]) + 1
-    last = min(n - 1, (first + 1) * w - 1)
-    c, kind, sse = _changepoint(u, e, last)
+    c, kind, sse = _changepoint(u, e, min(n - 1, start + w - 1))
     return float(u[c]), kind, float(((e @ e) - sse) / sigma**2)
 
 
@@ -338,9 +352,10 @@ def position_residuals(
     if sigma is not None and valid.any():
         stat = float(sq[valid].sum() / sigma**2)
         p = float(stats.chi2.sf(stat, 2 * int(valid.sum())))
-    u = np.asarray(displacement, dtype=float) if displacement is not None else np.array([np.nan])
+    u = np.asarray(displacement, dtype=float) if displacement is not None else np.zeros(0)
+    lo, hi = (float(np.nanmin(u)), float(np.nanmax(u))) if u.size else (np.nan, np.nan)
     signal = (f"positions: largest RMS error {np.nanmax(node):.3g} mm at node {wn[0]}; "
               f"rows {wr.tolist()} ({', '.join(f'{v:.3g}' for v in rows[wr])} mm), "
               f"cols {wc.tolist()} ({', '.join(f'{v:.3g}' for v in cols[wc])} mm)")
-    rec = Mismatch(experiment, float(np.nanmin(u)), float(np.nanmax(u)), signal, stat, p)
+    rec = Mismatch(experiment, lo, hi, signal, stat, p)
     return PositionMismatch(node, rows, cols, wr, wc, wn, rec)
