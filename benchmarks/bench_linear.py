@@ -47,7 +47,8 @@ def main() -> None:
         print(f"  splu COLAMD                 {median_ms(lambda: spla.splu(A), reps):9.2f} ms")
         sym = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                    options={"SymmetricMode": True})
-        print(f"  splu symmetric MMD_AT_PLUS_A {median_ms(lambda: spla.splu(A, **sym), reps):8.2f} ms")
+        t_sym = median_ms(lambda: spla.splu(A, **sym), reps)
+        print(f"  splu symmetric MMD_AT_PLUS_A {t_sym:8.2f} ms")
         if cholmod_available():
             from sksparse.cholmod import analyze, cholesky
 

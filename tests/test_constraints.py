@@ -159,12 +159,6 @@ def test_unknown_condition_type(net):
         Reduction(net, [_Roller()])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: src/bipanto/constraints.py:133 reads c.nodes before the type check, so "
-    "a non-condition without .nodes (e.g. Reduction(net, ['left'])) raises AttributeError "
-    "instead of the ConstraintError 'unknown condition type' of line 156",
-)
 def test_non_condition_object_gives_constraint_error(net):
     with pytest.raises(ConstraintError, match="unknown condition type"):
         Reduction(net, ["left"])

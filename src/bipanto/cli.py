@@ -7,7 +7,6 @@ nothing is written in that case.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time

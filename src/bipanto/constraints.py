@@ -17,8 +17,8 @@ constraint forces: on eliminated dofs they are the internal forces ``f``.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -130,6 +130,11 @@ class Reduction:
             if isinstance(c, Bilateral):
                 self.bilateral.append(c)
                 continue
+            if not isinstance(c, (Fixed, Prescribed, PivotedRigidBody)):
+                raise ConstraintError(
+                    f"condition #{k}: unknown condition type {type(c).__name__!r} "
+                    "(expected Fixed, Prescribed, PivotedRigidBody or Bilateral)"
+                )
             ids = network.nodes(c.nodes)
             if ids.size == 0:
                 raise ConstraintError(f"condition #{k} ({type(c).__name__}) has no nodes")
@@ -152,8 +157,6 @@ class Reduction:
                 claim(dofs, k, "PivotedRigidBody")
                 p = np.asarray(c.pivot, dtype=float)
                 self.rigid.append((dofs, network.X[ids] - p, p))
-            else:
-                raise ConstraintError(f"condition #{k}: unknown condition type {type(c)!r}")
         self.prescribed = np.concatenate(pres_idx) if pres_idx else np.zeros(0, np.int64)
         self.prescribed_dir = np.concatenate(pres_val) if pres_val else np.zeros(0)
         self.fixed = np.concatenate(fixed_idx) if fixed_idx else np.zeros(0, np.int64)

@@ -8,8 +8,9 @@ the force depends on each named parameter (for identification).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Protocol, Sequence
+from typing import Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -127,7 +128,7 @@ class SpringModel:
             self._pattern = Pattern([t.dofs for t in self.terms], self.n_dof)
         return self._pattern
 
-    def with_params(self, params: Mapping[str, float]) -> "SpringModel":
+    def with_params(self, params: Mapping[str, float]) -> SpringModel:
         """Same network, terms and sparsity pattern with new stiffnesses."""
         new = SpringModel(self.network, params, self.family_parameters, self.laws,
                           self.extra_terms)

@@ -237,13 +237,6 @@ def test_bilateral_tied_clamp_same_solution(a1_model):
     np.testing.assert_allclose(res.energy, ref.energy, rtol=1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: src/bipanto/solver/newton.py, solve_path records "
-    "F = float(s.f @ red.q_u) (line 317 at 0a44c73): with Bilateral constraints that "
-    "involve driven dofs the constraint force λ·(∂g/∂q q_u) is missing, so "
-    "PathResult.force != dE*/du (as documented in result.py) and != the clamp reaction",
-)
 def test_bilateral_tied_clamp_reports_clamp_force(a1_model):
     """The reported force is the whole clamp reaction = dE*/du, however the clamp is posed."""
     net, model = a1_model
@@ -269,3 +262,17 @@ def test_shear_direction_and_mechanism():
             np.testing.assert_allclose(x[ids], net.X[ids], atol=1e-12)
     assert np.all(res.force > 0)
     assert math.isfinite(res.force[-1])
+
+
+def test_bilateral_tied_clamp_sensitivities_match_eliminated(a1_model):
+    """Implicit-differentiation dF/dp through the multiplier system equals the eliminated
+    model's (itself FD-checked in test_simulate.py): same physics, different algebra."""
+    net, model = a1_model
+    u = [10.0, 25.0]
+    ref = PathSolver(model, Reduction(net, [Fixed("left"), Prescribed("right")]),
+                     TIGHT).solve_path(u, sensitivities=True)
+    res = PathSolver(model, Reduction(net, _tied_right_clamp(net)), TIGHT).solve_path(
+        u, sensitivities=True)
+    for p in ("k_e", "k_r1", "k_r2"):
+        np.testing.assert_allclose(res.force_sensitivity[p], ref.force_sensitivity[p],
+                                   rtol=1e-6)

@@ -69,21 +69,13 @@ def test_factorizer_indefinite_symmetric():
     np.testing.assert_allclose(A @ fac(A, symmetric=False)(b), b, rtol=1e-12)
 
 
-_CHOLMOD_PIVOT_BUG = [
+_NEEDS_CHOLMOD = [
     pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed"),
-    pytest.mark.xfail(
-        strict=True,
-        reason="BUG: src/bipanto/solver/linear.py Factorizer uses CHOLMOD in simplicial "
-        "mode (n < 5000), i.e. an unpivoted LDLᵀ that does not raise "
-        "CholmodNotPositiveDefiniteError on indefinite matrices, so the documented "
-        "SuperLU fallback never happens; for [[1e-20, 1], [1, 1]] (cond ≈ 2.6) "
-        "Factorizer('auto')(A)(b) has residual ~1 (1e-8 pivot: residual ~1e-8)",
-    ),
 ]
 
 
 @pytest.mark.parametrize(
-    "method", ["splu", pytest.param("cholmod", marks=_CHOLMOD_PIVOT_BUG)]
+    "method", ["splu", pytest.param("cholmod", marks=_NEEDS_CHOLMOD)]
 )
 def test_factorizer_indefinite_needs_pivoting(method):
     """Indefinite and well conditioned (eigenvalues ≈ 1.618, -0.618) but with a tiny

@@ -124,13 +124,6 @@ def test_one_nonlinear_bilateral(net):
     check_tangent(model, red, seed=4, lam_scale=5.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: PathSolver.reduced_tangent (src/bipanto/solver/newton.py, the "
-    "`lamterm = b.g_qq(s.q, s.lam)` loop) passes the whole multiplier vector to every "
-    "Bilateral.g_qq instead of that condition's own slice, so with two or more "
-    "nonlinear Bilateral conditions the λ·g_qq term is wrong",
-)
 def test_two_nonlinear_bilaterals(net):
     model = SpringModel(net, PAPER_PARAMS)
     a, b = (int(i) for i in net.nodes("centres")[[0, 3]])

@@ -156,10 +156,10 @@ class SpringTerm:
         force, tangent = force_tangent(x, psi_s, psi_ss, order >= 2)
         return ElementValues(psi, force, tangent if order >= 2 else None, self.dofs)
 
-    def with_stiffness(self, k: float | np.ndarray) -> "SpringTerm":
+    def with_stiffness(self, k: float | np.ndarray) -> SpringTerm:
         """A copy with new stiffness (scalar or per spring)."""
         return SpringTerm(self.kind, self.conn, self.rest, k, self.law, self.parameter, self.name)
 
-    def with_law(self, law: Law) -> "SpringTerm":
+    def with_law(self, law: Law) -> SpringTerm:
         """A copy with another constitutive law."""
         return SpringTerm(self.kind, self.conn, self.rest, self.k, law, self.parameter, self.name)

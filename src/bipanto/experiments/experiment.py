@@ -9,8 +9,8 @@ Load cases are composed from the condition objects of
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 

@@ -13,8 +13,8 @@ Conventions (fixed once for the whole package):
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Mapping
 
 import numpy as np
 
@@ -167,7 +167,7 @@ class SpringNetwork:
             raise IndexError(f"vertex ({i}, {j}) outside 0..{n1 - 1} x 0..{m1 - 1}")
         return int(self.vertex_ids[i, j])
 
-    def with_node_sets(self, **sets: np.ndarray) -> "SpringNetwork":
+    def with_node_sets(self, **sets: np.ndarray) -> SpringNetwork:
         """A copy with extra (or replaced) named node sets."""
         merged = dict(self.node_sets)
         merged.update(sets)

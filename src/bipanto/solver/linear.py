@@ -14,7 +14,7 @@ tangents; a failed Cholesky falls back to SuperLU.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -56,6 +56,7 @@ class Factorizer:
         self.method = "cholmod" if use else "splu"
         self._symbolic = None
         self._key: tuple | None = None
+        self._mode = "simplicial"
         self.fallbacks = 0
 
     def __call__(self, A: sp.spmatrix, symmetric: bool = True) -> Solve:
@@ -74,36 +75,34 @@ class Factorizer:
             # it halves the fill of AMD (1.2M vs 3.8M) and factorises 4x faster;
             # simplicial wins on small systems, supernodal on large ones
             mode = "simplicial" if A.shape[0] < 5000 else "supernodal"
+            self._mode = mode
             try:
                 self._symbolic = analyze(A, mode=mode, ordering_method="metis")
             except Exception:  # a SuiteSparse build without METIS
                 self._symbolic = analyze(A, mode=mode)
             self._key = (key, A.indptr.copy(), A.indices.copy())
         try:
-            return self._symbolic.cholesky(A)
+            F = self._symbolic.cholesky(A)
         except CholmodNotPositiveDefiniteError:
-            self.fallbacks += 1
-            return factorize(A, "splu", symmetric)
+            F = None
+        # simplicial CHOLMOD computes an unpivoted LDL^T that does not fail on
+        # indefinite matrices: require a positive D, else pivot with SuperLU
+        if F is not None and (self._mode == "supernodal" or np.all(F.D() > 0)):
+            return F
+        self.fallbacks += 1
+        return factorize(A, "splu", symmetric)
 
 
 def factorize(A: sp.spmatrix, method: str = "splu", symmetric: bool = True) -> Solve:
     """Factorise ``A`` and return a function solving ``A x = b`` (b 1-D or 2-D)."""
     if method == "cholmod":
-        try:
-            from sksparse.cholmod import CholmodNotPositiveDefiniteError, cholesky
-        except ImportError:
-            method = "splu"
-        else:
-            try:
-                fac = cholesky(sp.csc_matrix(A))
-                return fac
-            except CholmodNotPositiveDefiniteError:
-                method = "splu"
+        return Factorizer("cholmod")(A, symmetric)
     A = sp.csc_matrix(A)
     if symmetric:
         try:
             order = "MMD_AT_PLUS_A" if A.shape[0] < 5000 else "COLAMD"
-            lu = spla.splu(A, permc_spec=order, diag_pivot_thresh=0.0,
+            # small threshold: diagonal pivots unless one is < 1 % of its column
+            lu = spla.splu(A, permc_spec=order, diag_pivot_thresh=0.01,
                            options={"SymmetricMode": True})
             return lu.solve
         except RuntimeError:

@@ -15,15 +15,15 @@ from __future__ import annotations
 import logging
 import time
 import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..constraints import Reduction
 from ..assembly import ReducedPattern, assemble_coo, assemble_vector
+from ..constraints import Reduction
 from ..elements.springs import ElementValues
 from ..model import SpringModel
 from .linear import Factorizer, SingularTangentError
@@ -47,6 +47,7 @@ class _State:
     r: np.ndarray
     c: np.ndarray
     G: sp.csr_matrix | None
+    Gq: sp.csr_matrix | None
     res: float
     level: float
 
@@ -70,7 +71,8 @@ class PathSolver:
         self.model = model
         self.red = reduction
         self.opt = options or NewtonOptions()
-        self.n_mult = reduction.n_multipliers
+        self._mult_sizes = [len(np.atleast_1d(b.g(reduction.q0))) for b in reduction.bilateral]
+        self.n_mult = sum(self._mult_sizes)
         self.n_solves = 0
         self.n_factorizations = 0
         self._rpattern: ReducedPattern | None = None
@@ -91,7 +93,7 @@ class PathSolver:
         w = red.weights(z)
         r = red.JT(f, w)
         c = np.zeros(0)
-        G = None
+        G = Gq = None
         if red.bilateral:
             J = red.J(z)
             gs, Gs = [], []
@@ -106,7 +108,7 @@ class PathSolver:
         if lam.size:
             level = max(level, float(np.abs(lam).max()))
         res = float(np.abs(r).max()) if r.size else 0.0
-        return _State(z, lam, u, q, E, f, vals, extra, w, r, c, G, res, level)
+        return _State(z, lam, u, q, E, f, vals, extra, w, r, c, G, Gq, res, level)
 
     def tangent_times(self, s: _State, v: np.ndarray) -> np.ndarray:
         """``K v`` for a global vector ``v`` ``(n_dof,)`` from the element blocks of ``s``."""
@@ -149,15 +151,29 @@ class PathSolver:
             Kr = Kr + C
         if s.G is None:
             return Kr
-        lamterm = None
-        for b in red.bilateral:
-            if b.g_qq is not None:
-                # all multipliers belong to one block per condition, in order
-                lamterm = b.g_qq(s.q, s.lam) if lamterm is None else lamterm + b.g_qq(s.q, s.lam)
+        lamterm = self._multiplier_curvature(s)
         if lamterm is not None:
             Kr = Kr + J.T @ sp.csr_matrix(lamterm) @ J
         k = s.G.shape[0]
         return sp.bmat([[Kr, s.G.T], [s.G, sp.csr_matrix((k, k))]], format="csc")
+
+    def _multiplier_curvature(self, s: _State) -> sp.spmatrix | None:
+        """``Σ_i λ_i ∂²g_i/∂q²`` with each condition given its own slice of ``λ``."""
+        out = None
+        start = 0
+        for b, n in zip(self.red.bilateral, self._mult_sizes):
+            if b.g_qq is not None:
+                term = sp.csr_matrix(b.g_qq(s.q, s.lam[start:start + n]))
+                out = term if out is None else out + term
+            start += n
+        return out
+
+    def reaction(self, s: _State) -> float:
+        """Reported force ``dE*/du = (f + G_q^T λ) · q_u`` at an equilibrium, N."""
+        F = float(s.f @ self.red.q_u)
+        if s.Gq is not None and s.lam.size:
+            F += float(s.lam @ (s.Gq @ self.red.q_u))
+        return F
 
     def _factor(self, s: _State):
         t0 = time.perf_counter()
@@ -314,7 +330,7 @@ class PathSolver:
                 failed = (u_now + du, s.res)
                 break
             rec["u"].append(u_now)
-            rec["F"].append(float(s.f @ red.q_u))
+            rec["F"].append(self.reaction(s))
             rec["x"].append(s.q.reshape(-1, 2).copy())
             rec["E"].append(s.energy)
             rec["it"].append(its)
@@ -358,29 +374,48 @@ class PathSolver:
             warnings.warn(message, RuntimeWarning, stacklevel=2)
         return result
 
+    def _load_tangent(self, s: _State) -> tuple[np.ndarray, np.ndarray]:
+        """``(K + Σλ g_qq) q_u`` ``(n_dof,)`` and ``G_q q_u`` ``(n_mult,)`` at a state."""
+        qu = self.red.q_u
+        Kqu = self.tangent_times(s, qu)
+        H = self._multiplier_curvature(s) if s.G is not None else None
+        if H is not None:
+            Kqu = Kqu + H @ qu
+        gu = s.Gq @ qu if s.Gq is not None else np.zeros(0)
+        return Kqu, gu
+
     def _tangent_direction(self, s: _State, solve) -> np.ndarray:
-        """``dz/du`` at an equilibrium: ``K_r dz/du = -J^T K q_u``."""
-        rhs = self.red.JT(self.tangent_times(s, self.red.q_u), s.w)
+        """``dz/du`` at an equilibrium from ``d/du [r; g] = 0``."""
+        Kqu, gu = self._load_tangent(s)
+        rhs = self.red.JT(Kqu, s.w)
         if s.c.size:
-            rhs = np.concatenate([rhs, np.zeros(s.c.size)])
+            rhs = np.concatenate([rhs, gu])
         self.n_solves += 1
         return -solve(rhs)[: self.red.nz]
 
     def _sensitivities(self, s: _State, solve) -> dict[str, tuple[float, np.ndarray]]:
-        """``dF/dp`` and ``dx/dp`` by implicit differentiation of the equilibrium."""
+        """``dF/dp`` and ``dx/dp`` by implicit differentiation of the equilibrium.
+
+        ``[[K_r, G^T], [G, 0]] [dz; dλ] = -[J^T ∂f/∂p; 0]``, then
+        ``dF/dp = ∂f/∂p·q_u + ((K + Σλ g_qq) q_u)·(J dz) + dλ·(G_q q_u)``.
+        """
         red = self.red
         f_p = self.model.force_parameter_derivatives(s.q)
         names = sorted(f_p)
         B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
         if s.c.size:
             B = np.vstack([B, np.zeros((s.c.size, len(names)))])
-        dz = -solve(B)[: red.nz]
+        sol = -solve(B)
         self.n_solves += 1
-        Kqu = self.tangent_times(s, red.q_u)
+        dz, dlam = sol[: red.nz], sol[red.nz :]
+        Kqu, gu = self._load_tangent(s)
         out = {}
         for k, p in enumerate(names):
             dq = red.Jv(dz[:, k], s.w)
-            out[p] = (float(f_p[p] @ red.q_u + Kqu @ dq), dq.reshape(-1, 2))
+            dF = float(f_p[p] @ red.q_u + Kqu @ dq)
+            if gu.size:
+                dF += float(dlam[:, k] @ gu)
+            out[p] = (dF, dq.reshape(-1, 2))
         return out
 
     @staticmethod
