@@ -147,15 +147,23 @@ class PairRule:
         return ok
 
 
-def point_edge_pairs(bars: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+def point_edge_pairs(
+    bars: np.ndarray, pairs: np.ndarray, x: np.ndarray | None = None, reach: float = np.inf
+) -> np.ndarray:
     """Unique (node, bar) point–edge pairs ``(k, 2)`` of bar pairs ``(n, 2)``.
 
     Each bar pair contributes its four end-point/other-bar combinations; a
     node shared by several bars gives one pair per other bar, not several.
+    With positions ``x`` ``(n_nodes, 2)``, only pairs closer than ``reach``
+    (mm) are kept.
     """
     i, j = pairs[:, 0], pairs[:, 1]
     node = np.concatenate([bars[i, 0], bars[i, 1], bars[j, 0], bars[j, 1]])
     edge = np.concatenate([j, j, i, i])
+    if x is not None and np.isfinite(reach):
+        D, _, _ = point_edge_sq_distance(x[node], x[bars[edge, 0]], x[bars[edge, 1]], 0)
+        near = D < reach * reach
+        node, edge = node[near], edge[near]
     key = np.unique(node * len(bars) + edge)
     return np.stack([key // len(bars), key % len(bars)], axis=1)
 
@@ -249,16 +257,13 @@ class ContactTerm:
                 bad = pairs[cross]
                 nodes = np.concatenate([bars[bad[:, 0]], bars[bad[:, 1]]], axis=1)
                 return _invalid((2 * nodes[:, :, None] + np.arange(2)).reshape(len(bad), 8), order)
-        pe = point_edge_pairs(bars, pairs)
+        pe = point_edge_pairs(bars, pairs, x, t)
         nodes = np.concatenate([pe[:, :1], bars[pe[:, 1]]], axis=1)  # (k, 3): p, a, b
-        D, _, _ = point_edge_sq_distance(x[nodes[:, 0]], x[nodes[:, 1]], x[nodes[:, 2]], 0)
-        act = D < t * t
-        nodes = nodes[act]
         dofs = (2 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6)
-        if self.settings.reject_crossing and np.any(D[act] <= (1e-9 * t) ** 2):
-            return _invalid(dofs, order)
         D, D_x, D_xx = point_edge_sq_distance(x[nodes[:, 0]], x[nodes[:, 1]], x[nodes[:, 2]],
                                               min(order, 2))
+        if self.settings.reject_crossing and np.any(D <= (1e-9 * t) ** 2):
+            return _invalid(dofs, order)
         d = np.sqrt(D)
         g, g_d, g_dd = contact_potential(self.settings.potential, d, t)
         energy = k * g

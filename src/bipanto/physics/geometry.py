@@ -132,7 +132,9 @@ def candidate_pairs(x: np.ndarray, bars: np.ndarray, reach: float) -> np.ndarray
 
     Two bars with midpoints ``m_i, m_j`` and half lengths ``h_i, h_j`` are at
     least ``|m_i - m_j| - h_i - h_j`` apart, so every pair closer than
-    ``reach`` has midpoints within ``2 max(h) + reach`` (k-d tree query).
+    ``reach`` has midpoints within ``2 max(h) + reach`` (k-d tree query); the
+    candidates are then pruned to those whose bounding boxes, grown by
+    ``reach``, overlap.
 
     Parameters
     ----------
@@ -159,6 +161,8 @@ def candidate_pairs(x: np.ndarray, bars: np.ndarray, reach: float) -> np.ndarray
     if len(pairs) == 0:
         return np.zeros((0, 2), dtype=np.int64)
     pairs = np.sort(pairs.astype(np.int64), axis=1)
-    # exact lower bound on the distance prunes the k-d tree's superset
-    gap = np.hypot(*(mid[pairs[:, 0]] - mid[pairs[:, 1]]).T) - half[pairs[:, 0]] - half[pairs[:, 1]]
-    return pairs[gap <= reach]
+    # exact prune of the k-d tree's superset: axis-aligned boxes grown by reach overlap
+    lo, hi = np.minimum(xa, xb), np.maximum(xa, xb)
+    i, j = pairs[:, 0], pairs[:, 1]
+    keep = np.all((lo[i] <= hi[j] + reach) & (lo[j] <= hi[i] + reach), axis=1)
+    return pairs[keep]
