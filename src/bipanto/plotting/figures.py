@@ -301,6 +301,7 @@ def spring_maps(
     *,
     field: str = "stretch",
     params: Mapping[str, float] | None = None,
+    model=None,
     ncols: int | None = None,
     cmap: str = "viridis",
     clim: tuple[float, float] | None = None,
@@ -319,6 +320,9 @@ def spring_maps(
         ``stretch``, ``strain``, ``energy`` (needs ``params``), ``layer``, ``gap``...
     params
         Stiffnesses for ``energy``.
+    model
+        A prepared :class:`~bipanto.model.SpringModel` (for ``energy`` of networks
+        with their own families or laws); all states must share its network.
     ncols, cmap, clim, reference
         Layout, colour map, shared limits (default: range of all values) and
         whether to draw the reference configuration in light grey.
@@ -328,7 +332,7 @@ def spring_maps(
     plt = _pyplot()
     if not states:
         raise ValueError("no state to draw")
-    vals = [bar_field(net, x, field, params=params) for net, x, _ in states]
+    vals = [bar_field(net, x, field, params=params, model=model) for net, x, _ in states]
     if clim is None:
         allv = np.concatenate(vals)
         allv = allv[np.isfinite(allv)]

@@ -1,0 +1,135 @@
+"""
+Simulate a bias-extension test
+==============================
+
+The paper's experiment **A1**: a 9 × 9-cell bi-pantographic sheet, left clamp
+fixed, right clamp pulled by ``u`` up to 50 mm. We compute the equilibrium
+path with the paper's identified stiffnesses, look at the force–displacement
+curve, and colour the deformed sheet by the bar stretch ``l / l0``.
+
+Units throughout: mm, N, N·mm; ``k_e`` in N/mm, ``k_r1`` and ``k_r2`` in
+N·mm/rad.
+"""
+
+# %%
+# Settings
+# --------
+# Run as a script (or in the documentation) the tutorial uses 20 equilibria;
+# when pytest imports it, a shorter path keeps the test fast.
+import atexit
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import bipanto  # noqa: E402
+from bipanto.plotting import figures  # noqa: E402
+
+FAST = __name__ != "__main__" or os.environ.get("BIPANTO_TUTORIAL_FAST") == "1"
+STEPS = 4 if FAST else 20
+if os.environ.get("BIPANTO_TUTORIAL_OUT"):
+    OUT = Path(os.environ["BIPANTO_TUTORIAL_OUT"])
+else:  # a fresh directory; removed at exit when pytest runs the tutorial
+    OUT = Path(tempfile.mkdtemp(prefix="bipanto_t1_"))
+    if FAST:
+        atexit.register(shutil.rmtree, OUT, True)
+OUT.mkdir(parents=True, exist_ok=True)
+
+
+def show(png):
+    """Display a saved PNG (in the documentation gallery)."""
+    if FAST:
+        return
+    img = plt.imread(png)
+    fig, ax = plt.subplots(figsize=(img.shape[1] / 150, img.shape[0] / 150), dpi=150)
+    ax.imshow(img)
+    ax.axis("off")
+
+
+# %%
+# The experiment and its parameters
+# ---------------------------------
+# :func:`bipanto.preset` returns the specimen (a
+# :class:`~bipanto.lattice.network.SpringNetwork`) with its boundary conditions.
+exp = bipanto.preset("A1")
+net = exp.network
+print(exp.description)
+print(f"{net.n_nodes} nodes, {len(net.bars)} bars, {len(net.hinges)} hinges, "
+      f"{net.n_dof} generalised coordinates")
+params = bipanto.PAPER_PARAMS  # k_e = 15.03 N/mm, k_r1 = 14.53, k_r2 = 22.10 N·mm/rad
+
+# %%
+# The equilibrium path
+# --------------------
+# Equilibria at ``u = 50/STEPS, …, 50`` mm; Newton–Raphson with a tangent
+# predictor, step cutting when needed.
+u = 50.0 * np.arange(1, STEPS + 1) / STEPS
+res = bipanto.simulate(exp, params, u)
+print(res.report())
+
+# %%
+# Force–displacement curve
+# ------------------------
+# The reported force is the reaction on the driven clamp along the pulling
+# direction. Without a recording we plot the simulation alone; pass
+# ``measured={"A1": (u, F)}`` to compare with a test.
+files = figures.force_displacement({"A1": res}, OUT / "a1_force", title="A1, paper parameters")
+print("wrote", *files)
+show(files[0])
+
+# %%
+# Stretch on the deformed sheet
+# -----------------------------
+# Each bar is coloured by ``l / l0``; the reference sheet is drawn in grey.
+# The bars at the four clamped corners carry the largest stretch.
+files = figures.spring_maps(
+    [(net, res.positions[len(u) // 2 - 1], f"u = {u[len(u) // 2 - 1]:g} mm"),
+     (net, res.positions[-1], f"u = {u[-1]:g} mm")],
+    OUT / "a1_stretch", field="stretch")
+show(files[0])
+
+# %%
+# Energy balance
+# --------------
+# The system is conservative: the stored energy equals the work of the
+# reaction force, ``E(u) = ∫ F du`` (here with the trapezoidal rule).
+work = np.trapezoid(np.r_[0.0, res.force], np.r_[0.0, res.displacement])
+print(f"stored energy {res.energy[-1]:.1f} N·mm, work of the clamp force {work:.1f} N·mm")
+
+
+# %%
+# Checks (run by pytest)
+# ----------------------
+def test_force_at_25_and_50_mm():
+    """Reference values of the project's model spec: about 15.3 N and 58.6 N."""
+    f = dict(zip(np.round(res.displacement, 6), res.force))
+    assert abs(f[25.0] - 15.3) < 0.2
+    assert abs(f[50.0] - 58.6) < 0.5
+
+
+def test_sheet_stays_mirror_symmetric():
+    """A1 is symmetric about its horizontal mid-line, and so is its deformed shape."""
+    n_rows = net.vertex_ids.shape[0] - 1
+    x = res.positions[-1]
+    top = x[net.vertex_ids[n_rows]]
+    bottom = x[net.vertex_ids[0]]
+    mid = 0.5 * n_rows * np.sqrt(2.0) * (17.0 / np.sqrt(2.0))
+    np.testing.assert_allclose(top[:, 0], bottom[:, 0], atol=1e-6)
+    np.testing.assert_allclose(top[:, 1] - mid, mid - bottom[:, 1], atol=1e-6)
+
+
+def test_energy_equals_work():
+    """∫F du matches the stored energy (trapezoid error shrinks with more steps)."""
+    fine = bipanto.simulate(exp, params, np.linspace(2.5, 25.0, 10))
+    w = np.trapezoid(np.r_[0.0, fine.force], np.r_[0.0, fine.displacement])
+    assert abs(w - fine.energy[-1]) < 0.01 * fine.energy[-1]
+
+
+if __name__ == "__main__":
+    print(f"figures in {OUT}")
