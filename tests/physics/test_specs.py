@@ -49,11 +49,16 @@ def test_candidate_factory_and_start():
     assert both.parameters == (*BASE_PARAMETERS, "k_c", "t_c")
 
 
-def test_resolve_checks_bounds():
-    with pytest.raises(ValueError, match="bounds"):
-        NonlinearExtensionSpec().resolve({**PAPER_PARAMS, "c_e": 100.0})
+def test_resolve_fills_and_validates():
+    p = NonlinearExtensionSpec().resolve({**PAPER_PARAMS, "c_e": 100.0})  # bounds: fit aid only
+    assert p["c_e"] == 100.0
+    assert SelfContactSpec().resolve(PAPER_PARAMS)["k_c"] == 10.0  # start value
     with pytest.raises(ValueError, match="missing"):
         SelfContactSpec().resolve({"k_e": 1.0})
+    with pytest.raises(ValueError, match="k_c"):
+        SelfContactSpec().simulate(preset("A1"), {**PAPER_PARAMS, "k_c": -1.0}, [1.0])
+    with pytest.raises(ValueError, match="k_clamp"):
+        ClampComplianceSpec().simulate(preset("A1"), {**PAPER_PARAMS, "k_clamp": 0.0}, [1.0])
 
 
 def test_combined():

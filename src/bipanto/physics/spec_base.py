@@ -18,7 +18,7 @@ import numpy as np
 from ..experiments import Experiment
 from ..modelspec import BASE_PARAMETERS
 from ..solver.options import NewtonOptions
-from ..solver.result import PathResult
+from ..solver.result import ConvergenceError, PathResult
 from .clamp import ClampSetup
 from .laws import ParametricLaw
 from .model import PhysicsModel
@@ -56,15 +56,20 @@ class PhysicsSpec:
         return (*BASE_PARAMETERS, *self.extra_defaults)
 
     def resolve(self, params: Mapping[str, float]) -> dict[str, float]:
-        """Base stiffnesses and extras (missing extras take their start); bounds checked."""
+        """Base stiffnesses and extras; missing extras take their start value.
+
+        Bounds are a fitting aid and are not enforced here (finite-difference
+        steps may cross them); physically invalid values (e.g. ``k_c < 0``)
+        are rejected by the extension that uses them. Non-finite values raise.
+        """
         missing = [k for k in BASE_PARAMETERS if k not in params]
         if missing:
             raise ValueError(f"{self.name}: params is missing {missing}")
         out = {k: float(params[k]) for k in BASE_PARAMETERS}
-        for k, (start, lo, hi) in self.extra_defaults.items():
+        for k, (start, _, _) in self.extra_defaults.items():
             v = float(params.get(k, start))
-            if not (lo <= v <= hi):
-                raise ValueError(f"{self.name}: {k} = {v} outside its bounds [{lo}, {hi}]")
+            if np.isnan(v):
+                raise ValueError(f"{self.name}: parameter {k} is NaN")
             out[k] = v
         return out
 
@@ -101,15 +106,25 @@ class PhysicsSpec:
         from ..simulate import simulate
 
         sim, model, setup = self.prepare(experiment, params)
-        res = simulate(sim, model.params, displacements, options, model=model,
-                       sensitivities=sensitivities)
+        try:
+            res = simulate(sim, model.params, displacements, options, model=model,
+                           sensitivities=sensitivities)
+        except ConvergenceError as err:
+            if setup is not None and err.result is not None:
+                _strip(err.result, setup)
+            raise
         if setup is not None:
-            res.specimen_displacement = setup.specimen_displacement(res.positions)
-            res.positions = res.positions[:, : setup.n_nodes]
-            if res.position_sensitivity:
-                res.position_sensitivity = {k: v[:, : setup.n_nodes]
-                                            for k, v in res.position_sensitivity.items()}
+            _strip(res, setup)
         return res
+
+
+def _strip(res: PathResult, setup: ClampSetup) -> None:
+    """Specimen nodes only in ``res`` (in place), with ``specimen_displacement`` (mm)."""
+    res.specimen_displacement = setup.specimen_displacement(res.positions)
+    res.positions = res.positions[:, : setup.n_nodes]
+    if res.position_sensitivity:
+        res.position_sensitivity = {k: v[:, : setup.n_nodes]
+                                    for k, v in res.position_sensitivity.items()}
 
 
 @dataclass(frozen=True)
