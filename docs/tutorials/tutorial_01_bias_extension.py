@@ -84,6 +84,24 @@ print("wrote", *files)
 show(files[0])
 
 # %%
+# Against a recording
+# -------------------
+# ``data/paper-synthetic`` holds synthetic stand-ins for the paper's records
+# (made with this model at the paper's stiffnesses plus load-cell noise, see
+# its README; not measured data). ``force.csv`` has the columns
+# ``displacement_mm,force_N``. The residuals are the paper's
+# ``δ_j = (F_sim − F_meas) / max F_meas``, the cost ``K = ½ sqrt(Σ δ² / N)``.
+DATA = Path(bipanto.__file__).resolve().parents[2] / "data" / "paper-synthetic"
+K = None
+if (DATA / "A1" / "force.csv").is_file():
+    record = np.loadtxt(DATA / "A1" / "force.csv", delimiter=",", skiprows=1)
+    measured = {"A1": (record[:, 0], record[:, 1])}
+    figures.force_displacement({"A1": res}, OUT / "a1_vs_record", measured)
+    files, deltas, K = figures.residuals({"A1": res}, measured, OUT / "a1_residuals")
+    print(f"K = {K:.2e}; largest |δ| = {np.abs(deltas['A1']).max():.2e}")
+    show(files[0])
+
+# %%
 # Stretch on the deformed sheet
 # -----------------------------
 # Each bar is coloured by ``l / l0``; the reference sheet is drawn in grey.
@@ -122,6 +140,15 @@ def test_sheet_stays_mirror_symmetric():
     mid = 0.5 * n_rows * np.sqrt(2.0) * (17.0 / np.sqrt(2.0))
     np.testing.assert_allclose(top[:, 0], bottom[:, 0], atol=1e-6)
     np.testing.assert_allclose(top[:, 1] - mid, mid - bottom[:, 1], atol=1e-6)
+
+
+def test_matches_the_synthetic_record():
+    """The record was made with this model: only load-cell noise (25 mN) remains."""
+    if K is None:
+        import pytest
+
+        pytest.skip("data/paper-synthetic is not next to the package")
+    assert K < 2e-3
 
 
 def test_energy_equals_work():

@@ -165,6 +165,7 @@ def render_panels(
     point_size: float = 9.0,
     padding: float = 0.06,
     background: str = "white",
+    same_scale: bool = True,
 ) -> RenderInfo:
     """Render panels on a grid (rows × columns) into one PNG, off-screen.
 
@@ -189,6 +190,10 @@ def render_panels(
         Margin around the drawn shape, as a fraction of its size.
     background
         Background colour.
+    same_scale
+        Draw every panel at the same millimetres per pixel (the scale that fits
+        the largest panel), so that shapes compare by size; else each panel is
+        framed on its own.
 
     Returns
     -------
@@ -216,6 +221,10 @@ def render_panels(
                 if p is not None and p.values is not None]
     bar_at = (0, nc - 1) if (0, nc - 1) in coloured else (coloured[0] if coloured else None)
     strip = BAR_STRIP if coloured else 0.0
+    scale = None
+    if same_scale:
+        scale = max(_half_height(p.bounds(), panel_size, padding, strip)
+                    for row in grid for p in row if p is not None)
     try:
         for i, row in enumerate(grid):
             for j, panel in enumerate(row):
@@ -227,7 +236,7 @@ def render_panels(
                                         point_size, show_bar=(i, j) == bar_at))
                 plotter.enable_parallel_projection()
                 plotter.view_xy()
-                _fit_camera(plotter, panel.bounds(), panel_size, padding, strip)
+                _fit_camera(plotter, panel.bounds(), panel_size, padding, strip, scale)
         parent = Path(path)
         with atomic_path(parent) as tmp:
             plotter.screenshot(str(tmp), window_size=list(size))
@@ -276,17 +285,26 @@ def _draw_panel(pv, plotter, panel: Panel, clim, cmap, label, line_width, point_
     return out
 
 
-def _fit_camera(plotter, bounds: np.ndarray, panel_size, padding: float,
-                strip: float = 0.0) -> None:
-    """Parallel camera on the xy plane framing ``bounds`` in the panel, left of ``strip``.
-
-    ``strip`` is the fraction of the panel width kept free on the right (colour bar).
-    """
+def _half_height(bounds: np.ndarray, panel_size, padding: float, strip: float) -> float:
+    """Half the world height (mm) a parallel camera needs to frame ``bounds``."""
     xmin, xmax, ymin, ymax = (float(b) for b in bounds)
     w = max(xmax - xmin, 1e-9)
     h = max(ymax - ymin, 1e-9)
     aspect = panel_size[0] * (1.0 - strip) / panel_size[1]
-    half_h = 0.5 * max(h, w / aspect) * (1.0 + 2.0 * padding)
+    return 0.5 * max(h, w / aspect) * (1.0 + 2.0 * padding)
+
+
+def _fit_camera(plotter, bounds: np.ndarray, panel_size, padding: float,
+                strip: float = 0.0, half_h: float | None = None) -> None:
+    """Parallel camera on the xy plane framing ``bounds`` in the panel, left of ``strip``.
+
+    ``strip`` is the fraction of the panel width kept free on the right (colour
+    bar); ``half_h`` (mm) imposes the scale, else the tightest one is used.
+    """
+    xmin, xmax, ymin, ymax = (float(b) for b in bounds)
+    w, h = max(xmax - xmin, 1e-9), max(ymax - ymin, 1e-9)
+    if half_h is None:
+        half_h = _half_height(bounds, panel_size, padding, strip)
     # world width of the whole panel; shift the centre so the drawing sits left of the strip
     panel_w = 2.0 * half_h * panel_size[0] / panel_size[1]
     cam = plotter.camera
