@@ -1,10 +1,11 @@
 """Kinematic constraints and their elimination.
 
 Boundary conditions are perfect bilateral constraints. Those that can be
-solved for explicitly — fixed nodes, prescribed (driven) nodes and rigid bodies
-rotating about a fixed pivot — are *eliminated*: the generalised coordinates
-are written as ``q = q(z, u)`` in terms of reduced coordinates ``z`` (the free
-dofs, then one rotation angle per rigid body) and the load parameter ``u``
+solved for explicitly — fixed nodes, prescribed (driven) nodes, rigid bodies
+rotating about a fixed pivot and node sets translating by a free amplitude —
+are *eliminated*: the generalised coordinates are written as ``q = q(z, u)``
+in terms of reduced coordinates ``z`` (the free dofs, then one rotation angle
+per rigid body, then one amplitude per translating set) and the load parameter ``u``
 (mm). General constraints ``g(q) = 0`` are kept with Lagrange multipliers.
 
 Why elimination: the multiplier form of the same clamps makes an indefinite
@@ -67,6 +68,18 @@ class PivotedRigidBody:
 
 
 @dataclass(frozen=True)
+class Translating:
+    """Nodes moving together by a free amplitude: ``x_a = X_a + v · direction``.
+
+    ``v`` (mm) is a reduced coordinate found by equilibrium — e.g. a clamp body
+    that slides along the loading axis, attached to the machine by a spring.
+    """
+
+    nodes: NodeSpec
+    direction: tuple[float, float] = (1.0, 0.0)
+
+
+@dataclass(frozen=True)
 class Bilateral:
     """General constraints ``g(q) = 0`` enforced with Lagrange multipliers.
 
@@ -89,7 +102,7 @@ class Bilateral:
     name: str = "bilateral"
 
 
-Condition = Fixed | Prescribed | PivotedRigidBody | Bilateral
+Condition = Fixed | Prescribed | PivotedRigidBody | Translating | Bilateral
 
 
 def _rot(theta: float) -> np.ndarray:
@@ -115,6 +128,7 @@ class Reduction:
         owner = np.full(n, -1)
         pres_idx, pres_val, fixed_idx = [], [], []
         self.rigid: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        translating: list[tuple[np.ndarray, np.ndarray]] = []
         self.bilateral: list[Bilateral] = []
 
         def claim(dofs: np.ndarray, k: int, what: str) -> None:
@@ -130,10 +144,10 @@ class Reduction:
             if isinstance(c, Bilateral):
                 self.bilateral.append(c)
                 continue
-            if not isinstance(c, (Fixed, Prescribed, PivotedRigidBody)):
+            if not isinstance(c, (Fixed, Prescribed, PivotedRigidBody, Translating)):
                 raise ConstraintError(
                     f"condition #{k}: unknown condition type {type(c).__name__!r} "
-                    "(expected Fixed, Prescribed, PivotedRigidBody or Bilateral)"
+                    "(expected Fixed, Prescribed, PivotedRigidBody, Translating or Bilateral)"
                 )
             ids = network.nodes(c.nodes)
             if ids.size == 0:
@@ -157,13 +171,22 @@ class Reduction:
                 claim(dofs, k, "PivotedRigidBody")
                 p = np.asarray(c.pivot, dtype=float)
                 self.rigid.append((dofs, network.X[ids] - p, p))
+            elif isinstance(c, Translating):
+                dofs = (2 * ids[:, None] + np.arange(2)[None, :]).ravel()
+                claim(dofs, k, "Translating")
+                d = np.asarray(c.direction, dtype=float)
+                if d.shape != (2,) or not np.all(np.isfinite(d)) or not np.any(d):
+                    raise ConstraintError(f"condition #{k}: direction must be 2 numbers, not 0")
+                translating.append((dofs, np.tile(d, ids.size)))
         self.prescribed = np.concatenate(pres_idx) if pres_idx else np.zeros(0, np.int64)
         self.prescribed_dir = np.concatenate(pres_val) if pres_val else np.zeros(0)
         self.fixed = np.concatenate(fixed_idx) if fixed_idx else np.zeros(0, np.int64)
         self.free = np.flatnonzero(owner < 0)
         self.constrained = np.flatnonzero(owner >= 0)
         self.nf = self.free.size
-        self.nz = self.nf + len(self.rigid)
+        self.translating = translating
+        self.nr = len(self.rigid)
+        self.nz = self.nf + self.nr + len(translating)
         self.q_u = np.zeros(n)
         self.q_u[self.prescribed] = self.prescribed_dir
         # every dof feeds at most one reduced coordinate: J is "diagonal-like"
@@ -171,6 +194,8 @@ class Reduction:
         self.index[self.free] = np.arange(self.nf)
         for r, (dofs, _, _) in enumerate(self.rigid):
             self.index[dofs] = self.nf + r
+        for t, (dofs, _) in enumerate(translating):
+            self.index[dofs] = self.nf + self.nr + t
         self._active = np.flatnonzero(self.index >= 0)
         # constant part of J: identity on the free dofs
         self._J_free = sp.csr_matrix(
@@ -184,7 +209,7 @@ class Reduction:
 
     def z0(self) -> np.ndarray:
         """Reduced coordinates of the reference configuration."""
-        return np.concatenate([self.q0[self.free], np.zeros(len(self.rigid))])
+        return np.concatenate([self.q0[self.free], np.zeros(self.nz - self.nf)])
 
     def q(self, z: np.ndarray, u: float) -> np.ndarray:
         """Generalised coordinates ``(n_dof,)`` at reduced ``z`` and load ``u`` (mm)."""
@@ -193,13 +218,19 @@ class Reduction:
         q[self.prescribed] += u * self.prescribed_dir
         for r, (dofs, Xr, p) in enumerate(self.rigid):
             q[dofs] = (p + Xr @ _rot(z[self.nf + r]).T).ravel()
+        for t, (dofs, d) in enumerate(self.translating):
+            q[dofs] = self.q0[dofs] + z[self.nf + self.nr + t] * d
         return q
 
     def J(self, z: np.ndarray) -> sp.csr_matrix:
         """``∂q/∂z`` as a sparse ``(n_dof, nz)`` matrix."""
-        if not self.rigid:
+        if not self.rigid and not self.translating:
             return self._J_free
         rows, vals, cols = [], [], []
+        for t, (dofs, d) in enumerate(self.translating):
+            rows.append(dofs)
+            vals.append(d)
+            cols.append(np.full(dofs.size, self.nf + self.nr + t))
         for r, (dofs, Xr, _) in enumerate(self.rigid):
             th = z[self.nf + r]
             dR = np.array([[-np.sin(th), -np.cos(th)], [np.cos(th), -np.sin(th)]])
@@ -214,10 +245,12 @@ class Reduction:
 
     def weights(self, z: np.ndarray) -> np.ndarray | None:
         """``w_i = ∂q_i/∂z_index[i]`` per dof ``(n_dof,)``; ``None`` when all are 1."""
-        if not self.rigid:
+        if not self.rigid and not self.translating:
             return None
         w = np.zeros(self.n_dof)
         w[self.free] = 1.0
+        for dofs, d in self.translating:
+            w[dofs] = d
         for r, (dofs, Xr, _) in enumerate(self.rigid):
             th = z[self.nf + r]
             dR = np.array([[-np.sin(th), -np.cos(th)], [np.cos(th), -np.sin(th)]])
@@ -249,4 +282,8 @@ class Reduction:
 
     def rotations(self, z: np.ndarray) -> np.ndarray:
         """Rigid-body rotation angles (rad), one per :class:`PivotedRigidBody`."""
-        return np.asarray(z[self.nf :], dtype=float).copy()
+        return np.asarray(z[self.nf : self.nf + self.nr], dtype=float).copy()
+
+    def translations(self, z: np.ndarray) -> np.ndarray:
+        """Amplitudes (mm), one per :class:`Translating` condition."""
+        return np.asarray(z[self.nf + self.nr :], dtype=float).copy()

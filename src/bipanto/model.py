@@ -7,6 +7,7 @@ the force depends on each named parameter (for identification).
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -128,11 +129,24 @@ class SpringModel:
             self._pattern = Pattern([t.dofs for t in self.terms], self.n_dof)
         return self._pattern
 
-    def with_params(self, params: Mapping[str, float]) -> SpringModel:
-        """Same network, terms and sparsity pattern with new stiffnesses."""
-        new = SpringModel(self.network, params, self.family_parameters, self.laws,
-                          self.extra_terms)
-        new._pattern = self._pattern
+    def with_params(self, params: Mapping[str, float]) -> "SpringModel":
+        """A copy (same type, terms and sparsity pattern) with new parameters.
+
+        Spring stiffnesses are looked up per spring from the parameter labels;
+        extra terms with a ``with_params(params)`` method are updated too.
+        """
+        new = copy.copy(self)
+        needed = sorted({str(p) for t in self.terms for p in t.parameter_labels()})
+        new.params = validate_params({**self.params, **dict(params)}, needed)
+        new.terms = [
+            t.with_stiffness(np.array([new.params[str(p)] for p in t.parameter_labels()]))
+            if t.parameter is not None else t
+            for t in self.terms
+        ]
+        new.extra_terms = [
+            t.with_params(new.params) if hasattr(t, "with_params") else t
+            for t in self.extra_terms
+        ]
         return new
 
     def energy(self, q: np.ndarray) -> float:
@@ -176,9 +190,16 @@ class SpringModel:
     def force_parameter_derivatives(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """``∂f/∂p`` at fixed ``q`` for every stiffness parameter ``p``, ``(n_dof,)`` each.
 
-        Uses that every law is linear in its stiffness, so ``∂f/∂k = f / k``.
+        Uses that every law is linear in its stiffness, so ``∂f/∂k = f / k``;
+        extra terms contribute through an optional ``parameter_forces(q)``
+        method returning ``{name: (n_dof,)}``.
         """
         out: dict[str, np.ndarray] = {}
+        for t in self.extra_terms:
+            # extra terms may declare their own parameter forces
+            if hasattr(t, "parameter_forces"):
+                for p, vec in t.parameter_forces(q).items():
+                    out[p] = out[p] + vec if p in out else np.asarray(vec, float).copy()
         for t in self.terms:
             v = t.evaluate(q, order=1)
             labels = t.parameter_labels()

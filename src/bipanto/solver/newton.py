@@ -277,7 +277,7 @@ class PathSolver:
             except SingularTangentError:
                 dz_du = None
         rec: dict[str, list] = {k: [] for k in (
-            "u", "F", "x", "E", "it", "res", "cuts", "rot", "hist", "eig")}
+            "u", "F", "x", "E", "it", "res", "cuts", "rot", "tr", "hist", "eig")}
         sens_F: dict[str, list] = {}
         sens_x: dict[str, list] = {}
         message = ""
@@ -337,6 +337,7 @@ class PathSolver:
             rec["res"].append(s.res)
             rec["cuts"].append(cuts)
             rec["rot"].append(red.rotations(s.z))
+            rec["tr"].append(red.translations(s.z))
             rec["hist"].append(hist)
             if o.stability:
                 rec["eig"].append(self._min_eig(A))
@@ -367,6 +368,8 @@ class PathSolver:
             requested=path,
             experiment=name,
             params=dict(self.model.params),
+            extras={"translations": np.asarray(rec["tr"], float).reshape(
+                len(rec["u"]), len(red.translating))} if red.translating else {},
         )
         if not complete:
             if o.on_failure == "raise":

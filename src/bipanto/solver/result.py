@@ -53,6 +53,10 @@ class PathResult:
         Experiment name.
     params : dict
         Parameters used.
+    extras : dict name -> (n, ...) array
+        Further per-state outputs: ``"translations"`` (amplitudes of
+        :class:`~bipanto.constraints.Translating` sets, mm) and whatever model
+        extensions add (e.g. ``"specimen_displacement"``).
     """
 
     displacement: np.ndarray
@@ -72,6 +76,7 @@ class PathResult:
     requested: np.ndarray | None = None
     experiment: str = ""
     params: dict[str, float] = field(default_factory=dict)
+    extras: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def n_steps(self) -> int:
