@@ -276,7 +276,10 @@ def _get(tbl: dict, key: str, kinds: tuple, P: list, fname: str, required: bool,
             return default
         node = node[part]
     if not isinstance(node, kinds) or (isinstance(node, bool) and bool not in kinds):
-        names = " or ".join(k.__name__ for k in kinds)
+        what = {int: "an integer", float: "a number", str: "a string", bool: "true or false",
+                list: "an array", dict: "a table"}
+        names = " or ".join(dict.fromkeys(what[k] for k in kinds if k is not int
+                                          or float not in kinds))
         P.append(Problem(fname, f"must be {names}, got {node!r}", key=key))
         return default
     return node

@@ -1,0 +1,21 @@
+"""Identification goes through a ModelSpec: extra parameters are fitted like the base ones."""
+
+from __future__ import annotations
+
+from bipanto.experiments.recordings import DataSet
+from bipanto.identification import fit, synthesize
+
+from ._data import TINY, TRUTH, ScaledSpec, rel_err
+
+
+def test_extra_parameter_without_sensitivities_is_fitted_by_finite_differences() -> None:
+    spec = ScaledSpec()
+    truth = {**TRUTH, "scale": 1.1}
+    ds = DataSet(tuple(
+        synthesize(n, k, r, c, truth, u, reinforced=rf, n_samples=300, seed=i, spec=spec)
+        for i, (n, k, r, c, rf, u) in enumerate(TINY)))
+    # the force is homogeneous of degree 1 in (k_e, k_r1, k_r2, ·scale): hold k_e
+    res = fit(ds, "least-squares", {"k_e": 12.0}, spec=spec, fixed=("k_e",))
+    assert res.varied == ["k_r1", "k_r2", "scale"] and res.spec == "scaled"
+    assert max(rel_err(res.params, truth).values()) < 1e-4, res.params
+    assert res.solves > res.evaluations * len(ds)  # the FD solves for 'scale' happened
