@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +63,7 @@ def main(out: Path) -> None:
     fig.savefig(rec / "image_8.png")
     plt.close(fig)
     (rec / "image_8.json").write_text(json.dumps({"extent_mm": list(ext)}))
+    (rec / "image_4.png").write_bytes((rec / "image_8.png").read_bytes())  # no sidecar
 
     size = (640, 480)
     tracked = read_shapes(rec / "shapes.csv")[8.0]
@@ -79,8 +81,10 @@ def main(out: Path) -> None:
     center = (0.5 * (b[0] + b[1]) + 0.5 * strip * panel_w, 0.5 * (b[2] + b[3]))
     mid = 0.5 * (x[net.bars[:, 0]] + x[net.bars[:, 1]])
     t0 = time.perf_counter()
-    grid = render.deformed_shapes([exp], [4.0, 8.0], out / "fig10.png", data=out / "data",
-                                  results={exp.name: res}, panel_size=(320, 240))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        grid = render.deformed_shapes([exp], [4.0, 8.0], out / "fig10.png", data=out / "data",
+                                      results={exp.name: res}, panel_size=(320, 240))
     t_grid = time.perf_counter() - t0
     print(json.dumps({
         "overlay": str(info.path), "size": info.size, "seconds": t_overlay,
@@ -90,7 +94,7 @@ def main(out: Path) -> None:
         "green_pixel": world_to_pixel([[5.0, 29.0]], center, half_h, size).tolist()[0],
         "mirror_pixel": world_to_pixel([[5.0, 5.0]], center, half_h, size).tolist()[0],
         "grid": str(grid.path), "grid_size": grid.size, "grid_seconds": t_grid,
-        "grid_panels": grid.panels,
+        "grid_panels": grid.panels, "warnings": [str(w.message) for w in caught],
     }))
 
 

@@ -82,7 +82,8 @@ def test_fig10_grid(job):
     for half in (left, right):
         assert np.any(np.abs(half - 1.0) > 0.1, axis=2).mean() > 0.02
     p4, p8 = job["grid_panels"]
-    assert p4["points"] == 12 and p4["image"] is None
+    assert p4["points"] == 12 and p4["image"] is None  # image_4.png has no sidecar ...
+    assert any("image_4.png" in w and "no pixel->mm mapping" in w for w in job["warnings"])
     assert p8["image"].endswith("image_8.png")
     assert p8["force_N"] > p4["force_N"] > 0
 

@@ -27,6 +27,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -412,7 +413,8 @@ def deformed_shapes(
     simulated sheet at that displacement coloured by ``field`` and, when the
     recording ``data/<experiment>/`` has them, the measured vertex positions
     (``shapes.csv``) and the photograph (``image_<u>.png``) of that
-    displacement.
+    displacement. A photograph whose pixel → mm map is missing (no sidecar, see
+    :mod:`bipanto.io.shapes`) is left out with a warning.
 
     Parameters
     ----------
@@ -443,7 +445,7 @@ def deformed_shapes(
         Passed to :func:`render_panels`.
     """
     from ..experiments import PAPER_PARAMS
-    from ..io.shapes import image_affine, image_at, points_at, read_shapes
+    from ..io.shapes import ShapesError, image_affine, image_at, points_at, read_shapes
     from ..simulate import as_experiment, simulate
 
     us = np.asarray(sorted(float(u) for u in displacements))
@@ -470,7 +472,13 @@ def deformed_shapes(
             x = res.positions[k[0]]
             tracked = points_at(shapes, u, tol) if shapes else None
             img = image_at(rec, u, tol) if rec is not None else None
-            aff = image_affine(img, tracked) if img is not None else None
+            aff = None
+            if img is not None:
+                try:
+                    aff = image_affine(img, tracked)
+                except ShapesError as err:  # a photo without a usable mapping: leave it out
+                    warnings.warn(f"{err}; drawing without the photograph", stacklevel=2)
+                    img = None
             panel = Panel(exp.network, x,
                           bar_field(exp.network, x, field, params=res.params or params),
                           None if tracked is None else tracked.xy, img, aff,
