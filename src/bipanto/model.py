@@ -129,7 +129,7 @@ class SpringModel:
             self._pattern = Pattern([t.dofs for t in self.terms], self.n_dof)
         return self._pattern
 
-    def with_params(self, params: Mapping[str, float]) -> "SpringModel":
+    def with_params(self, params: Mapping[str, float]) -> SpringModel:
         """A copy (same type, terms and sparsity pattern) with new parameters.
 
         Spring stiffnesses are looked up per spring from the parameter labels;
@@ -192,14 +192,16 @@ class SpringModel:
 
         Uses that every law is linear in its stiffness, so ``∂f/∂k = f / k``;
         extra terms contribute through an optional ``parameter_forces(q)``
-        method returning ``{name: (n_dof,)}``.
+        method returning ``{name: (n_dof,) vector or ElementValues}``.
         """
         out: dict[str, np.ndarray] = {}
         for t in self.extra_terms:
             # extra terms may declare their own parameter forces
             if hasattr(t, "parameter_forces"):
-                for p, vec in t.parameter_forces(q).items():
-                    out[p] = out[p] + vec if p in out else np.asarray(vec, float).copy()
+                for p, v in t.parameter_forces(q).items():
+                    if isinstance(v, ElementValues):
+                        v = assemble_vector([v.dofs], [v.force], self.n_dof)
+                    out[p] = out[p] + v if p in out else np.asarray(v, float).copy()
         for t in self.terms:
             v = t.evaluate(q, order=1)
             labels = t.parameter_labels()

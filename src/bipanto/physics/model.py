@@ -81,10 +81,7 @@ class PhysicsModel(SpringModel):
             for t in self._family_terms(fam):
                 v = t.with_law(d).evaluate(q, order=1)
                 add(pl.parameter, assemble_vector([v.dofs], [v.force], net.n_dof))
-        for term in self.extra_terms:
-            if hasattr(term, "parameter_forces"):
-                for name, v in term.parameter_forces(q).items():
-                    add(name, assemble_vector([v.dofs], [v.force], net.n_dof))
+        # extra terms' parameter_forces are collected by SpringModel itself
         return out
 
     def _family_terms(self, family: str):
