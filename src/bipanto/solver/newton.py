@@ -282,6 +282,7 @@ class PathSolver:
         sens_x: dict[str, list] = {}
         message = ""
         complete = True
+        last_ok: _State | None = None
         for ut in path:
             h_full = ut - u_now
             h = h_full
@@ -303,6 +304,7 @@ class PathSolver:
                 if ok:
                     prev = (u_now, z)
                     z, lam, u_now = s.z, s.lam, s.u
+                    last_ok = s
                     need_fresh = sensitivities or o.stability or solve is None
                     if need_fresh:
                         solve, A = self._factor(s)
@@ -324,6 +326,7 @@ class PathSolver:
                         f"(attempted u = {u_now + du:.6g} mm after {cuts - 1} step cuts; "
                         f"residual {s.res:.3g} N, load level {s.level:.3g} N)"
                     )
+                    message += self._diagnose_failure(last_ok)
                     complete = False
                     break
             if not complete:
@@ -376,6 +379,22 @@ class PathSolver:
                 raise ConvergenceError(message, u_now, failed[0], failed[1], result)
             warnings.warn(message, RuntimeWarning, stacklevel=2)
         return result
+
+    def _diagnose_failure(self, s: _State | None) -> str:
+        """A hint on why the path stopped: the tangent's stability at the last equilibrium."""
+        if s is None or self.red.nz > 50000:
+            return ""
+        try:
+            lam = self._min_eig(self.reduced_tangent(s))
+        except Exception:  # the hint must never mask the failure itself
+            return ""
+        if not np.isfinite(lam):
+            return ""
+        if lam <= 0:
+            return (f"; the last equilibrium is unstable (tangent eigenvalue {lam:.3g} N/mm)")
+        return (f"; smallest tangent eigenvalue at the last equilibrium {lam:.3g} N/mm — "
+                "close to 0 means a limit point or bifurcation (the path may continue on "
+                "another branch)")
 
     def _load_tangent(self, s: _State) -> tuple[np.ndarray, np.ndarray]:
         """``(K + Σλ g_qq) q_u`` ``(n_dof,)`` and ``G_q q_u`` ``(n_mult,)`` at a state."""
