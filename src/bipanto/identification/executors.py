@@ -43,8 +43,10 @@ class SerialExecutor:
 class ProcessExecutor:
     """A :class:`~concurrent.futures.ProcessPoolExecutor` with ``workers`` processes.
 
-    Workers are started lazily (``spawn`` context: no forked solver state) and
-    reused across calls; each keeps its own cache of built experiments.
+    Workers are started lazily and reused across calls; each keeps its own
+    cache of built experiments. They are forked from a clean *forkserver*
+    that has imported bipanto once (``spawn`` where there is no forkserver),
+    never from the caller's process with its threads and solver state.
     """
 
     def __init__(self, workers: int) -> None:
@@ -56,8 +58,7 @@ class ProcessExecutor:
 
     def map(self, fn: Callable[[Any], Any], tasks: Sequence[Any]) -> list[Any]:
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(self.workers,
-                                             mp_context=multiprocessing.get_context("spawn"))
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=_context())
         futures = [self._pool.submit(fn, t) for t in tasks]
         try:
             return [f.result() for f in futures]
@@ -70,6 +71,15 @@ class ProcessExecutor:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+
+
+def _context():
+    """Forkserver preloaded with the solver (cheap worker start), else spawn."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["bipanto.identification.tasks"])
+        return ctx
+    return multiprocessing.get_context("spawn")
 
 
 class DaskExecutor:

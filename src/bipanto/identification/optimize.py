@@ -21,7 +21,7 @@ from .checkpoint import Checkpoint
 from .cost import CostSettings
 from .evaluation import Evaluation
 from .evaluator import Evaluator
-from .executors import make_executor
+from .executors import Executor, make_executor
 from .fingerprint import problem_fingerprint
 from .parameters import Parameters
 from .result import ExperimentFit, FitResult
@@ -52,6 +52,7 @@ def fit(
     bounds: Mapping[str, tuple[float, float]] | None = None,
     workers: int = 1,
     dask: str | None = None,
+    executor: Executor | None = None,
     checkpoint: str | Path | None = None,
     restart: bool = False,
     max_evaluations: int | None = None,
@@ -81,6 +82,9 @@ def fit(
         Parameters held at their start; ``name -> (min, max)``.
     workers, dask
         Worker processes, or the address of a Dask scheduler.
+    executor
+        An open executor to use (and leave open) instead, e.g. one process
+        pool shared by many fits.
     checkpoint
         File caching every evaluation; an existing one is resumed.
     restart
@@ -113,13 +117,15 @@ def fit(
         bar = tqdm(desc=f"fit ({method})", unit="eval", leave=False)
 
     def hook(ev: Evaluation) -> None:
-        history.append({"params": dict(ev.params), "cost": ev.cost, "replayed": ev.replayed})
+        history.append({"params": dict(ev.params), "cost": ev.cost, "replayed": ev.replayed,
+                        "wall_s": ev.wall_s})
         if bar is not None:
             best = min(h["cost"] for h in history)
             bar.set_postfix(K=f"{ev.cost:.5g}", best=f"{best:.5g}", refresh=False)
             bar.update(1)
 
-    executor = make_executor(workers, dask)
+    own = executor is None
+    executor = make_executor(workers, dask) if own else executor
     try:
         cp = None
         if checkpoint is not None:
@@ -140,7 +146,8 @@ def fit(
                     "per_experiment": {t.name: ExperimentFit.from_evaluation(pred, t)
                                        for t in tev.targets}}
     finally:
-        executor.close()
+        if own:
+            executor.close()
         if bar is not None:
             bar.close()
     noise = {r.name: estimate_noise(r.displacement, r.force) for r in fit_set}

@@ -86,7 +86,7 @@ class FitResult:
     success, message
         Optimiser status and message.
     history
-        One entry per evaluation: ``{"params", "cost", "replayed"}``.
+        One entry per evaluation: ``{"params", "cost", "replayed", "wall_s"}``.
     stderr, stderr_residual, correlation, noise_N, residual_ratio
         Uncertainty (see :class:`~bipanto.identification.stats.Uncertainty`);
         ``correlation`` is ordered as ``varied``.
