@@ -83,9 +83,10 @@ def test_vtk_xdmf_reader_reads_the_series(series):
     reader = pv.XdmfReader(str(out / "path.xdmf"))
     assert reader.time_values == pytest.approx([0.0, *res.displacement])
     reader.set_active_time_value(float(res.displacement[-1]))
-    blocks = reader.read()
-    grids = [blocks[i] for i in range(blocks.n_blocks)]
-    g = next(b for b in grids if b is not None and "stretch" in b.cell_data)
+    g = reader.read()
+    # one dataset per step: no second, undeformed block (ParaView would show it)
+    assert isinstance(g, pv.UnstructuredGrid)
+    assert "stretch" in g.cell_data
     assert g.n_points == net.n_nodes and g.n_cells == len(net.bars)
     np.testing.assert_allclose(g.point_data["displacement"][:, :2], res.positions[-1] - net.X)
     from bipanto.io.fields import spring_fields
@@ -94,8 +95,8 @@ def test_vtk_xdmf_reader_reads_the_series(series):
     np.testing.assert_allclose(g.cell_data["stretch"], want["stretch"][0])
     h = pv.XdmfReader(str(hinge_path(out / "path.xdmf")))
     h.set_active_time_value(float(res.displacement[-1]))
-    hb = h.read()
-    hg = next(hb[i] for i in range(hb.n_blocks) if hb[i] is not None)
+    hg = h.read()
+    assert isinstance(hg, pv.UnstructuredGrid)
     assert hg.n_cells == len(net.hinges)
     np.testing.assert_allclose(hg.cell_data["rotation"], want["rotation"][1])
 

@@ -18,6 +18,14 @@ Two meshio 5.3.5 traps are handled here (``../shared/spec/ecosystem.md``):
    hinge nodes). Both have the same points and the same ``displacement``
    point data, so *Warp By Vector* works on either.
 
+3. ParaView 5.11 (checked with ``pvpython``): its ``Xdmf3Reader*`` aborts on
+   meshio's ``Polyline``/``Polyvertex`` topologies without ``NodesPerElement``,
+   and its legacy ``XDMFReader`` shows meshio's static ``mesh`` grid as a
+   second, undeformed block. :func:`_normalise` adds ``NodesPerElement``,
+   inlines geometry and topology into every time step (same HDF5 datasets,
+   nothing copied) and drops the static grid; meshio, pyvista and all three
+   ParaView readers then read one block per step.
+
 Atomicity: all files are first written into a fresh hidden directory beside
 the target, then renamed into place (HDF5 files first, then the ``.xdmf``
 files), so a failed export leaves any earlier export untouched.
@@ -28,6 +36,7 @@ stored as ``<Information>`` elements of the XDMF domain.
 
 from __future__ import annotations
 
+import copy
 import os
 import shutil
 import tempfile
@@ -61,6 +70,34 @@ def _writer_class():
             return self
 
     return _BesideWriter
+
+
+_XI = "{http://www.w3.org/2003/XInclude}include"
+_NODES_PER_ELEMENT = {"Polyline": "2", "Polyvertex": "1"}
+
+
+def _normalise(xdmf: Path) -> None:
+    """Rewrite a meshio time series so that every XDMF reader agrees (see module doc)."""
+    ET.register_namespace("xi", "http://www.w3.org/2003/XInclude")
+    tree = ET.parse(xdmf)
+    domain = tree.getroot().find("Domain")
+    mesh = next((g for g in domain.findall("Grid") if g.get("Name") == "mesh"), None)
+    series = next((g for g in domain.findall("Grid") if g.get("GridType") == "Collection"), None)
+    if mesh is None or series is None:  # pragma: no cover - meshio changed its layout
+        return
+    geometry, topology = mesh.find("Geometry"), mesh.find("Topology")
+    npe = _NODES_PER_ELEMENT.get(topology.get("TopologyType", ""))
+    if npe is not None:
+        topology.set("NodesPerElement", npe)
+    for k, step in enumerate(series.findall("Grid")):
+        step.set("Name", f"step{k}")
+        step.set("GridType", "Uniform")
+        for inc in step.findall(_XI):
+            step.remove(inc)
+        step.insert(0, copy.deepcopy(topology))
+        step.insert(0, copy.deepcopy(geometry))
+    domain.remove(mesh)
+    tree.write(xdmf, encoding="utf-8", xml_declaration=True)
 
 
 def hinge_path(path: str | os.PathLike) -> Path:
@@ -149,6 +186,7 @@ def write_xdmf_series(
                         cell_data={name: [vals[which]] for name, vals in states[k].items()
                                    if name not in skip},
                     )
+            _normalise(tmpdir / f"{stem}.xdmf")
         written = []
         for ext in (".h5", ".xdmf"):  # data first: the .xdmf never points at a stale .h5 name
             for stem, *_ in parts:
