@@ -75,3 +75,21 @@ def test_sigkill_mid_fit_then_rerun_reaches_the_same_result(tiny_dir: Path, tmp_
     assert resumed["evaluations"] == ref.evaluations
     assert resumed["replayed"] >= done_before
     assert resumed["solves"] < ref.solves
+
+
+@pytest.mark.slow
+def test_sigterm_stops_cleanly_and_keeps_the_checkpoint(tiny_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "bipanto.cli", "fit", str(tiny_dir), "--method", "nelder-mead",
+           "--max-evaluations", "60", "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    cp = out / "checkpoint.jsonl"
+    deadline = time.monotonic() + 120
+    while _lines(cp) < 5 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "rerun the same command to resume" in err
+    assert _lines(cp) >= 5 and not list(out.glob(".*tmp*"))  # no torn temporary files

@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import os
 import re
 import tomllib
 from collections.abc import Iterator
@@ -154,14 +155,17 @@ class Recording:
         """Write this recording into ``directory`` (created), files written atomically."""
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
-        write_text(d / "experiment.toml", _toml_text(self))
+        files = {"experiment.toml": _toml_text(self)}
         rows = "".join(f"{u:.10g},{f:.10g}\n" for u, f in zip(self.displacement, self.force))
-        write_text(d / "force.csv", ",".join(FORCE_COLUMNS) + "\n" + rows)
+        files["force.csv"] = ",".join(FORCE_COLUMNS) + "\n" + rows
         if self.shapes is not None:
             s = self.shapes
             body = "".join(f"{u:.10g},{i},{j},{x:.10g},{y:.10g}\n" for u, i, j, (x, y)
                            in zip(s.displacement, s.row, s.col, s.xy))
-            write_text(d / "shapes.csv", ",".join(SHAPE_COLUMNS) + "\n" + body)
+            files["shapes.csv"] = ",".join(SHAPE_COLUMNS) + "\n" + body
+        for name, text in files.items():
+            write_text(d / name, text)
+            share(d / name)
         return d
 
 
@@ -456,6 +460,17 @@ def _read_shapes(path: Path, meta: dict, u_max: float, P: list[Problem]) -> Shap
     if len(P) > n0:
         return None
     return Shapes(a[:, 0].copy(), a[:, 1].astype(int), a[:, 2].astype(int), a[:, 3:5].copy())
+
+
+def share(path: str | Path) -> None:
+    """Give a written file the usual permissions (``0666 & ~umask``).
+
+    :func:`~bipanto.io.atomic.write_text` renames a ``mkstemp`` file, which
+    is private (0600); data sets are meant to be shared.
+    """
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, 0o666 & ~mask)
 
 
 def _toml_text(r: Recording) -> str:

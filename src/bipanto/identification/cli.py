@@ -70,7 +70,8 @@ def register(subparsers) -> dict:
     f.add_argument("--fix", default="", help="parameters held at the start, e.g. k_r2")
     f.add_argument("--train", default="",
                    help="fit these experiments only (e.g. A1,B1); predict the others")
-    f.add_argument("--max-evaluations", type=int, default=None, help="evaluation budget")
+    f.add_argument("--max-evaluations", type=int, default=None,
+                   help="evaluation budget (exit code 1 when reached before convergence)")
     f.add_argument("--out", type=Path, default=Path("fit-out"), help="output directory")
     s = subparsers.add_parser("loss-surface", help="cost on a ±span grid (paper Fig. 9)")
     _common(s)
@@ -102,6 +103,13 @@ def _prepare(args: argparse.Namespace, cmd: str):
         raise CLIError(f"bipanto {cmd}: {err}") from None
     args.out.mkdir(parents=True, exist_ok=True)
     return ds, settings
+
+
+def _share(out: Path, files: list[str]) -> None:
+    from ..experiments.recordings import share
+
+    for f in files:
+        share(out / Path(f).name)
 
 
 def _terminate_as_interrupt(signum, frame):  # pragma: no cover - signal path
@@ -168,6 +176,7 @@ def _run_fit(args: argparse.Namespace) -> int:
         files += plot_fit_curves(measured, sims, args.out / "fit_curves.png",
                                  f"{args.method}: {pv}, K={res.cost:.4g}", costs, test, fmts)
         files += plot_history(res.history, args.out / "history.png", f"{args.method}", fmts)
+        _share(args.out, files)
         print(res.report())
         print(f"wrote {', '.join(str(args.out / Path(f).name) for f in files)}")
         return 0 if res.success else 1
@@ -224,6 +233,7 @@ def _run_surface(args: argparse.Namespace) -> int:
         files = ["loss_surface.json", "loss_surface.csv"]
         files += plot_loss_surface(surf, args.out / "loss_surface.png",
                                    (".svg",) if args.svg else ())
+        _share(args.out, files)
         finite = [(k, i, j) for i, row in enumerate(surf.cost) for j, k in enumerate(row)
                   if math.isfinite(k)]
         k, i, j = min(finite) if finite else (math.inf, 0, 0)

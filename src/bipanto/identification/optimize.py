@@ -106,6 +106,10 @@ def fit(
     if not varying:
         raise ValueError("no parameter is varied")
     fit_names = list(train) if train else dataset.names
+    unknown = [n for n in fit_names if n not in dataset.names]
+    if unknown or len(set(fit_names)) != len(fit_names):
+        raise ValueError(f"train: unknown or repeated experiment(s) in {fit_names} "
+                         f"(data set has {', '.join(dataset.names)})")
     test_names = [n for n in dataset.names if n not in fit_names]
     fit_set = dataset.subset(fit_names)
     tol = {**TOLERANCES[method], **dict(tolerances or {})}

@@ -161,6 +161,10 @@ class FitResult:
             err = f" ± {se:.3g}" if se is not None and math.isfinite(se) else ""
             lines.append(f"  {n:6s} = {v:.6g}{err}  (start {self.start.get(n, math.nan):.4g})"
                          f"{tag}")
+        if self.residual_ratio > 2 and self.stderr_residual:
+            lines.append("  misfit exceeds the record noise (model error): residual-based "
+                         "stderr " + ", ".join(f"{k} ± {v:.3g}" for k, v in
+                                               self.stderr_residual.items()))
         for n, e in self.per_experiment.items():
             extra = f", shape RMS {e.shape_rms_mm:.3g} mm" if e.shape_rms_mm is not None else ""
             lines.append(f"  {n}: K_i = {e.cost:.4g}, f_max = {e.f_max_N:.4g} N{extra}"
