@@ -77,6 +77,7 @@ class PathSolver:
         self.n_factorizations = 0
         self._rpattern: ReducedPattern | None = None
         self.factorizer = Factorizer(self.opt.linear_solver)
+        self.last_ratios: list[float] = []  # Newton correction / predicted increment
         #: wall time (s) spent per phase, accumulated over all solves
         self.timings = {"elements": 0.0, "assembly": 0.0, "factorization": 0.0, "solve": 0.0}
 
@@ -301,6 +302,18 @@ class PathSolver:
                 ok, s, it, hh, solve = self.newton(z_guess, lam, u_now + du)
                 its += it
                 hist.extend(hh)
+                if (ok and o.max_correction > 0 and z_guess is not z and cuts < o.max_cuts
+                        and z.size):
+                    # a converged state far from the prediction may lie on another
+                    # branch of equilibria: retry with a smaller step
+                    corr = float(np.abs(s.z - z_guess).max())
+                    incr = float(np.abs(z_guess - z).max())
+                    self.last_ratios.append(corr / max(incr, 1e-300))
+                    if corr > o.max_correction * incr:
+                        ok = False
+                        log.info("%s: correction %.3g mm exceeds %.3g x the predicted "
+                                 "increment %.3g mm at u = %.6g mm", name, corr,
+                                 o.max_correction, incr, u_now + du)
                 if ok:
                     prev = (u_now, z)
                     z, lam, u_now = s.z, s.lam, s.u

@@ -33,6 +33,10 @@ class NewtonOptions:
         ``"secant"`` (extrapolate the last two converged states) or ``"none"``.
     max_cuts
         Step halvings allowed per recorded displacement before giving up.
+    max_correction
+        Branch-jump guard: a (sub)step whose converged state differs from the
+        predictor by more than ``max_correction`` times the predicted increment
+        (max norms) is cut and retried smaller. 0 disables the guard.
     on_failure
         ``"raise"`` a :class:`ConvergenceError` (carrying the partial result) or
         ``"return"`` the converged part with ``complete=False`` and a warning.
@@ -53,12 +57,13 @@ class NewtonOptions:
     max_backtracks: int = 8
     predictor: str = "quadratic"
     max_cuts: int = 10
+    max_correction: float = 1.0
     on_failure: str = "raise"
     linear_solver: str = "auto"
     stability: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("rtol", "atol", "ctol"):
+        for name in ("rtol", "atol", "ctol", "max_correction"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"NewtonOptions.{name} must be a finite number >= 0, got {v!r}")
