@@ -70,3 +70,16 @@ def test_numpy_kernels_without_numba_give_the_same_curve():
     assert flag is False
     ref = bipanto.simulate("B1", bipanto.PAPER_PARAMS, np.linspace(5, 40, 8))
     np.testing.assert_allclose(force, ref.force, rtol=1e-8)
+
+
+def test_branch_jump_guard_cuts_steps_without_changing_the_path():
+    """An absurdly strict guard forces step cuts (the predictor is never that good),
+    while the equilibria reached are the same as with the default guard."""
+    u = np.linspace(5.0, 30.0, 6)
+    ref = bipanto.simulate("A1", bipanto.PAPER_PARAMS, u)
+    strict = bipanto.simulate("A1", bipanto.PAPER_PARAMS, u,
+                              NewtonOptions(max_correction=1e-9, max_cuts=3))
+    assert ref.cuts.sum() == 0 and strict.cuts.sum() > 0
+    np.testing.assert_allclose(strict.force, ref.force, rtol=1e-8)
+    with pytest.raises(ValueError, match="max_correction"):
+        NewtonOptions(max_correction=-1.0)
