@@ -26,6 +26,10 @@ CELL_PINS = np.array(
 #: fibre bending inside a cell (k_r2, rest angle 0)
 CELL_BENDS = np.array([[5, 4, 9], [6, 4, 10], [12, 4, 8], [11, 4, 7]])
 
+#: largest sheet built without an explicit override (memory guard: ~1.3 kB per cell
+#: in the model and several times that in a factorisation)
+MAX_CELLS = 1_000_000
+
 # side nodes: (local id, rhombus start vertex, rhombus end vertex, +1 = left of start->end)
 _SIDE_NODES = [
     (5, 0, 4, +1), (6, 0, 4, -1), (7, 4, 1, -1), (8, 4, 1, +1),
@@ -60,6 +64,12 @@ def bipantographic(
     for name, v in (("rows", rows), ("cols", cols)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise NetworkError(f"{name} must be an integer >= 1, got {v!r}")
+    if rows * cols > MAX_CELLS:
+        raise NetworkError(
+            f"rows × cols = {rows * cols} cells exceeds MAX_CELLS = {MAX_CELLS} "
+            f"(≈ {18 * MAX_CELLS / 1e6:.0f}M degrees of freedom); raise "
+            "bipanto.lattice.bipantographic.MAX_CELLS if you really mean it"
+        )
     if not (math.isfinite(eps) and eps > 0):
         raise NetworkError(f"eps must be a positive finite length in mm, got {eps!r}")
     if not (0.0 < beta < math.pi / 2):
