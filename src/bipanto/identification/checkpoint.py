@@ -84,6 +84,26 @@ def evaluation_from_record(rec: Mapping) -> Evaluation:
     )
 
 
+def _body(path: Path, fingerprint: dict, what: str) -> list[str]:
+    """Lines after the header of an existing checkpoint, which must match ``fingerprint``."""
+    text = path.read_text(encoding="utf-8").splitlines()
+    try:
+        head = json.loads(text[0]) if text else {}
+    except json.JSONDecodeError:
+        head = {}
+    if not isinstance(head, dict) or head.get("format") != FORMAT:
+        raise CheckpointMismatch(f"{path}, line 1: not a bipanto checkpoint "
+                                 f"(delete it or restart the {what})")
+    if head.get("fingerprint") != fingerprint:
+        old, new = head.get("fingerprint", {}), fingerprint
+        diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        raise CheckpointMismatch(
+            f"{path}: the checkpoint belongs to a different {what} (differs in "
+            f"{', '.join(diff)}); rerun the original command, use another output "
+            "directory, or restart")
+    return text[1:]
+
+
 class Checkpoint:
     """Cache of evaluations persisted to ``path``.
 
@@ -112,22 +132,7 @@ class Checkpoint:
             self._load()
 
     def _load(self) -> None:
-        text = self.path.read_text(encoding="utf-8").splitlines()
-        try:
-            head = json.loads(text[0]) if text else {}
-        except json.JSONDecodeError:
-            head = {}
-        if head.get("format") != FORMAT:
-            raise CheckpointMismatch(f"{self.path}, line 1: not a bipanto checkpoint "
-                                     "(delete it or restart the fit)")
-        if head.get("fingerprint") != self.fingerprint:
-            old, new = head.get("fingerprint", {}), self.fingerprint
-            diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-            raise CheckpointMismatch(
-                f"{self.path}: the checkpoint belongs to a different fit (differs in "
-                f"{', '.join(diff)}); rerun the original command, use another output "
-                "directory, or restart")
-        for line in text[1:]:
+        for line in _body(self.path, self.fingerprint, "fit"):
             try:
                 ev = evaluation_from_record(json.loads(line))
             except (json.JSONDecodeError, KeyError, ValueError, TypeError):
@@ -156,4 +161,60 @@ class Checkpoint:
     def add(self, ev: Evaluation) -> None:
         """Append an evaluation and rewrite the file atomically."""
         self._store(ev, json.dumps(evaluation_to_record(ev)))
+        write_text(self.path, "\n".join(self._lines) + "\n")
+
+
+class ResultCheckpoint:
+    """Finished tasks of a sweep (multi-start fits, bootstrap replicates), by key.
+
+    Same file format as :class:`Checkpoint` (JSON lines after a header with the
+    fingerprint), one line ``{"key": ..., "result": ...}`` per finished task,
+    rewritten atomically after each one: a killed sweep loses only the tasks
+    in progress.
+
+    Parameters
+    ----------
+    path : str or Path
+        The checkpoint file.
+    fingerprint : Mapping
+        JSON-ready description of the sweep; an existing file with another
+        fingerprint raises :class:`CheckpointMismatch` unless ``restart``.
+    restart : bool
+        Ignore (and overwrite) an existing checkpoint.
+    what : str
+        Name of the sweep in messages (``"multi-start sweep"`` ...).
+    """
+
+    def __init__(self, path: str | Path, fingerprint: Mapping, restart: bool = False,
+                 what: str = "sweep") -> None:
+        self.path = Path(path)
+        self.fingerprint = json.loads(json.dumps(_clean(dict(fingerprint))))
+        self._lines = [json.dumps({"format": FORMAT, "fingerprint": self.fingerprint})]
+        self._results: dict[str, dict] = {}
+        if self.path.exists() and not restart:
+            for line in _body(self.path, self.fingerprint, what):
+                try:
+                    rec = json.loads(line)
+                    key, result = str(rec["key"]), rec["result"]
+                except (json.JSONDecodeError, KeyError, TypeError):
+                    break
+                self._results[key] = result
+                self._lines.append(line)
+        self.loaded = len(self._results)
+
+    def __len__(self) -> int:
+        return len(self._results)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._results
+
+    def get(self, key: str) -> dict | None:
+        """The stored result of task ``key`` (JSON-ready), or ``None``."""
+        return self._results.get(key)
+
+    def add(self, key: str, result: Mapping) -> None:
+        """Store a finished task's JSON-ready result and rewrite the file atomically."""
+        line = json.dumps({"key": key, "result": _clean(dict(result))})
+        self._results[key] = json.loads(line)["result"]
+        self._lines.append(line)
         write_text(self.path, "\n".join(self._lines) + "\n")

@@ -1,4 +1,5 @@
-"""Command-line plugin: ``bipanto fit`` and ``bipanto loss-surface``.
+"""Command-line plugin: ``bipanto fit``, ``bipanto loss-surface`` (and the sweeps of
+:mod:`.cli_sweeps`: ``bipanto multistart``, ``bipanto bootstrap``).
 
 Registered by :mod:`bipanto.cli` (``PLUGINS``). Both commands validate the whole
 data set first, checkpoint every evaluation in the output directory and resume
@@ -50,7 +51,9 @@ def _numbers(text: str, names: tuple[str, ...], flag: str) -> dict[str, float]:
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("dataset", type=Path, help="data set directory (one subdirectory per test)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    p.add_argument("--dask", metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)")
+    p.add_argument("--dask", metavar="local|ADDRESS",
+                   help="run on Dask: 'local' starts a LocalCluster of --workers processes "
+                        "(closed after), anything else is a scheduler address (tcp://host:port)")
     p.add_argument("--shape-weight", type=float, default=0.0,
                    help="weight of the full-field (shapes.csv) term (default 0: forces only)")
     p.add_argument("--restart", action="store_true",
@@ -82,7 +85,9 @@ def register(subparsers) -> dict:
     s.add_argument("--pair", default="k_r1,k_r2", help="surface parameters (default k_r1,k_r2)")
     s.add_argument("--line", default="k_e", help="parameter of the 1-D curve (default k_e)")
     s.add_argument("--out", type=Path, default=Path("loss-surface-out"), help="output directory")
-    return {"fit": _run_fit, "loss-surface": _run_surface}
+    from . import cli_sweeps
+
+    return {"fit": _run_fit, "loss-surface": _run_surface, **cli_sweeps.register(subparsers)}
 
 
 def _prepare(args: argparse.Namespace, cmd: str):
@@ -94,15 +99,23 @@ def _prepare(args: argparse.Namespace, cmd: str):
     if args.out.exists() and not args.out.is_dir():
         raise CLIError(f"bipanto {cmd}: --out {args.out} exists and is not a directory")
     try:
-        ds = load_dataset(args.dataset)
-    except RecordingError as err:
-        raise CLIError(f"bipanto {cmd}: invalid data set: {err.one_line()}") from None
-    try:
         settings = CostSettings(shape_weight=args.shape_weight)
     except ValueError as err:
         raise CLIError(f"bipanto {cmd}: {err}") from None
-    args.out.mkdir(parents=True, exist_ok=True)
+    try:
+        ds = load_dataset(args.dataset)
+    except RecordingError as err:
+        msg = err.one_line().replace("\n", " ")
+        raise CLIError(f"bipanto {cmd}: invalid data set: {msg}") from None
     return ds, settings
+
+
+def make_out(out: Path, cmd: str) -> None:
+    """Create the output directory (after every argument and the data set were validated)."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CLIError(f"bipanto {cmd}: cannot create --out {out}: {err}") from None
 
 
 def _share(out: Path, files: list[str]) -> None:
@@ -153,6 +166,7 @@ def _run_fit(args: argparse.Namespace) -> int:
     show = not args.quiet and sys.stderr.isatty()
 
     def body() -> int:
+        make_out(args.out, "fit")
         try:
             res = fit(ds, args.method, start, spec=spec, settings=settings, train=train,
                       fixed=fixed, workers=args.workers, dask=args.dask,
@@ -211,6 +225,7 @@ def _run_surface(args: argparse.Namespace) -> int:
     show = not args.quiet and sys.stderr.isatty()
 
     def body() -> int:
+        make_out(args.out, "loss-surface")
         cp = Checkpoint(args.out / SURFACE_CHECKPOINT, problem_fingerprint(ds, spec, settings),
                         spec.parameters, args.restart)
         bar = None

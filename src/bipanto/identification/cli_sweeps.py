@@ -1,0 +1,184 @@
+"""Command-line sweeps: ``bipanto multistart`` and ``bipanto bootstrap``.
+
+Registered by :func:`bipanto.identification.cli.register`. Both validate the
+whole data set and every argument before writing anything, run their fits
+serially, on ``--workers`` processes or on Dask (``--dask local|ADDRESS``),
+checkpoint every finished fit (and every evaluation of the fits in progress)
+in ``--out`` and resume from there when rerun with the same command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from ..cli import CLIError
+from .cli import _common, _guarded, _names, _numbers, _prepare, _share, make_out
+
+MULTISTART_CHECKPOINT = "multistart.checkpoint.jsonl"
+BOOTSTRAP_CHECKPOINT = "bootstrap.checkpoint.jsonl"
+FIT_CHECKPOINT = "fit.checkpoint.jsonl"
+
+
+def _int(name: str, low: int):
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if v < low:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {low}, got {v}")
+        return v
+
+    return conv
+
+
+def _fit_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--n", type=_int("--n", 1), default=None, help="number of fits")
+    p.add_argument("--seed", type=_int("--seed", 0), default=0, help="random seed (default 0)")
+    p.add_argument("--method", choices=("nelder-mead", "least-squares"),
+                   default="least-squares", help="optimiser of every fit")
+    p.add_argument("--fix", default="", help="parameters held fixed, e.g. k_r2")
+    p.add_argument("--max-evaluations", type=_int("--max-evaluations", 1), default=None,
+                   help="evaluation budget of each fit")
+
+
+def register(subparsers) -> dict:
+    """Add ``multistart`` and ``bootstrap``; returns ``{name: handler}``."""
+    m = subparsers.add_parser("multistart", help="fits from random starts (local minima)")
+    _common(m)
+    _fit_options(m)
+    m.add_argument("--center", default="20,10,50",
+                   help="centre of the start box k_e,k_r1,k_r2 (default: paper start 20,10,50)")
+    m.add_argument("--box", type=float, default=4.0,
+                   help="starts drawn log-uniformly in [centre/box, centre*box] (default 4)")
+    m.add_argument("--out", type=Path, default=Path("multistart-out"), help="output directory")
+    b = subparsers.add_parser("bootstrap", help="parametric noise bootstrap of a fit")
+    _common(b)
+    _fit_options(b)
+    b.add_argument("--params", default="",
+                   help="fitted k_e,k_r1,k_r2 to resample (default: fit the data set first)")
+    b.add_argument("--start", default="20,10,50",
+                   help="start of the first fit when --params is not given (default 20,10,50)")
+    b.add_argument("--noise", default="estimated",
+                   help="'estimated' (each record's noise) or a standard deviation in N")
+    b.add_argument("--out", type=Path, default=Path("bootstrap-out"), help="output directory")
+    return {"multistart": _run_multistart, "bootstrap": _run_bootstrap}
+
+
+def _fixed(args, names: tuple[str, ...], cmd: str) -> list[str]:
+    fixed = _names(args.fix)
+    bad = [n for n in fixed if n not in names]
+    if bad:
+        raise CLIError(f"bipanto {cmd}: --fix: unknown parameter(s) {', '.join(bad)} "
+                       f"(known: {', '.join(names)})")
+    return fixed
+
+
+def _write(args, result, stem: str, plot) -> list[str]:
+    result.save(args.out / f"{stem}.json")
+    result.to_csv(args.out / f"{stem}.csv")
+    files = [f"{stem}.json", f"{stem}.csv"]
+    files += plot(result, args.out / f"{stem}.png", (".svg",) if args.svg else ())
+    _share(args.out, files)
+    return files
+
+
+def _run_multistart(args: argparse.Namespace) -> int:
+    from ..modelspec import BaseSpec
+    from ..plotting.sweeps import plot_multistart
+    from .sweeps import multistart
+
+    spec = BaseSpec()
+    n = args.n or 8
+    if not (math.isfinite(args.box) and args.box > 1):
+        raise CLIError(f"bipanto multistart: --box must be a finite factor > 1, got {args.box}")
+    center = _numbers(args.center, spec.parameters, "--center")
+    fixed = _fixed(args, spec.parameters, "multistart")
+    ds, settings = _prepare(args, "multistart")
+    show = not args.quiet and sys.stderr.isatty()
+
+    def body() -> int:
+        make_out(args.out, "multistart")
+        try:
+            res = multistart(ds, n, args.seed, center=center, box=args.box, method=args.method,
+                             spec=spec, settings=settings, fixed=fixed,
+                             max_evaluations=args.max_evaluations, workers=args.workers,
+                             dask=args.dask, checkpoint=args.out / MULTISTART_CHECKPOINT,
+                             restart=args.restart, progress=show)
+        except ValueError as err:
+            raise CLIError(f"bipanto multistart: {err}") from None
+        files = _write(args, res, "multistart", plot_multistart)
+        print(res.report())
+        print(f"wrote {', '.join(str(args.out / Path(f).name) for f in files)}")
+        return 0 if any(f is not None and f.success for f in res.fits) else 1
+
+    return _guarded("multistart", args.out, MULTISTART_CHECKPOINT, body)
+
+
+def _noise(text: str) -> str | float:
+    if text == "estimated":
+        return text
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v >= 0):
+        raise CLIError(f"bipanto bootstrap: --noise must be 'estimated' or a standard deviation "
+                       f">= 0 in N, got {text!r}")
+    return v
+
+
+def _run_bootstrap(args: argparse.Namespace) -> int:
+    from ..modelspec import BaseSpec
+    from ..plotting.sweeps import plot_bootstrap
+    from .executors import make_executor
+    from .optimize import fit
+    from .sweeps import bootstrap
+
+    spec = BaseSpec()
+    n = args.n or 20
+    noise = _noise(args.noise)
+    params = _numbers(args.params, spec.parameters, "--params") if args.params else None
+    if params is not None and len(params) != len(spec.parameters):
+        missing = [p for p in spec.parameters if p not in params]
+        raise CLIError(f"bipanto bootstrap: --params lacks {', '.join(missing)}")
+    start = _numbers(args.start, spec.parameters, "--start")
+    fixed = _fixed(args, spec.parameters, "bootstrap")
+    if args.shape_weight:
+        raise CLIError("bipanto bootstrap: the bootstrap resamples force records only; "
+                       "--shape-weight must be 0")
+    ds, settings = _prepare(args, "bootstrap")
+    show = not args.quiet and sys.stderr.isatty()
+
+    def body() -> int:
+        make_out(args.out, "bootstrap")
+        centre = params
+        ex = make_executor(args.workers, args.dask)  # one pool or cluster for both stages
+        try:
+            if centre is None:
+                first = fit(ds, args.method, start, spec=spec, settings=settings, fixed=fixed,
+                            executor=ex, checkpoint=args.out / FIT_CHECKPOINT,
+                            restart=args.restart, max_evaluations=args.max_evaluations,
+                            progress=show)
+                first.save(args.out / "fit.json")
+                _share(args.out, ["fit.json"])
+                print(first.report())
+                centre = first.params
+            res = bootstrap(ds, centre, n, args.seed, noise=noise, method=args.method,
+                            spec=spec, settings=settings, fixed=fixed,
+                            max_evaluations=args.max_evaluations, executor=ex,
+                            checkpoint=args.out / BOOTSTRAP_CHECKPOINT, restart=args.restart,
+                            progress=show)
+        except ValueError as err:
+            raise CLIError(f"bipanto bootstrap: {err}") from None
+        finally:
+            ex.close()
+        files = _write(args, res, "bootstrap", plot_bootstrap)
+        print(res.report())
+        print(f"wrote {', '.join(str(args.out / Path(f).name) for f in files)}")
+        return 0 if not any(res.errors) and len(res.used) >= 2 else 1
+
+    return _guarded("bootstrap", args.out, BOOTSTRAP_CHECKPOINT, body)
