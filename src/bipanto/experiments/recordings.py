@@ -29,6 +29,11 @@ from .experiment import KINDS, PAPER_PIVOT, Experiment, build
 FORCE_COLUMNS = ("displacement_mm", "force_N")
 SHAPE_COLUMNS = ("displacement_mm", "row", "col", "x_mm", "y_mm")
 _IMAGE = re.compile(r"^image_(.+)\.png$")
+#: largest specimen a recording may describe (rows × columns), checked before anything
+#: is built (the same limit as :data:`bipanto.lattice.bipantographic.MAX_CELLS`)
+MAX_CELLS = 1_000_000
+#: plausible half cell diagonal ε, mm: outside, the value is most likely in another unit
+EPS_RANGE_MM = (0.1, 1000.0)
 
 
 @dataclass(frozen=True)
@@ -219,7 +224,8 @@ def load_dataset(path: str | Path) -> DataSet:
     """
     root = Path(path)
     if not root.is_dir():
-        raise RecordingError([Problem(str(root), "data set directory does not exist")])
+        what = "is not a directory" if root.exists() else "does not exist"
+        raise RecordingError([Problem(str(root), f"data set directory {what}")])
     dirs = sorted(d for d in root.iterdir() if d.is_dir() and not d.name.startswith((".", "_"))
                   and ((d / "experiment.toml").exists() or (d / "force.csv").exists()))
     if not dirs:
@@ -300,6 +306,9 @@ def _read_toml(path: Path, P: list[Problem]) -> dict[str, Any] | None:
         m = re.search(r"line (\d+)", str(err))
         P.append(Problem(fn, f"not valid TOML: {err}", line=int(m.group(1)) if m else None))
         return None
+    except OSError as err:
+        P.append(Problem(fn, f"cannot be read: {err.strerror or err}"))
+        return None
     n0 = len(P)
     num = (int, float)
     out: dict[str, Any] = {
@@ -324,6 +333,21 @@ def _read_toml(path: Path, P: list[Problem]) -> dict[str, Any] | None:
     for key, msg, bad in checks:
         if bad:
             P.append(Problem(fn, msg, key=key))
+    r, c, e = out["rows"], out["columns"], out["eps_mm"]
+    if r is not None and c is not None and r >= 1 and c >= 1 and r * c > MAX_CELLS:
+        key = "specimen.rows" if r >= c else "specimen.columns"
+        P.append(Problem(fn, f"rows x columns = {r} x {c} = {r * c:.3g} cells exceeds the "
+                             f"limit of {MAX_CELLS:.0e} cells (a real specimen has far fewer)",
+                         key=key))
+    lo, hi = EPS_RANGE_MM
+    if e is not None and math.isfinite(e) and 0 < e < lo:
+        P.append(Problem(fn, f"{e:g} mm is implausibly small for a half cell diagonal: it "
+                             f"looks like metres ({e:g} m = {e * 1000:g} mm); give ε in mm",
+                         key="specimen.eps_mm"))
+    elif e is not None and math.isfinite(e) and e > hi:
+        P.append(Problem(fn, f"{e:g} mm is implausibly large for a half cell diagonal: it "
+                             f"looks like micrometres ({e:g} µm = {e / 1000:g} mm); give ε in mm",
+                         key="specimen.eps_mm"))
     if out["kind"] is not None and out["kind"] not in KINDS:
         P.append(Problem(fn, f"unknown test kind {out['kind']!r}; expected one of "
                              f"{', '.join(KINDS)}", key="test.kind"))
@@ -370,8 +394,12 @@ def _read_table(path: Path, columns: tuple[str, ...], P: list[Problem]):
     except UnicodeDecodeError as err:
         P.append(Problem(fn, f"not UTF-8 text: {err}"))
         return None
-    lines = [(k + 1, row) for k, row in enumerate(csv.reader(io.StringIO(text)))
-             if any(c.strip() for c in row)]
+    except OSError as err:
+        P.append(Problem(fn, f"cannot be read: {err.strerror or err}"))
+        return None
+    lines = _csv_rows(text, fn, P)
+    if lines is None:
+        return None
     if not lines:
         P.append(Problem(fn, f"empty file (expected header {','.join(columns)})", line=1))
         return None
@@ -385,7 +413,8 @@ def _read_table(path: Path, columns: tuple[str, ...], P: list[Problem]):
             f"missing column(s) {', '.join(missing)}" if missing else "",
             f"extra column(s) {', '.join(extra)}" if extra else "",
             f"duplicate column(s) {', '.join(dup)}" if dup else "") if m)
-        P.append(Problem(fn, f"bad header ({msg}); expected {','.join(columns)}", line=hline))
+        P.append(Problem(fn, f"bad header ({msg}); expected {','.join(columns)}"
+                             + _header_hint(header, missing), line=hline))
         return None
     order = [header.index(c) for c in columns]
     data, n0 = [], len(P)
@@ -418,6 +447,36 @@ def _read_table(path: Path, columns: tuple[str, ...], P: list[Problem]):
     return np.array([ln for ln, _ in data]), np.array([v for _, v in data], float)
 
 
+def _csv_rows(text: str, fn: str, P: list[Problem]) -> list[tuple[int, list[str]]] | None:
+    """Non-blank CSV records with the (1-based) line each starts on, or None (problem added)."""
+    reader = csv.reader(io.StringIO(text))
+    out, start = [], 1
+    try:
+        for row in reader:
+            if any(c.strip() for c in row):
+                out.append((start, row))
+            start = reader.line_num + 1
+    except csv.Error as err:
+        P.append(Problem(fn, f"not readable as CSV: {err}", line=start))
+        return None
+    return out
+
+
+def _header_hint(header: list[str], missing: list[str]) -> str:
+    """Why a header may be wrong: another unit, another separator."""
+    if len(header) == 1 and re.search(r"[;\t|]", header[0]):
+        return " (columns must be separated by commas)"
+    hints = []
+    for want in missing:
+        stem, _, unit = want.rpartition("_")
+        for h in header:
+            hs, _, hu = h.rpartition("_")
+            if hs.lower() == stem.lower() and hu != unit:
+                hints.append(f"{h} is in {hu or 'no unit'}, the format needs {want} "
+                             f"(convert the values to {unit})")
+    return f" ({'; '.join(hints)})" if hints else ""
+
+
 def _read_force(path: Path, P: list[Problem]):
     got = _read_table(path, FORCE_COLUMNS, P)
     if got is None:
@@ -434,6 +493,9 @@ def _read_force(path: Path, P: list[Problem]):
                              "(displacements must increase strictly)", line=int(lines[k + 1])))
     if len(P) == n0 and (u.size < 2 or u[-1] <= 0):
         P.append(Problem(fn, "need at least two samples reaching a displacement > 0"))
+    if len(P) == n0 and not np.any(a[:, 1] != 0):
+        P.append(Problem(fn, "column force_N is zero on every line (nothing to fit)",
+                         line=int(lines[0])))
     return (u, a[:, 1]) if len(P) == n0 else (None, None)
 
 
