@@ -115,29 +115,47 @@ class ReducedPattern:
         Number of reduced coordinates.
     """
 
-    def __init__(self, dofs: Sequence[np.ndarray], index: np.ndarray, nz: int) -> None:
+    def __init__(
+        self, dofs: Sequence[np.ndarray], index: np.ndarray, nz: int, weighted: bool = True
+    ) -> None:
         self.nz = int(nz)
         self.shapes = [tuple(d.shape) for d in dofs]
-        rows, cols = [], []
+        # memory matters on large sheets (73M block entries at 300×300 cells): keys are
+        # built per term, kept entries are marked with a boolean mask, and the slot of
+        # every entry comes from a search in the sorted unique keys (no return_inverse)
+        keys, masks = [], []
         for d in dofs:
-            m, nd = d.shape
-            rows.append(np.broadcast_to(d[:, :, None], (m, nd, nd)).ravel())
-            cols.append(np.broadcast_to(d[:, None, :], (m, nd, nd)).ravel())
-        r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
-        c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
-        ri, ci = index[r], index[c]
-        self._keep = np.flatnonzero((ri >= 0) & (ci >= 0))
-        self._rdof, self._cdof = r[self._keep], c[self._keep]
-        keys, self._slot = np.unique(ri[self._keep] * self.nz + ci[self._keep],
-                                     return_inverse=True)
-        self.indices = (keys % self.nz).astype(np.int32)
-        self.indptr = np.searchsorted(keys // self.nz, np.arange(self.nz + 1)).astype(np.int32)
-        self.nnz = len(keys)
+            ri = index[d]
+            k = (ri[:, :, None] * self.nz + ri[:, None, :]).ravel()
+            m = (np.broadcast_to(ri[:, :, None] >= 0, (*ri.shape, ri.shape[1]))
+                 & np.broadcast_to(ri[:, None, :] >= 0, (*ri.shape, ri.shape[1]))).ravel()
+            masks.append(None if m.all() else m)
+            keys.append(k if m.all() else k[m])
+        ukeys = np.unique(np.concatenate(keys)) if keys else np.zeros(0, np.int64)
+        self._terms = []
+        for d, k, m in zip(dofs, keys, masks):
+            slot = np.searchsorted(ukeys, k)
+            rc = None
+            if weighted:
+                nd = d.shape[1]
+                r = np.broadcast_to(d[:, :, None], (d.shape[0], nd, nd)).ravel()
+                c = np.broadcast_to(d[:, None, :], (d.shape[0], nd, nd)).ravel()
+                rc = (r, c) if m is None else (r[m], c[m])
+                rc = tuple(x.astype(np.int32 if index.size < 2**31 else np.int64) for x in rc)
+            self._terms.append((m, slot, rc))
+        del keys
+        self.indices = (ukeys % self.nz).astype(np.int32)
+        self.indptr = np.searchsorted(ukeys // self.nz, np.arange(self.nz + 1)).astype(np.int32)
+        self.nnz = len(ukeys)
 
     def fill(self, blocks: Sequence[np.ndarray], w: np.ndarray | None = None) -> sp.csr_matrix:
         """Reduced CSR matrix from element blocks and dof weights ``w`` (``None``: all 1)."""
-        vals = np.concatenate([b.ravel() for b in blocks])[self._keep]
-        if w is not None:
-            vals = vals * (w[self._rdof] * w[self._cdof])
-        data = np.bincount(self._slot, weights=vals, minlength=self.nnz)
+        data = np.zeros(self.nnz)
+        for b, (m, slot, rc) in zip(blocks, self._terms):
+            vals = b.ravel() if m is None else b.ravel()[m]
+            if w is not None:
+                if rc is None:
+                    raise ValueError("this pattern was built without weights (weighted=False)")
+                vals = vals * (w[rc[0]] * w[rc[1]])
+            data += np.bincount(slot, weights=vals, minlength=self.nnz)
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nz, self.nz))

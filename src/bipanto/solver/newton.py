@@ -140,7 +140,8 @@ class PathSolver:
         """Reduced tangent at a state (augmented with constraint rows if any)."""
         red = self.red
         if self._rpattern is None:
-            self._rpattern = ReducedPattern([t.dofs for t in self.model.terms], red.index, red.nz)
+            self._rpattern = ReducedPattern([t.dofs for t in self.model.terms], red.index, red.nz,
+                                            weighted=red.weights(red.z0()) is not None)
         Kr = self._rpattern.fill([v.tangent for v in s.vals], s.w)
         if s.extra or s.G is not None:
             J = red.J(s.z)
@@ -207,6 +208,7 @@ class PathSolver:
             if it == o.max_iter:
                 break
             try:
+                solve = None  # free the previous factor before building the next
                 solve, _ = self._factor(s)
             except SingularTangentError:
                 return False, s, it, hist, solve
@@ -275,6 +277,7 @@ class PathSolver:
             try:
                 solve0, _ = self._factor(s0)
                 dz_du = self._tangent_direction(s0, solve0)
+                del solve0, s0
             except SingularTangentError:
                 dz_du = None
         rec: dict[str, list] = {k: [] for k in (
@@ -299,6 +302,7 @@ class PathSolver:
                             u_now - prev_slope[0])
                 elif o.predictor == "secant" and prev is not None and u_now != prev[0]:
                     z_guess = z + du * (z - prev[1]) / (u_now - prev[0])
+                solve = None  # the caller's factor must not outlive into the next solve
                 ok, s, it, hh, solve = self.newton(z_guess, lam, u_now + du)
                 its += it
                 hist.extend(hh)
@@ -320,6 +324,7 @@ class PathSolver:
                     last_ok = s
                     need_fresh = sensitivities or o.stability or solve is None
                     if need_fresh:
+                        solve = None
                         solve, A = self._factor(s)
                     if o.predictor in ("tangent", "quadratic"):
                         if dz_du is not None and u_now != prev[0]:
