@@ -26,6 +26,18 @@ BOOTSTRAP_FORMAT = "bipanto-bootstrap/1"
 PERCENTILES = (2.5, 16.0, 50.0, 84.0, 97.5)
 
 
+#: per-fit run statistics: they depend on checkpoint replays, not on the inputs
+RUN_STATISTICS = ("solves", "replayed", "wall_s", "workers")
+
+
+def fit_record(fit: FitResult) -> dict:
+    """``fit.to_dict()`` without run statistics (solves, replays, wall times, workers)."""
+    d = {k: v for k, v in fit.to_dict().items() if k not in RUN_STATISTICS}
+    d["history"] = [{k: v for k, v in h.items() if k not in ("replayed", "wall_s")}
+                    for h in d["history"]]
+    return d
+
+
 def _g(v: float) -> str:
     return f"{v:.10g}" if isinstance(v, (int, float)) else str(v)
 
@@ -49,7 +61,9 @@ class MultiStartResult:
     starts : list of dict
         Start values of every fit (all parameters).
     fits : list of FitResult or None
-        The fit from each start (``None``: it could not start, see ``errors``).
+        The fit from each start (``None``: it could not start, see ``errors``). Their
+        run statistics (``solves``, ``replayed``, wall times) depend on checkpoint
+        replays and are left out of :meth:`to_dict`.
     errors : list of str
         Why a fit could not start (empty string otherwise).
     wall : list of float
@@ -112,7 +126,7 @@ class MultiStartResult:
              "varied": self.varied, "best": self.best,
              "best_params": best.params if best else None,
              "best_cost": best.cost if best else math.inf, "minima": self.minima,
-             "starts": self.rows(), "best_fit": best.to_dict() if best else None,
+             "starts": self.rows(), "best_fit": fit_record(best) if best else None,
              "dataset": self.dataset, "spec": self.spec, "settings": self.settings,
              "executor": self.executor, "wall_s": self.wall_s}
         return _clean(d)
