@@ -90,10 +90,9 @@ def test_column_default_raises_with_the_partial_result(numpy_kernels) -> None:
 
 
 @pytest.mark.skipif(not compiled.AVAILABLE, reason="numba not installed")
-@pytest.mark.xfail(raises=ZeroDivisionError, strict=False,
-                   reason="compiled truss kernel divides by the zero bar length (numba's "
-                          "error_model='python'); should give a ConvergenceError as numpy does")
 def test_column_with_compiled_kernels_fails_the_same_way() -> None:
+    """Compiled kernels use numba's error_model='numpy': a zero bar length gives
+    non-finite values, which the solver turns into step cuts and a clear failure."""
     exp, model = _column()
     res = bipanto.simulate(exp, model.params, COLUMN_PATH,
                            NewtonOptions(on_failure="return"), model=model)

@@ -31,7 +31,7 @@ except ImportError:  # pragma: no cover
         return wrap if not (args and callable(args[0])) else args[0]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def truss_strain(x: np.ndarray, rest: np.ndarray) -> np.ndarray:
     """``l - l0`` of bars with node positions ``x`` ``(m, 2, 2)``."""
     m = x.shape[0]
@@ -43,7 +43,7 @@ def truss_strain(x: np.ndarray, rest: np.ndarray) -> np.ndarray:
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def truss_force_tangent(x, psi_s, psi_ss, want_tangent):
     """Force ``(m, 4)`` and tangent ``(m, 4, 4)`` of bars from the law's derivatives."""
     m = x.shape[0]
@@ -80,7 +80,7 @@ def truss_force_tangent(x, psi_s, psi_ss, want_tangent):
     return f, K
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotation_strain(x: np.ndarray, rest: np.ndarray) -> np.ndarray:
     """``phi - phi0`` of hinges ``(p, s, q)`` with positions ``x`` ``(m, 3, 2)``."""
     m = x.shape[0]
@@ -94,7 +94,7 @@ def rotation_strain(x: np.ndarray, rest: np.ndarray) -> np.ndarray:
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotation_force_tangent(x, psi_s, psi_ss, want_tangent):
     """Force ``(m, 6)`` and tangent ``(m, 6, 6)`` of hinges from the law's derivatives."""
     m = x.shape[0]

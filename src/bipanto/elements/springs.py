@@ -134,13 +134,16 @@ class SpringTerm:
         """
         if compiled.AVAILABLE:
             return self._evaluate_compiled(q, order)
-        s, s_q, s_qq = self._kinematics(q, order=2 if order >= 2 else 1)
-        psi, psi_s, psi_ss = self.law(s, self.k)
-        force = psi_s[:, None] * s_q
-        tangent = None
-        if order >= 2:
-            tangent = psi_ss[:, None, None] * s_q[:, :, None] * s_q[:, None, :]
-            tangent += psi_s[:, None, None] * s_qq
+        # degenerate states (a zero bar length) give non-finite values that the
+        # solver rejects; no RuntimeWarning noise on the way
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s, s_q, s_qq = self._kinematics(q, order=2 if order >= 2 else 1)
+            psi, psi_s, psi_ss = self.law(s, self.k)
+            force = psi_s[:, None] * s_q
+            tangent = None
+            if order >= 2:
+                tangent = psi_ss[:, None, None] * s_q[:, :, None] * s_q[:, None, :]
+                tangent += psi_s[:, None, None] * s_qq
         return ElementValues(psi, force, tangent, self.dofs)
 
     def _evaluate_compiled(self, q: np.ndarray, order: int) -> ElementValues:
