@@ -11,13 +11,14 @@ collects every problem of every recording and raises one
 from __future__ import annotations
 
 import csv
+import difflib
 import io
 import math
 import os
 import re
 import tomllib
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -378,9 +379,28 @@ def _read_toml(path: Path, P: list[Problem]) -> dict[str, Any] | None:
             if rest:
                 extra[tbl] = rest
     out["extra"] = extra
+    _misspelled(t, known, P, n0)
     if out["eps_mm"] is not None:
         out["eps_mm"] = float(out["eps_mm"])
     return out if len(P) == n0 else None
+
+
+def _misspelled(t: dict, known: dict, P: list[Problem], n0: int) -> None:
+    """Point missing required keys to unknown keys of the same table that look alike."""
+    for k in range(n0, len(P)):
+        p = P[k]
+        if p.key is None or p.message != "required key is missing":
+            continue
+        tbl, _, name = p.key.rpartition(".")
+        node = t.get(tbl) if tbl else t
+        if not isinstance(node, dict):
+            continue
+        allowed = known.get(tbl) if tbl else set(known)
+        unknown = [u for u in node if u not in (allowed or ())]
+        close = difflib.get_close_matches(name, unknown, n=1, cutoff=0.75)
+        if close:
+            P[k] = replace(p, message=f"required key is missing (found {close[0]!r}: "
+                                      f"misspelled {name!r}?)")
 
 
 def _read_table(path: Path, columns: tuple[str, ...], P: list[Problem]):
