@@ -101,7 +101,11 @@ def loss_surface(
     """``K`` over ``pair`` (others at ``center``) and over ``line`` (paper Fig. 9).
 
     ``n×n + n`` evaluations, sent to the evaluator's executor ``batch`` points
-    at a time.
+    at a time: serially, on processes or on Dask (``Evaluator(..., executor=
+    make_executor(workers, dask))`` with ``dask="local"`` for a ``LocalCluster``
+    or a scheduler address). Each point is a deterministic set of solves, so the
+    surface is bit-identical on every executor; with a checkpoint on the
+    evaluator, finished batches are replayed on a rerun.
     """
     center = {k: float(v) for k, v in center.items()}
     xs, ys = grid_values(center[pair[0]], span, n), grid_values(center[pair[1]], span, n)
