@@ -36,6 +36,8 @@ def plot_multistart(result, path: str | os.PathLike, formats: Sequence[str] = ()
     ok = np.isfinite(cost) & (cost > 0)
     logk = np.log10(np.where(ok, cost, np.nan))
     lo, hi = (np.nanmin(logk), np.nanmax(logk)) if ok.any() else (0.0, 1.0)
+    if hi - lo < 0.05:  # the same cost within 12 %: one colour
+        hi = lo
     cmap = plt.get_cmap("viridis")
     for ax, (a, b) in zip(axes[0], pairs):
         for k, (s, e) in enumerate(zip(result.starts, ends)):
@@ -64,7 +66,8 @@ def plot_multistart(result, path: str | os.PathLike, formats: Sequence[str] = ()
                                      for v in logk[ok]])
     ax.plot(idx[~ok], np.full((~ok).sum(), np.nanmin(cost[ok]) if ok.any() else 1.0), "x",
             color="C3", label="could not start / failed")
-    ax.set_yscale("log")
+    if ok.any() and np.nanmax(cost[ok]) > 10 * np.nanmin(cost[ok]):
+        ax.set_yscale("log")  # costs far apart; equal ones are clearer on a linear axis
     ax.set_xlabel("start")
     ax.set_ylabel("K reached")
     ax.grid(True, alpha=0.3, which="both")
