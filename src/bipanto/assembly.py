@@ -97,6 +97,31 @@ class Pattern:
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n_dof, self.n_dof))
 
 
+def _unique_inverse(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sorted unique values of ``keys`` and the index of each entry among them.
+
+    Same result as ``np.unique(keys, return_inverse=True)`` with fewer
+    temporaries alive at once (at most three arrays the size of ``keys``).
+    """
+    n = keys.size
+    if n == 0:
+        return keys.copy(), np.zeros(0, np.int64)
+    order = np.argsort(keys)
+    sk = keys[order]
+    del keys
+    flag = np.empty(n, dtype=bool)
+    flag[0] = True
+    np.not_equal(sk[1:], sk[:-1], out=flag[1:])
+    ukeys = sk[flag]
+    del sk
+    inv = np.cumsum(flag, dtype=np.int64)
+    inv -= 1
+    del flag
+    slots = np.empty(n, dtype=np.int64)
+    slots[order] = inv
+    return ukeys, slots
+
+
 class ReducedPattern:
     """Sparsity pattern of ``J^T K J`` for an elimination map with diagonal-like ``J``.
 
@@ -121,8 +146,8 @@ class ReducedPattern:
         self.nz = int(nz)
         self.shapes = [tuple(d.shape) for d in dofs]
         # memory matters on large sheets (73M block entries at 300×300 cells): keys are
-        # built per term, kept entries are marked with a boolean mask, and the slot of
-        # every entry comes from a search in the sorted unique keys (no return_inverse)
+        # built per term, kept entries are marked with a boolean mask, and the unique /
+        # inverse step frees its temporaries as it goes
         keys, masks = [], []
         for d in dofs:
             ri = index[d]
@@ -131,10 +156,13 @@ class ReducedPattern:
                  & np.broadcast_to(ri[:, None, :] >= 0, (*ri.shape, ri.shape[1]))).ravel()
             masks.append(None if m.all() else m)
             keys.append(k if m.all() else k[m])
-        ukeys = np.unique(np.concatenate(keys)) if keys else np.zeros(0, np.int64)
+        sizes = [len(k) for k in keys]
+        ukeys, slots = _unique_inverse(np.concatenate(keys) if keys else np.zeros(0, np.int64))
+        del keys
         self._terms = []
-        for d, k, m in zip(dofs, keys, masks):
-            slot = np.searchsorted(ukeys, k)
+        starts = np.cumsum([0, *sizes])
+        for i, (d, m) in enumerate(zip(dofs, masks)):
+            slot = slots[starts[i]:starts[i + 1]]
             rc = None
             if weighted:
                 nd = d.shape[1]
@@ -143,7 +171,6 @@ class ReducedPattern:
                 rc = (r, c) if m is None else (r[m], c[m])
                 rc = tuple(x.astype(np.int32 if index.size < 2**31 else np.int64) for x in rc)
             self._terms.append((m, slot, rc))
-        del keys
         self.indices = (ukeys % self.nz).astype(np.int32)
         self.indptr = np.searchsorted(ukeys // self.nz, np.arange(self.nz + 1)).astype(np.int32)
         self.nnz = len(ukeys)

@@ -83,3 +83,25 @@ def test_branch_jump_guard_cuts_steps_without_changing_the_path():
     np.testing.assert_allclose(strict.force, ref.force, rtol=1e-8)
     with pytest.raises(ValueError, match="max_correction"):
         NewtonOptions(max_correction=-1.0)
+
+
+@pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed")
+def test_large_indefinite_systems_use_checked_ldlt(monkeypatch):
+    """Above ``LARGE`` unknowns an indefinite tangent goes to CHOLMOD's LDL^T (SuperLU's
+    fill would exhaust memory), accepted only when its solve is accurate; a matrix that
+    needs pivoting still ends with SuperLU. Reference: numpy's dense solve."""
+    import scipy.sparse as sp
+
+    from bipanto.solver import linear
+
+    monkeypatch.setattr(linear, "LARGE", 2)
+    A = sp.csr_matrix(np.diag([2.0, -1.0, 3.0, 4.0]) + 0.1 * np.ones((4, 4)))
+    b = np.arange(1.0, 5.0)
+    fac = linear.Factorizer("cholmod")
+    fac._mode = "supernodal"  # as on a large system: LL^T fails on the indefinite matrix
+    x = fac(A)(b)
+    assert fac.fallbacks == 1 and fac._ldl_symbolic is not None
+    np.testing.assert_allclose(x, np.linalg.solve(A.toarray(), b), rtol=1e-12)
+    B = sp.csr_matrix(np.array([[1e-20, 1.0], [1.0, 1.0]]))
+    np.testing.assert_allclose(linear.Factorizer("cholmod")(B)(np.array([1.0, 2.0])), [1, 1],
+                               rtol=1e-10)

@@ -36,6 +36,30 @@ def cholmod_available() -> bool:
     return True
 
 
+class _CheckedSolve:
+    """Solves with an unpivoted factorisation, verified by the residual of every solve;
+    an inaccurate one is redone with a pivoting factorisation built on first need."""
+
+    def __init__(self, solve: Solve, A: sp.spmatrix, fallback) -> None:
+        self._solve, self._A, self._fallback, self._backup = solve, A, fallback, None
+        self._amax = float(abs(A).max()) if A.nnz else 0.0
+
+    def __call__(self, b: np.ndarray) -> np.ndarray:
+        if self._backup is not None:
+            return self._backup(b)
+        x = self._solve(b)
+        r = self._A @ x - b
+        scale = np.abs(b).max() + self._amax * np.abs(x).max()
+        if np.all(np.isfinite(x)) and np.abs(r).max() <= 1e-10 * max(scale, 1e-300):
+            return x
+        self._backup = self._fallback()
+        return self._backup(b)
+
+
+#: systems at least this large avoid SuperLU on indefinite tangents (see Factorizer)
+LARGE = 50_000
+
+
 class Factorizer:
     """Repeated factorisations of matrices with one sparsity pattern.
 
@@ -57,6 +81,8 @@ class Factorizer:
         self._symbolic = None
         self._key: tuple | None = None
         self._mode = "simplicial"
+        self._ldl_symbolic = None
+        self._ldl_key: tuple | None = None
         self.fallbacks = 0
 
     def __call__(self, A: sp.spmatrix, symmetric: bool = True) -> Solve:
@@ -90,7 +116,30 @@ class Factorizer:
         if F is not None and (self._mode == "supernodal" or np.all(F.D() > 0)):
             return F
         self.fallbacks += 1
+        if A.shape[0] >= LARGE:
+            # SuperLU's fill on a large indefinite tangent exhausts memory (a 300×300-cell
+            # sheet was killed at 24 GB): use CHOLMOD's unpivoted LDL^T instead and accept
+            # it only if its solves are accurate
+            solve = self._ldlt(A)
+            if solve is not None:
+                return solve
         return factorize(A, "splu", symmetric)
+
+    def _ldlt(self, A: sp.csc_matrix) -> Solve | None:
+        """Unpivoted LDL^T of an indefinite ``A`` with a residual check, or ``None``."""
+        from sksparse.cholmod import analyze
+
+        if self._ldl_symbolic is None or self._ldl_key != self._key[0]:
+            try:
+                self._ldl_symbolic = analyze(A, mode="simplicial", ordering_method="metis")
+            except Exception:
+                self._ldl_symbolic = analyze(A, mode="simplicial")
+            self._ldl_key = self._key[0]
+        try:
+            F = self._ldl_symbolic.cholesky(A)
+        except Exception:
+            return None
+        return _CheckedSolve(F, A, lambda: factorize(A, "splu", True))
 
 
 def factorize(A: sp.spmatrix, method: str = "splu", symmetric: bool = True) -> Solve:
