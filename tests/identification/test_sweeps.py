@@ -206,3 +206,23 @@ def test_bootstrap_estimated_noise_and_argument_errors(pair) -> None:
         bootstrap(pair, TRUTH, 2, seed=-1)
     with pytest.raises(ValueError, match="number of tasks"):
         multistart(pair, 0)
+
+
+def _die(x: int) -> int:
+    import os
+
+    os._exit(3)
+
+
+def test_a_dead_worker_is_a_worker_error_and_the_pool_recovers() -> None:
+    from bipanto.identification.executors import ProcessExecutor, WorkerError
+
+    ex = ProcessExecutor(1)
+    try:
+        with pytest.raises(WorkerError, match="worker of the 1 processes died.*rerun"):
+            list(ex.as_completed(_die, [1, 2]))
+        with pytest.raises(WorkerError):
+            ex.map(_die, [1])
+        assert ex.map(abs, [-2, 3]) == [2, 3]  # a fresh pool
+    finally:
+        ex.close()

@@ -131,6 +131,7 @@ def _terminate_as_interrupt(signum, frame):  # pragma: no cover - signal path
 
 def _guarded(cmd: str, out: Path, checkpoint: str, body) -> int:
     from .checkpoint import CheckpointMismatch
+    from .executors import WorkerError
     from .optimize import FitError
 
     old = signal.signal(signal.SIGTERM, _terminate_as_interrupt)
@@ -138,6 +139,9 @@ def _guarded(cmd: str, out: Path, checkpoint: str, body) -> int:
         return body()
     except (CheckpointMismatch, FitError, ImportError, ConnectionError) as err:
         raise CLIError(f"bipanto {cmd}: {err}".replace("\n", " ")) from None
+    except WorkerError as err:  # not a user error: exit 1, the checkpoint allows a rerun
+        print(f"bipanto {cmd}: {err}".replace("\n", " "), file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"bipanto {cmd}: interrupted; finished evaluations are saved in "
               f"{out / checkpoint}; rerun the same command to resume", file=sys.stderr)

@@ -14,7 +14,17 @@ import multiprocessing
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import as_completed as _futures_completed
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
+
+
+class WorkerError(RuntimeError):
+    """A worker process died (crash, out of memory, killed) while running tasks."""
+
+
+def _worker_died(err: BaseException, where: str) -> WorkerError:
+    return WorkerError(f"a worker of the {where} died while running a task ({type(err).__name__}: "
+                       f"{err}); finished work is kept in the checkpoint, rerun to resume")
 
 
 class Executor(Protocol):
@@ -78,6 +88,9 @@ class ProcessExecutor:
         futures = self._submit(fn, tasks)
         try:
             return [f.result() for f in futures]
+        except BrokenProcessPool as err:
+            self._pool = None
+            raise _worker_died(err, self.description) from None
         except BaseException:
             for f in futures:
                 f.cancel()
@@ -91,6 +104,9 @@ class ProcessExecutor:
         try:
             for f in _futures_completed(futures):
                 yield index[f], f.result()
+        except BrokenProcessPool as err:
+            self._pool = None
+            raise _worker_died(err, self.description) from None
         finally:
             for f in futures:
                 f.cancel()
@@ -134,19 +150,26 @@ class DaskExecutor:
             raise ConnectionError(f"cannot reach the Dask scheduler at {address}: {err}") from None
 
     def map(self, fn: Callable[[Any], Any], tasks: Sequence[Any]) -> list[Any]:
+        from distributed import KilledWorker
+
         futures = self._client.map(fn, list(tasks), pure=False)
-        return self._client.gather(futures)
+        try:
+            return self._client.gather(futures)
+        except KilledWorker as err:
+            raise _worker_died(err, self.description) from None
 
     def as_completed(self, fn: Callable[[Any], Any], tasks: Sequence[Any]
                      ) -> Iterator[tuple[int, Any]]:
         """``(index, result)`` in completion order; unfinished tasks are cancelled on exit."""
-        from distributed import as_completed
+        from distributed import KilledWorker, as_completed
 
         futures = self._client.map(fn, list(tasks), pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         try:
             for f in as_completed(futures, loop=self._client.loop):
                 yield index[f.key], f.result()
+        except KilledWorker as err:
+            raise _worker_died(err, self.description) from None
         finally:
             self._client.cancel([f for f in futures if not f.done()])
 
