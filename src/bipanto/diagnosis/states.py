@@ -126,7 +126,7 @@ def _span(u: np.ndarray, flag: np.ndarray) -> tuple[float, float, int] | None:
 def flag_states(
     network: SpringNetwork, result: PathResult, *, contact: ContactSettings | None = None,
     gap_tol: float = 0.05, strain_limit: float = 0.15, angle_margin: float = 0.35,
-    reach: float = 5.0,
+    reach: float = 5.0, measures: StateMeasures | None = None,
 ) -> list[StateFlag]:
     """Unphysical states along a path, one flag per kind found.
 
@@ -148,6 +148,9 @@ def flag_states(
         Flag hinges whose ``|φ|`` or ``|φ − φ0|`` exceeds ``π − angle_margin``, rad.
     reach
         Broad-phase reach for the gap, mm.
+    measures
+        :func:`state_measures` of ``result`` if already computed (same
+        ``contact`` and ``reach``).
 
     Returns
     -------
@@ -155,7 +158,7 @@ def flag_states(
     """
     u = np.asarray(result.displacement, dtype=float)
     X = np.asarray(result.positions, dtype=float)[:, : network.n_nodes]
-    m = state_measures(network, X, contact, reach)
+    m = measures if measures is not None else state_measures(network, X, contact, reach)
     name = result.experiment
     flags: list[StateFlag] = []
     span = _span(u, m.n_crossing > 0)

@@ -1,0 +1,104 @@
+"""Command-line plugin: ``bipanto diagnose DATASET --out DIR``.
+
+Registered by :mod:`bipanto.cli` (``PLUGINS``). Validates the data set, runs
+:func:`~bipanto.diagnosis.pipeline.diagnose` with one progress line per stage
+on stderr, writes ``diagnosis.json``, ``report.md`` and figures into ``--out``
+and prints the report. Exit 0 when the diagnosis ran (also when the baseline
+already fits to noise, which it says), 2 for user errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from ..cli import CLIError
+
+
+def _names(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def _workers(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--workers must be an integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"--workers must be >= 1, got {v}")
+    return v
+
+
+def _alpha(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--alpha must be a number, got {text!r}") from None
+    if not (math.isfinite(v) and 0 < v < 1):
+        raise argparse.ArgumentTypeError(f"--alpha must lie in (0, 1), got {text}")
+    return v
+
+
+def register(subparsers) -> dict:
+    """Add ``diagnose``; returns ``{"diagnose": handler}``."""
+    from ..physics import CANDIDATES
+
+    p = subparsers.add_parser(
+        "diagnose", help="find what the baseline model misses in a data set",
+        description="Fit the baseline, locate the mismatch, screen and refit candidate "
+                    "physics, accept only improvements beyond noise.")
+    p.add_argument("dataset", type=Path, help="data set directory (one subdirectory per test)")
+    p.add_argument("--out", type=Path, default=Path("diagnosis-out"),
+                   help="output directory (default diagnosis-out)")
+    p.add_argument("--candidates", default=",".join(CANDIDATES),
+                   help=f"comma-separated candidate physics (default all: "
+                        f"{', '.join(CANDIDATES)})")
+    p.add_argument("--workers", type=_workers, default=1, help="worker processes (default 1)")
+    p.add_argument("--dask", metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)")
+    p.add_argument("--method", choices=("least-squares", "nelder-mead"), default="least-squares",
+                   help="optimiser of every fit (default least-squares)")
+    p.add_argument("--alpha", type=_alpha, default=0.01,
+                   help="family-wise significance level (default 0.01, Bonferroni)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    return {"diagnose": run}
+
+
+def run(args: argparse.Namespace) -> int:
+    """Handler of ``bipanto diagnose``."""
+    from ..experiments.recordings import RecordingError, load_dataset
+    from ..physics import CANDIDATES
+    from .pipeline import DiagnosisError, diagnose
+    from .result import NO_PHYSICS_NEEDED
+
+    names = _names(args.candidates)
+    unknown = [n for n in names if n not in CANDIDATES]
+    if unknown or not names:
+        raise CLIError(f"bipanto diagnose: unknown candidate(s) {', '.join(unknown) or '(none)'};"
+                       f" choose from {', '.join(CANDIDATES)}")
+    if args.out.exists() and not args.out.is_dir():
+        raise CLIError(f"bipanto diagnose: --out {args.out} exists and is not a directory")
+    try:
+        ds = load_dataset(args.dataset)
+    except RecordingError as err:
+        raise CLIError(f"bipanto diagnose: {err.one_line()}") from None
+
+    def say(line: str) -> None:
+        if not args.quiet:
+            print(f"[diagnose] {line}", file=sys.stderr, flush=True)
+
+    try:
+        d = diagnose(ds, candidates=names, method=args.method, workers=args.workers,
+                     dask=args.dask, alpha=args.alpha, out=args.out, progress=say,
+                     figures=not args.no_figures)
+    except DiagnosisError as err:
+        raise CLIError(f"bipanto diagnose: {err}") from None
+    print(d.report())
+    if not d.verdict and not d.mismatches:
+        print(NO_PHYSICS_NEEDED)
+    elif d.verdict:
+        print(f"missing physics: {', '.join(d.verdict)}")
+    print(f"wrote {args.out / 'diagnosis.json'} and {args.out / 'report.md'}")
+    return 0

@@ -1,0 +1,398 @@
+"""When simulation and recordings differ: locate, name the missing physics, refit, compare.
+
+:func:`diagnose` runs, on a data set:
+
+a. the **baseline fit** (the paper's model, :class:`~bipanto.modelspec.BaseSpec`);
+b. **locate**: every recorded sample against the simulated curve
+   (:mod:`~.dense`), the noise σ from the record itself, :func:`~.residuals.locate`
+   per experiment, node-wise position residuals where ``shapes.csv`` exists,
+   and :func:`~.states.flag_states` on the baseline path;
+c. **screening** of each candidate by its force signature (:mod:`~.screening`);
+d. a **refit** with each candidate from the baseline parameters (a failing
+   candidate is reported with its reason; the others still run);
+e. **ranking** by BIC on the dense records, with held-out predictions;
+f. **acceptance** only beyond noise (:mod:`~.selection`: F test at ``α/m``,
+   Wald z of the extra parameter, better hold-out), verdict best first.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..experiments import PAPER_START
+from ..experiments.recordings import DataSet, load_dataset
+from ..identification import CostSettings, Evaluator, fit
+from ..identification.executors import Executor, make_executor
+from ..identification.parameters import Parameters
+from ..modelspec import BASE_PARAMETERS, BaseSpec, ModelSpec
+from ..physics import (
+    CANDIDATES,
+    ClampComplianceSpec,
+    ContactSettings,
+    candidate,
+    start_parameters,
+)
+from ..physics.spec_base import PhysicsSpec
+from . import dense
+from .contact_fit import FittedThicknessContactSpec
+from .refit import RefitError, levenberg_marquardt
+from .residuals import Mismatch, locate, position_residuals
+from .result import CandidateResult, Diagnosis, ModelFit, StateRecord
+from .screening import Screening, screen
+from .selection import compare, model_stats
+from .summary import conclusion, rank, select
+
+#: candidate specs the diagnosis fits by default (other names: their registry default)
+DEFAULT_SPECS: dict[str, Callable[[], ModelSpec]] = {
+    "self_contact": FittedThicknessContactSpec,
+    # a clamp softer than 1 N/mm would let a 50 N test slip by the whole stroke
+    # and one stiffer than 1e4 N/mm moves a 50 N test by 5 µm: the null, for all purposes
+    "clamp_compliance": lambda: ClampComplianceSpec(k_clamp=(50.0, 1.0, 1e4)),
+}
+#: candidate refits keep the base stiffnesses within this factor of the baseline fit
+#: (beyond it a candidate trades physics for absurd stiffnesses, e.g. rigid bars
+#: behind a soft clamp, and the solver slows down by orders of magnitude)
+BASE_RANGE = 5.0
+#: default evaluation budget of the baseline fit
+MAX_EVALUATIONS = 25
+#: refit steps of a candidate the screening finds acting in the wrong direction
+SHORT_REFIT = 2
+
+
+class DiagnosisError(RuntimeError):
+    """The diagnosis cannot proceed (e.g. the baseline itself cannot be fitted)."""
+
+
+def candidate_specs(candidates: Sequence[str | ModelSpec] | None) -> list[ModelSpec]:
+    """Candidate specs from names (default: all of :data:`~bipanto.physics.CANDIDATES`).
+
+    ``"self_contact"`` becomes :class:`~.contact_fit.FittedThicknessContactSpec`
+    (contact distance fitted); other names their default spec; spec objects
+    are used as given.
+    """
+    out: list[ModelSpec] = []
+    for c in (list(CANDIDATES) if candidates is None else list(candidates)):
+        if isinstance(c, str):
+            if c not in CANDIDATES:
+                raise KeyError(f"unknown candidate {c!r}; known: {', '.join(CANDIDATES)}")
+            out.append(DEFAULT_SPECS[c]() if c in DEFAULT_SPECS else candidate(c))
+        else:
+            out.append(c)
+    names = [getattr(s, "name", "?") for s in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"candidate(s) given twice: {', '.join(dup)}")
+    return out
+
+
+class _Stages:
+    """Wall time per stage and progress reports."""
+
+    def __init__(self, progress: bool | Callable[[str], None], total: int) -> None:
+        self.times: dict[str, float] = {}
+        self.callback = progress if callable(progress) else None
+        self.bar = None
+        if progress is True:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total, desc="diagnose", unit="stage", leave=False)
+        self._name, self._t = "", 0.0
+
+    def start(self, name: str) -> None:
+        self._name, self._t = name, time.perf_counter()
+        if self.callback:
+            self.callback(f"{name} ...")
+        if self.bar is not None:
+            self.bar.set_postfix_str(name)
+
+    def stop(self, note: str = "") -> None:
+        dt = time.perf_counter() - self._t
+        self.times[self._name] = self.times.get(self._name, 0.0) + dt
+        if self.callback:
+            self.callback(f"{self._name}: {dt:.1f} s{'; ' + note if note else ''}")
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _fit_model(
+    ds: DataSet, spec: ModelSpec, start: Mapping[str, float], sigma: Mapping[str, float],
+    executor: Executor, opts: dict, *, baseline: bool = False, flag: bool = False,
+    keep: dict | None = None, contact: ContactSettings | None = None,
+    bounds: dict | None = None, short: int | None = None,
+) -> tuple[ModelFit, dense.DenseEval]:
+    """Fit ``spec`` and summarise it on the dense records.
+
+    The baseline is fitted with :func:`~bipanto.identification.fit` (paper cost)
+    and polished by a few Levenberg–Marquardt steps on the dense χ²; candidates
+    are refitted on the dense χ² directly (:mod:`~.refit`, iterating on a path
+    of half the steps, then evaluated on the full one); ``short`` limits the
+    iterations (candidates the screening finds acting in the wrong direction).
+    """
+    t0 = time.perf_counter()
+    summary: dict = {}
+    if baseline:
+        fr = fit(ds, opts["method"], dict(start), spec=spec, settings=opts["settings"],
+                 workers=opts["workers"], dask=opts["dask"],
+                 max_evaluations=opts["max_evaluations"], progress=opts["fit_progress"],
+                 bounds=bounds)
+        start = fr.params
+        summary = {"params": dict(fr.params), "cost": fr.cost, "evaluations": fr.evaluations,
+                   "solves": fr.solves, "success": fr.success, "message": fr.message,
+                   "wall_s": fr.wall_s, "stderr": dict(fr.stderr), "method": fr.method}
+    params = Parameters.for_spec(spec, start, bounds=bounds)
+    varied = params.varying
+
+    def ev(p: Mapping[str, float]) -> dense.DenseEval:
+        return dense.evaluate(ds, spec, p, sigma, executor, names=varied, steps=opts["steps"],
+                              flag=flag, contact=contact, keep=keep)
+
+    if baseline:
+        de, lm = levenberg_marquardt(ev, params, max_iterations=opts["polish"])
+    else:  # iterate on a coarser path, then evaluate on the full one
+        coarse = {**opts, "steps": max(opts["steps"] // 2, 20)}
+
+        def ev_coarse(p: Mapping[str, float]) -> dense.DenseEval:
+            return dense.evaluate(ds, spec, p, sigma, executor, names=varied,
+                                  steps=coarse["steps"])
+
+        its = opts["iterations"] if short is None else short
+        dc, lm = levenberg_marquardt(ev_coarse, params, max_iterations=its,
+                                     max_evaluations=None if short is None else short + 1)
+        de = ev(dc.params)
+        if not de.ok:
+            raise RefitError(f"{spec.name}: the refitted model fails on the full path: "
+                             + "; ".join(f"{k}: {v}" for k, v in de.failures.items()))
+    if baseline:
+        summary["polish"] = lm.summary()
+    else:
+        summary = lm.summary()
+    st = model_stats(de, params, opts["tail"])
+    kev = Evaluator(ds, spec, opts["settings"], executor).evaluate(de.params)
+    model = ModelFit("baseline" if baseline else getattr(spec, "name", "?"), dict(de.params),
+                     list(varied), kev.cost, dict(kev.costs), st, summary,
+                     time.perf_counter() - t0)
+    return model, de
+
+
+def _locate(ds: DataSet, base: dense.DenseEval, alpha: float
+            ) -> tuple[list[Mismatch], list[Mismatch]]:
+    """Force mismatches per experiment and position mismatches where shapes exist."""
+    found, pos = [], []
+    for r in ds:
+        e = base.experiments[r.name]
+        found += locate(r.name, e.u, e.residual, e.sigma, alpha=alpha)
+        if r.shapes is not None and e.positions is not None and e.positions.shape[0]:
+            net = r.experiment().network
+            su = np.unique(r.shapes.displacement[r.shapes.displacement > 0])
+            idx = np.clip(np.searchsorted(e.path, su - 1e-9), 0, e.path.size - 1)
+            kept = np.unique(idx)
+            meas = np.full((su.size, net.n_nodes, 2), np.nan)
+            origin = net.X[net.vertex(0, 0)]
+            for k, u in enumerate(su):
+                m = r.shapes.displacement == u
+                nodes = [net.vertex(int(i), int(j)) for i, j in
+                         zip(r.shapes.row[m], r.shapes.col[m])]
+                meas[k, nodes] = r.shapes.xy[m] + origin
+            sim = e.positions[np.searchsorted(kept, idx)]
+            pos.append(position_residuals(net, meas, sim, su, r.name).record)
+    return found, pos
+
+
+def diagnose(
+    dataset: DataSet | str | Path,
+    *,
+    candidates: Sequence[str | ModelSpec] | None = None,
+    method: str = "least-squares",
+    workers: int = 1,
+    out: str | Path | None = None,
+    progress: bool | Callable[[str], None] = False,
+    alpha: float = 0.01,
+    tail: float = 0.25,
+    steps: int = dense.DENSE_STEPS,
+    polish_steps: int = 6,
+    iterations: int = 12,
+    settings: CostSettings | None = None,
+    start: Mapping[str, float] | None = None,
+    contact: ContactSettings | None = None,
+    dask: str | None = None,
+    max_evaluations: int | None = None,
+    figures: bool = True,
+    floor: float = 1.2,
+) -> Diagnosis:
+    """Diagnose what the baseline model misses in a data set (see module docstring).
+
+    Parameters
+    ----------
+    dataset
+        Recordings, or a data set directory.
+    candidates
+        Candidate names (default all four of :data:`~bipanto.physics.CANDIDATES`)
+        or :class:`~bipanto.modelspec.ModelSpec` objects.
+    method
+        Optimiser of the baseline fit (``"least-squares"`` or ``"nelder-mead"``).
+    workers, dask
+        Worker processes or a Dask scheduler for the solves.
+    out
+        Directory for ``diagnosis.json``, ``report.md``, figures and fit results.
+    progress
+        ``True``: a tqdm bar over stages; a callable receives one line per stage.
+    alpha
+        Family-wise level of the acceptance tests (Bonferroni over candidates).
+    tail
+        Fraction of each experiment's largest displacements held out.
+    steps
+        Path increments of the dense evaluations.
+    polish_steps
+        Levenberg–Marquardt steps on the dense χ² after the baseline's paper-cost fit.
+    iterations
+        Levenberg–Marquardt steps of each candidate refit (dense χ²).
+    settings
+        Paper-cost settings of the fits (default: 20 points, eq. 20).
+    start
+        Start of the baseline fit (default the paper's start 20, 10, 50).
+    contact
+        Touch rule for crossings and gaps of the state flags (default all pairs;
+        its ``thickness`` is the near-contact gap, default 1 mm).
+    max_evaluations
+        Evaluation budget of the baseline fit (default :data:`MAX_EVALUATIONS`).
+    figures
+        Write PNG figures with the report (``out`` only).
+    floor
+        RMS/σ up to which the best accepted candidate counts as fitting to noise
+        (the other accepted ones are then not needed, :func:`~.summary.select`).
+
+    Returns
+    -------
+    Diagnosis
+    """
+    t0 = time.perf_counter()
+    ds = dataset if isinstance(dataset, DataSet) else load_dataset(dataset)
+    specs = candidate_specs(candidates)
+    if not 0 < alpha < 1:
+        raise ValueError(f"alpha must lie in (0, 1), got {alpha}")
+    settings = settings or CostSettings()
+    contact = contact or ContactSettings(thickness=1.0)
+    opts = {"method": method, "settings": settings, "workers": workers, "dask": dask,
+            "max_evaluations": max_evaluations or MAX_EVALUATIONS, "fit_progress": progress is True,
+            "steps": steps, "polish": polish_steps, "tail": tail, "iterations": iterations}
+    stages = _Stages(progress, 4 + len(specs))
+    executor = make_executor(workers, dask)
+    try:
+        sigma = {r.name: dense.record_noise(r.displacement, r.force) for r in ds}
+        stages.start("baseline fit")
+        keep = {r.name: r.shapes.displacement for r in ds if r.shapes is not None}
+        try:
+            base, base_dense = _fit_model(ds, BaseSpec(), dict(start or PAPER_START), sigma,
+                                          executor, opts, baseline=True, flag=True, keep=keep,
+                                          contact=contact)
+        except Exception as err:
+            raise DiagnosisError(f"the baseline model cannot be fitted: {err}") from err
+        stages.stop(f"K = {base.cost:.4g}, RMS/σ = {base.stats.rms_ratio:.3g}")
+        stages.start("locate")
+        mismatches, positions = _locate(ds, base_dense, alpha)
+        states = [StateRecord(f.experiment, f.kind, f.from_mm, f.to_mm, f.signal, f.value,
+                              f.threshold)
+                  for e in base_dense.experiments.values() for f in e.flags]
+        stages.stop(f"{len(mismatches)} mismatch findings")
+        base_params = Parameters.for_spec(BaseSpec(), base.params)
+        screening: list[Screening] = []
+        stages.start("screening")
+        for spec in specs:
+            try:
+                screening.append(screen(ds, base_dense, base_params, spec, mismatches, executor,
+                                        sigma))
+            except Exception as err:  # screening is advisory: the refit still runs
+                screening.append(Screening(getattr(spec, "name", "?"), "", math.nan, math.nan,
+                                           math.nan, failure=f"{type(err).__name__}: {err}"))
+        stages.stop(", ".join(f"{s.physics} S = {s.statistic:.3g}" for s in screening))
+        results, dense_fits = [], {"baseline": base_dense}
+        for spec, scr in zip(specs, screening):
+            name = getattr(spec, "name", type(spec).__name__)
+            stages.start(f"refit {name}")
+            r, dense_fits[name] = _refit(ds, spec, scr, base, sigma, executor, opts, alpha,
+                                         len(specs))
+            results.append(r)
+            stages.stop(f"RMS/σ = {r.model.stats.rms_ratio:.3g}, accepted = {r.accepted}"
+                        if r.ok else f"FAILED: {r.failure}")
+        ranked, ranking = rank(base, results)
+        verdict = select(ranked, floor)
+        improved = ranked[[c.physics for c in ranked].index(verdict[0])].model if verdict \
+            else base
+        curves = _curves(base_dense, dense_fits[improved.physics])
+        diag = Diagnosis(
+            str(ds.path or ""), ds.names, sigma, base, mismatches, positions, states, screening,
+            ranked, ranking, verdict, improved, conclusion(base, ranked, verdict, mismatches,
+                                                           screening, sigma, alpha),
+            alpha, {"method": method, "workers": workers, "tail": tail, "steps": steps,
+                    "polish_steps": polish_steps, "iterations": iterations,
+                    "settings": settings.to_dict(),
+                    "candidates": [getattr(s, "name", "?") for s in specs],
+                    "contact_gap_mm": contact.thickness, "floor": floor,
+                    "max_evaluations": opts["max_evaluations"], "base_range": BASE_RANGE},
+            dict(stages.times), time.perf_counter() - t0, curves)
+        if out is not None:
+            stages.start("report")
+            from .report import write_outputs
+
+            write_outputs(diag, Path(out), ds, specs, figures=figures)
+            stages.stop()
+    finally:
+        executor.close()
+        stages.close()
+    diag.stages = stages.times
+    diag.wall_s = time.perf_counter() - t0
+    if out is not None:
+        diag.save(Path(out) / "diagnosis.json")
+    return diag
+
+
+def _refit(ds: DataSet, spec: ModelSpec, scr: Screening, base: ModelFit,
+           sigma: Mapping[str, float], executor: Executor, opts: dict, alpha: float,
+           m: int) -> tuple[CandidateResult, dense.DenseEval | None]:
+    """One candidate refit and its dense evaluation; any failure is reported, not raised."""
+    t0 = time.perf_counter()
+    name = getattr(spec, "name", type(spec).__name__)
+    try:
+        bp = {k: base.params[k] for k in BASE_PARAMETERS}
+        default = start_parameters(spec, bp) if isinstance(spec, PhysicsSpec) else {
+            **bp, **{k: v[0] for k, v in spec.extra_defaults.items()}}
+        start = dict(scr.start) if scr.start and not scr.failure else default
+        bounds = {k: (v / BASE_RANGE, v * BASE_RANGE) for k, v in bp.items()}
+        short = SHORT_REFIT if not scr.failure and not scr.direction_ok else None
+        try:
+            model, de = _fit_model(ds, spec, start, sigma, executor, opts, bounds=bounds,
+                                   short=short)
+        except RefitError:
+            if start == default:
+                raise
+            model, de = _fit_model(ds, spec, default, sigma, executor, opts, bounds=bounds,
+                                   short=short)
+            model.fit["note"] = "the screening start failed; refitted from the default start"
+        if short is not None:
+            model.fit["note"] = (f"screening: the residual asks for the opposite direction; "
+                                 f"short refit ({short} steps)")
+        extras = [p for p in model.varied if p not in BASE_PARAMETERS]
+        comp = compare(base.stats, model.stats, model.params, extras, alpha, m)
+        return CandidateResult(name, True, "", model, comp, comp.accepted, model.stats.bic,
+                               time.perf_counter() - t0), de
+    except Exception as err:
+        return CandidateResult(name, False, f"{type(err).__name__}: {err}",
+                               wall_s=time.perf_counter() - t0), None
+
+
+def _curves(base: dense.DenseEval, improved: dense.DenseEval
+            ) -> dict[str, dict[str, list[float]]]:
+    """Measured, baseline and improved forces at the recorded samples."""
+    return {n: {"u": e.u.tolist(), "measured": e.measured.tolist(),
+                "baseline": e.simulated.tolist(),
+                "improved": improved.experiments[n].simulated.tolist(), "sigma": e.sigma}
+            for n, e in base.experiments.items()}

@@ -1,0 +1,282 @@
+"""The outcome of :func:`~bipanto.diagnosis.pipeline.diagnose` and its JSON round trip."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+from ..io.atomic import write_text
+from .residuals import Mismatch
+from .screening import Screening
+from .selection import Comparison, ModelStats
+
+FORMAT = "bipanto-diagnosis/1"
+NO_PHYSICS_NEEDED = "the baseline model fits to noise — no missing physics is needed"
+
+
+@dataclass
+class ModelFit:
+    """One fitted model (the baseline or a candidate).
+
+    Attributes
+    ----------
+    physics
+        ``"baseline"`` or the candidate name.
+    params
+        Final parameters (the paper-cost fit, polished on the dense records).
+    varied
+        Fitted parameter names.
+    cost
+        Paper cost ``K`` (eq. 20) at ``params``.
+    cost_per_experiment
+        ``K_i`` at ``params``.
+    stats
+        Dense-record statistics (χ², AIC, BIC, hold-outs, standard errors).
+    fit
+        Summary of the :class:`~bipanto.identification.FitResult` (its own
+        optimum ``params``/``cost``, evaluations, solves, status).
+    wall_s
+        Time spent on this model, s.
+    """
+
+    physics: str
+    params: dict[str, float]
+    varied: list[str]
+    cost: float
+    cost_per_experiment: dict[str, float]
+    stats: ModelStats
+    fit: dict[str, Any] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+    @property
+    def extras(self) -> dict[str, float]:
+        """Parameters beyond the base stiffnesses."""
+        return {k: v for k, v in self.params.items() if k not in ("k_e", "k_r1", "k_r2")}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ModelFit:
+        kw = {f.name: d[f.name] for f in fields(cls) if f.name in d}
+        kw["stats"] = ModelStats(**d["stats"])
+        return cls(**kw)
+
+
+@dataclass
+class CandidateResult:
+    """A candidate's refit and its test against the baseline.
+
+    Attributes
+    ----------
+    physics
+        Candidate name.
+    ok
+        The refit ran to the end.
+    failure
+        Why it did not (exception type and message).
+    model
+        The refit (``None`` when it failed).
+    comparison
+        Tests against the baseline (``None`` when it failed).
+    accepted
+        Improvement beyond noise, significant extra parameter, better hold-out.
+    criterion
+        BIC of the refit (``inf`` when it failed).
+    wall_s
+        Time spent, s.
+    needed
+        In the verdict: the best accepted candidate, or any accepted one when
+        the best does not reach the noise floor.
+    note
+        Why an accepted candidate is not needed.
+    """
+
+    physics: str
+    ok: bool
+    failure: str = ""
+    model: ModelFit | None = None
+    comparison: Comparison | None = None
+    accepted: bool = False
+    criterion: float = math.inf
+    wall_s: float = 0.0
+    needed: bool = False
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        """JSON-ready, with the headline numbers also at the top level."""
+        m = self.model
+        head = {"physics": self.physics, "ok": self.ok, "failure": self.failure,
+                "accepted": self.accepted, "needed": self.needed, "note": self.note,
+                "criterion": self.criterion,
+                "cost": m.cost if m else math.inf, "params": dict(m.params) if m else {},
+                "rms_ratio": m.stats.rms_ratio if m else math.inf}
+        return {**head, "model": asdict(m) if m else None,
+                "comparison": asdict(self.comparison) if self.comparison else None,
+                "wall_s": self.wall_s}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> CandidateResult:
+        return cls(d["physics"], d["ok"], d.get("failure", ""),
+                   ModelFit.from_dict(d["model"]) if d.get("model") else None,
+                   Comparison(**d["comparison"]) if d.get("comparison") else None,
+                   d.get("accepted", False), d.get("criterion", math.inf), d.get("wall_s", 0.0),
+                   d.get("needed", False), d.get("note", ""))
+
+
+@dataclass(frozen=True)
+class StateRecord:
+    """An unphysical state of the baseline simulation (a :class:`~.states.StateFlag` summary)."""
+
+    experiment: str
+    kind: str
+    from_mm: float
+    to_mm: float
+    signal: str
+    value: float
+    threshold: float
+
+
+@dataclass
+class Diagnosis:
+    """Everything :func:`~bipanto.diagnosis.pipeline.diagnose` found.
+
+    Attributes
+    ----------
+    dataset
+        Data set path.
+    experiments
+        Experiment names.
+    sigma
+        Load-cell noise σ per experiment from the record itself, N.
+    baseline
+        The baseline fit.
+    mismatches
+        Located force mismatches of the baseline (significant tests and onsets).
+    positions
+        Node-wise position mismatches (experiments with ``shapes.csv``).
+    states
+        Unphysical states of the baseline simulation (crossings, near contact, ...).
+    screening
+        Cheap evidence per candidate (before refitting).
+    candidates
+        Refits, best (lowest criterion) first; failed ones last.
+    ranking
+        Model names by criterion, ``"baseline"`` included.
+    verdict
+        Accepted candidates, best first (``[]``: none needed or none helps).
+    improved
+        The best accepted candidate's fit, or the baseline.
+    conclusion
+        What was found and why, in words.
+    alpha
+        Family-wise significance level (Bonferroni over candidates).
+    settings
+        Options of the run.
+    stages
+        Wall time per stage, s.
+    wall_s
+        Total wall time, s.
+    curves
+        Experiment -> ``{"u", "measured", "baseline", "improved"}`` at the
+        recorded samples (for figures).
+    """
+
+    dataset: str
+    experiments: list[str]
+    sigma: dict[str, float]
+    baseline: ModelFit
+    mismatches: list[Mismatch]
+    positions: list[Mismatch]
+    states: list[StateRecord]
+    screening: list[Screening]
+    candidates: list[CandidateResult]
+    ranking: list[str]
+    verdict: list[str]
+    improved: ModelFit
+    conclusion: str
+    alpha: float
+    settings: dict[str, Any] = field(default_factory=dict)
+    stages: dict[str, float] = field(default_factory=dict)
+    wall_s: float = 0.0
+    curves: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+
+    @property
+    def needs_physics(self) -> bool:
+        """Whether some candidate was accepted."""
+        return bool(self.verdict)
+
+    def candidate(self, physics: str) -> CandidateResult:
+        """The result of one candidate by name."""
+        for c in self.candidates:
+            if c.physics == physics:
+                return c
+        raise KeyError(f"no candidate {physics!r} (have {', '.join(self.ranking)})")
+
+    def to_dict(self) -> dict:
+        """JSON-ready dictionary (non-finite numbers as strings)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["baseline"] = asdict(self.baseline)
+        d["improved"] = asdict(self.improved)
+        d["improved"]["physics"] = self.improved.physics
+        d["candidates"] = [c.to_dict() for c in self.candidates]
+        for k in ("mismatches", "positions", "states", "screening"):
+            d[k] = [asdict(x) for x in d[k]]
+        return {"format": FORMAT, **_clean(d)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Diagnosis:
+        """Inverse of :meth:`to_dict`."""
+        d = _num(d)
+        kw = {f.name: d[f.name] for f in fields(cls) if f.name in d}
+        kw["baseline"] = ModelFit.from_dict(d["baseline"])
+        kw["improved"] = ModelFit.from_dict(d["improved"])
+        kw["candidates"] = [CandidateResult.from_dict(c) for c in d["candidates"]]
+        kw["mismatches"] = [Mismatch(**m) for m in d["mismatches"]]
+        kw["positions"] = [Mismatch(**m) for m in d["positions"]]
+        kw["states"] = [StateRecord(**s) for s in d["states"]]
+        kw["screening"] = [Screening(**s) for s in d["screening"]]
+        return cls(**kw)
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write JSON atomically."""
+        write_text(path, json.dumps(self.to_dict(), indent=1, ensure_ascii=False) + "\n")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Diagnosis:
+        """Read a file written by :meth:`save`."""
+        with open(path, encoding="utf-8") as fh:
+            d = json.load(fh)
+        if d.get("format") != FORMAT:
+            raise ValueError(f"{path}: not a bipanto diagnosis (format {d.get('format')!r})")
+        return cls.from_dict(d)
+
+    def report(self) -> str:
+        """Human-readable summary."""
+        from .report import text_report
+
+        return text_report(self)
+
+
+def _clean(v: Any) -> Any:
+    """Non-finite floats as strings, tuples as lists (strict JSON)."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else str(v)
+    if isinstance(v, dict):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if hasattr(v, "item") and callable(v.item):  # numpy scalars
+        return _clean(v.item())
+    return v
+
+
+def _num(v: Any) -> Any:
+    """Undo :func:`_clean`'s strings for non-finite floats."""
+    if isinstance(v, str) and v in ("nan", "inf", "-inf"):
+        return float(v)
+    if isinstance(v, dict):
+        return {k: _num(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_num(x) for x in v]
+    return v
