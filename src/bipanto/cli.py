@@ -193,4 +193,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    # `python -m bipanto.cli`: run the imported module's main, so that plugins raise
+    # the same CLIError class as the one caught there (not this __main__ copy's)
+    from bipanto.cli import main as _main
+
+    sys.exit(_main())
