@@ -4,4 +4,5 @@ import sys
 
 from bipanto.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # not on import (e.g. by Sphinx autodoc)
+    sys.exit(main())
