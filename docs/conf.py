@@ -125,3 +125,7 @@ else:  # a small include-only gallery, written before the build reads the source
                                        encoding="utf-8")
 
     _write_fallback_gallery()
+
+# dataclass attributes of the same name in different classes (e.g. ``chi2``) make
+# napoleon's implicit cross-references ambiguous; they are not broken links
+suppress_warnings = [*globals().get("suppress_warnings", []), "ref.python"]
