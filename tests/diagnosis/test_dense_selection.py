@@ -155,14 +155,16 @@ def test_levenberg_marquardt_reaches_the_least_squares_solution():
     u = np.linspace(0, 10, 100)
     y = 1.5 * u + 0.2 * u * u + rng.normal(0, 0.1, u.size)
     P = Parameters([Parameter("a", 0.5, -10, 10), Parameter("b", 0.0, -10, 10)])
-    ev, res = levenberg_marquardt(lambda p: _linear_eval(p, u, y, 0.1), P, max_iterations=30)
+    ev, res = levenberg_marquardt(lambda p: _linear_eval(p, u, y, 0.1), P, max_iterations=30,
+                                  min_gain=1e-9, rtol=1e-14)
     ref = np.linalg.lstsq(np.column_stack([u, u * u]), y, rcond=None)[0]
     assert res.success
     assert ev.params["a"] == pytest.approx(ref[0], rel=1e-4)
     assert ev.params["b"] == pytest.approx(ref[1], rel=1e-4)
     # with b bounded below its optimum the fit ends on the bound, χ² still decreasing
     Pb = Parameters([Parameter("a", 0.5, -10, 10), Parameter("b", 0.0, -1, 0.1)])
-    evb, resb = levenberg_marquardt(lambda p: _linear_eval(p, u, y, 0.1), Pb, max_iterations=30)
+    evb, resb = levenberg_marquardt(lambda p: _linear_eval(p, u, y, 0.1), Pb, max_iterations=30,
+                                    min_gain=1e-9, rtol=1e-14)
     assert evb.params["b"] == pytest.approx(0.1)
     assert resb.history == sorted(resb.history, reverse=True)
 

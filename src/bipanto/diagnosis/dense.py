@@ -267,20 +267,33 @@ def evaluate(
     """Dense evaluation of ``spec`` at ``params`` with ``dF/dp`` for ``names``.
 
     ``keep`` maps experiments to displacements whose node positions are
-    returned (the path states nearest to them).
+    returned (the path states nearest to them). An experiment whose path fails
+    is solved once more with ``2·steps + 1`` increments (near a limit point
+    the solver's path can depend on the increments).
     """
     t0 = time.perf_counter()
     ex = executor or SerialExecutor()
     params = {k: float(v) for k, v in params.items()}
-    jobs, paths, keeps = [], {}, {}
-    for r in dataset:
-        path = dense_path(r, steps)
+    paths: dict[str, np.ndarray] = {}
+
+    def job(r: Recording, n: int) -> DenseJob:
+        path = dense_path(r, n)
         want = np.asarray((keep or {}).get(r.name, ()), float)
         kidx = np.unique(np.clip(np.searchsorted(path, want - 1e-9), 0, path.size - 1))
-        paths[r.name], keeps[r.name] = path, kidx
-        jobs.append(DenseJob(spec, r.build_args, params, path, bool(names), options, kidx,
-                             flag, contact))
-    sims = ex.map(run_dense, jobs)
+        paths[r.name] = path
+        return DenseJob(spec, r.build_args, params, path, bool(names), options, kidx, flag,
+                        contact)
+
+    sims = ex.map(run_dense, [job(r, steps) for r in dataset])
+    failed = [k for k, sim in enumerate(sims) if not sim.complete]
+    if failed:  # near a limit point the path may depend on the increments: retry finer once
+        first = {k: paths[dataset.recordings[k].name] for k in failed}
+        retry = ex.map(run_dense, [job(dataset.recordings[k], 2 * steps + 1) for k in failed])
+        for k, sim in zip(failed, retry):
+            if sim.complete:
+                sims[k] = sim
+            else:
+                paths[dataset.recordings[k].name] = first[k]
     fd_jobs, fd_keys = [], []
     for r, sim in zip(dataset, sims):
         for nm in names:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..experiments import PAPER_START
+from ..experiments import PAPER_PARAMS, PAPER_START
 from ..experiments.recordings import DataSet, load_dataset
 from ..identification import CostSettings, Evaluator, fit
 from ..identification.executors import Executor, make_executor
@@ -54,9 +54,11 @@ DEFAULT_SPECS: dict[str, Callable[[], ModelSpec]] = {
     # and one stiffer than 1e4 N/mm moves a 50 N test by 5 µm: the null, for all purposes
     "clamp_compliance": lambda: ClampComplianceSpec(k_clamp=(50.0, 1.0, 1e4)),
 }
-#: candidate refits keep the base stiffnesses within this factor of the baseline fit
-#: (beyond it a candidate trades physics for absurd stiffnesses, e.g. rigid bars
-#: behind a soft clamp, and the solver slows down by orders of magnitude)
+#: candidate refits keep each base stiffness within this factor of the baseline fit
+#: or of the paper's identified value, whichever range is wider (a baseline fit that
+#: compensates missing physics can be off by an order of magnitude; beyond the
+#: range a candidate trades physics for absurd stiffnesses, e.g. rigid bars behind
+#: a soft clamp, and the solver slows down by orders of magnitude)
 BASE_RANGE = 5.0
 #: default evaluation budget of the baseline fit
 MAX_EVALUATIONS = 25
@@ -151,12 +153,14 @@ def _fit_model(
     params = Parameters.for_spec(spec, start, bounds=bounds)
     varied = params.varying
 
-    def ev(p: Mapping[str, float]) -> dense.DenseEval:
+    def ev(p: Mapping[str, float], final: bool = False) -> dense.DenseEval:
         return dense.evaluate(ds, spec, p, sigma, executor, names=varied, steps=opts["steps"],
-                              flag=flag, contact=contact, keep=keep)
+                              flag=flag and final, contact=contact, keep=keep if final else None)
 
     if baseline:
         de, lm = levenberg_marquardt(ev, params, max_iterations=opts["polish"])
+        if flag or keep:
+            de = ev(de.params, final=True)
     else:  # iterate on a coarser path, then evaluate on the full one
         coarse = {**opts, "steps": max(opts["steps"] // 2, 20)}
 
@@ -167,7 +171,7 @@ def _fit_model(
         its = opts["iterations"] if short is None else short
         dc, lm = levenberg_marquardt(ev_coarse, params, max_iterations=its,
                                      max_evaluations=None if short is None else short + 1)
-        de = ev(dc.params)
+        de = ev(dc.params, final=True)
         if not de.ok:
             raise RefitError(f"{spec.name}: the refitted model fails on the full path: "
                              + "; ".join(f"{k}: {v}" for k, v in de.failures.items()))
@@ -366,7 +370,8 @@ def _refit(ds: DataSet, spec: ModelSpec, scr: Screening, base: ModelFit,
         default = start_parameters(spec, bp) if isinstance(spec, PhysicsSpec) else {
             **bp, **{k: v[0] for k, v in spec.extra_defaults.items()}}
         start = dict(scr.start) if scr.start and not scr.failure else default
-        bounds = {k: (v / BASE_RANGE, v * BASE_RANGE) for k, v in bp.items()}
+        bounds = {k: (min(v, PAPER_PARAMS[k]) / BASE_RANGE, max(v, PAPER_PARAMS[k]) * BASE_RANGE)
+                  for k, v in bp.items()}
         short = SHORT_REFIT if not scr.failure and not scr.direction_ok else None
         try:
             model, de = _fit_model(ds, spec, start, sigma, executor, opts, bounds=bounds,

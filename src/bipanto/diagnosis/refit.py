@@ -13,11 +13,13 @@ used by :func:`~bipanto.identification.fit`, starts from a trust radius
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import lsq_linear
 
 from ..identification.parameters import Parameters
 from ..modelspec import BASE_PARAMETERS
@@ -71,7 +73,7 @@ def levenberg_marquardt(
     evaluate: Callable[[dict[str, float]], DenseEval], parameters: Parameters,
     start: DenseEval | None = None, *, max_iterations: int = 12, max_step: float = 0.7,
     extra_step: float = 0.5,
-    rtol: float = 1e-4, min_gain: float = 0.5, max_evaluations: int | None = None,
+    rtol: float = 1e-3, min_gain: float = 0.5, max_evaluations: int | None = None,
 ) -> tuple[DenseEval, LMResult]:
     """Minimise the dense ``χ²`` over ``parameters.varying`` from ``parameters.values``.
 
@@ -143,32 +145,25 @@ def levenberg_marquardt(
 
 def _bounded_step(r: np.ndarray, J: np.ndarray, theta: np.ndarray, lo: np.ndarray,
                   hi: np.ndarray, lam: float, caps: np.ndarray) -> np.ndarray:
-    """A damped Gauss–Newton step within the bounds and per-coordinate caps.
+    """A damped Gauss–Newton step in a box trust region.
 
-    Coordinates at a bound that the step would push outward are frozen and the
-    step re-solved for the others (an active-set projection); the step is then
-    shortened along its direction to respect the caps and the remaining bounds,
-    which keeps it a descent step of the linearised model.
+    Minimises ``‖r + J s‖² + λ sᵀ D s`` (``D = diag JᵀJ``, Marquardt scaling)
+    subject to ``|s_k| ≤ caps_k`` and the bounds (bounded linear least squares,
+    as scipy's dogbox method does), so a parameter that would like a huge step
+    (e.g. a contact stiffness in the hard-contact regime) does not hold back
+    the others.
     """
-    free = np.ones(theta.size, bool)
-    eps = 1e-12 * (1.0 + np.abs(theta))
-    for _ in range(theta.size + 1):
-        step = np.zeros_like(theta)
-        if free.any():
-            Jf = J[:, free]
-            A = Jf.T @ Jf
-            D = np.diag(np.maximum(np.diag(A), 1e-12 * max(float(np.max(np.diag(A))), 1e-300)))
-            try:
-                step[free] = np.linalg.solve(A + lam * D, -(Jf.T @ r))
-            except np.linalg.LinAlgError:
-                step[free] = np.linalg.lstsq(A + lam * D, -(Jf.T @ r), rcond=None)[0]
-        push = ((theta <= lo + eps) & (step < 0)) | ((theta >= hi - eps) & (step > 0))
-        if not (push & free).any():
-            break
-        free &= ~push
-    alpha = 1.0
-    for k in np.flatnonzero(step):
-        alpha = min(alpha, caps[k] / abs(step[k]))
-        room = (hi[k] - theta[k]) if step[k] > 0 else (theta[k] - lo[k])
-        alpha = min(alpha, max(room, 0.0) / abs(step[k]))
-    return np.clip(theta + alpha * step, lo, hi)
+    d = np.sqrt(np.maximum(np.einsum("ij,ij->j", J, J), 1e-12 * max(float(np.max(
+        np.einsum("ij,ij->j", J, J))), 1e-300)))
+    A = np.vstack([J, math.sqrt(lam) * np.diag(d)])
+    b = np.concatenate([-r, np.zeros(theta.size)])
+    low = np.maximum(lo - theta, -caps)
+    high = np.minimum(hi - theta, caps)
+    low, high = np.minimum(low, 0.0), np.maximum(high, 0.0)
+    fixed = high - low <= 0
+    step = np.zeros_like(theta)
+    free = ~fixed
+    if free.any():
+        res = lsq_linear(A[:, free], b, bounds=(low[free], high[free]), method="bvls")
+        step[free] = res.x
+    return np.clip(theta + step, lo, hi)

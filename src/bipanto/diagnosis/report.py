@@ -90,19 +90,23 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
                    f"{pi['rms_ratio']:.3g} |")
     out += [f"| all | | {b.cost:.4g} | {i.cost:.4g} | {b.stats.rms_ratio:.3g} | "
             f"{i.stats.rms_ratio:.3g} |", "", "## Candidates", "",
-            "| physics | accepted | K | RMS/σ | BIC | F (p) | z of extra | hold-out MSE | "
-            "parameters |", "|---|---|---|---|---|---|---|---|---|",
+            "Hold-out: mean squared error (σ² units) of the largest 25 % of each record "
+            "predicted from the rest; LOEO: of each experiment predicted from the others "
+            "(both by one Gauss–Newton step from the full fit).", "",
+            "| physics | accepted | K | RMS/σ | BIC | F (p) | z of extra | hold-out | LOEO | "
+            "parameters |", "|---|---|---|---|---|---|---|---|---|---|",
             f"| baseline | — | {b.cost:.4g} | {b.stats.rms_ratio:.3g} | {b.stats.bic:.6g} | — "
-            f"| — | {b.stats.holdout_tail:.3g} | {_params(b)} |"]
+            f"| — | {b.stats.holdout_tail:.3g} | {b.stats.holdout_loeo:.3g} | {_params(b)} |"]
     for c in d.candidates:
         if not c.ok:
-            out.append(f"| {c.physics} | failed | | | | | | | {c.failure} |")
+            out.append(f"| {c.physics} | failed | | | | | | | | {c.failure} |")
             continue
         m, k = c.model, c.comparison
-        out.append(f"| {c.physics} | {'**yes**' if c.accepted else 'no'} | {m.cost:.4g} | "
+        yes = ("**yes**" if c.needed else "yes (not needed)") if c.accepted else "no"
+        out.append(f"| {c.physics} | {yes} | {m.cost:.4g} | "
                    f"{m.stats.rms_ratio:.3g} | {m.stats.bic:.6g} | {k.f_statistic:.3g} "
                    f"({k.f_p:.2g}) | {k.z:.3g} ({k.null_parameter}) | "
-                   f"{m.stats.holdout_tail:.3g} | {_params(m)} |")
+                   f"{m.stats.holdout_tail:.3g} | {m.stats.holdout_loeo:.3g} | {_params(m)} |")
     if i.extras:
         out += ["", "Fitted extra parameters of the improved fit: "
                 + ", ".join(f"{k} = {v:.4g} ± {i.stats.stderr.get(k, math.nan):.2g}"

@@ -29,7 +29,8 @@ BEFORE_COLOR = "tab:red"
 def _axes(n: int):
     plt = _pyplot()
     nrows, ncols = _grid(n, None)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(3.4 * ncols, 2.7 * nrows), squeeze=False)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.4 * ncols, 2.7 * nrows), squeeze=False,
+                             layout="constrained")
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     return fig, axes.ravel()
@@ -80,7 +81,8 @@ def residual_plot(d, path: str | os.PathLike) -> Path:
             ax.set_title(name)
             ax.set_xlabel("displacement u (mm)")
             ax.set_ylabel("F_meas − F_sim (N)")
-            ax.legend(loc="best")
+            if ax is axes[0]:
+                ax.legend(loc="best")
         fig.suptitle("residuals before and after")
         return save(fig, Path(path), ("png",))[0]
 
@@ -144,7 +146,8 @@ def worst_shape(d, ds: DataSet, specs: Sequence[ModelSpec], path: str | os.PathL
         return None
     plt = _pyplot()
     with style():
-        fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.6), squeeze=False)
+        fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 3.4), squeeze=False,
+                                 layout="constrained")
         for ax, (title, x) in zip(axes[0], panels):
             _draw(ax, exp.network, x, gap if math.isfinite(gap) else 1.0, title)
         fig.suptitle(f"{name} at u = {u:.3g} mm (largest baseline residual)")

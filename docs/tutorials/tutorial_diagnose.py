@@ -1,0 +1,171 @@
+"""
+Diagnose what the model misses
+==============================
+
+A data set whose records the paper's spring model cannot follow: where does
+it miss, which physics is missing, and how good is the model once that physics
+is added? We walk through one case, ``data/concealed-contact`` — synthetic
+records (not measured; see its README) with one concealed effect — from the
+mismatch plot to the improved fit, first by hand with the building blocks, then
+with :func:`bipanto.diagnosis.diagnose`, which does all of it (for every
+candidate) and decides only on evidence beyond noise.
+
+Units throughout: mm, N; ``k_e`` in N/mm, ``k_r1`` and ``k_r2`` in N·mm/rad.
+"""
+
+# %%
+# Settings
+# --------
+# When pytest imports the tutorial it uses B1 and B2 and a coarser
+# path; run as a script (or in the documentation) it uses A1 and B1.
+import atexit
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+import bipanto  # noqa: E402
+from bipanto.diagnosis import candidate_specs, dense, diagnose, locate  # noqa: E402
+from bipanto.experiments.recordings import load_dataset  # noqa: E402
+from bipanto.identification import fit  # noqa: E402
+from bipanto.modelspec import BaseSpec  # noqa: E402
+from bipanto.physics import ContactSettings  # noqa: E402
+from bipanto.plotting import diagnosis as plots  # noqa: E402
+
+FAST = __name__ != "__main__" or os.environ.get("BIPANTO_TUTORIAL_FAST") == "1"
+NAMES = ["B1", "B2"] if FAST else ["A1", "B1"]
+STEPS = 40 if FAST else 100
+if os.environ.get("BIPANTO_TUTORIAL_OUT"):
+    OUT = Path(os.environ["BIPANTO_TUTORIAL_OUT"])
+else:  # a fresh directory; removed at exit when pytest runs the tutorial
+    OUT = Path(tempfile.mkdtemp(prefix="bipanto_tdiag_"))
+    if FAST:
+        atexit.register(shutil.rmtree, OUT, True)
+OUT.mkdir(parents=True, exist_ok=True)
+
+
+def show(png):
+    """Display a saved PNG (in the documentation gallery)."""
+    if FAST:
+        return
+    img = plt.imread(png)
+    fig, ax = plt.subplots(figsize=(img.shape[1] / 150, img.shape[0] / 150), dpi=150)
+    ax.imshow(img)
+    ax.axis("off")
+
+
+# %%
+# The records
+# -----------
+# A data set is a directory of recordings (``experiment.toml``, ``force.csv``,
+# ``shapes.csv``); the provenance says the records are synthetic, not what
+# was concealed.
+DATA = Path(bipanto.__file__).resolve().parents[2] / "data" / "concealed-contact"
+ds = load_dataset(DATA).subset(NAMES)
+for r in ds:
+    print(f"{r.name}: {r.kind}, {r.displacement.size} samples to {r.u_max:g} mm, "
+          f"F_max = {r.f_max:.3g} N")
+
+# %%
+# The baseline fit and where it misses
+# ------------------------------------
+# The paper's model fitted with the paper's cost (20 points per experiment),
+# then compared with *every* recorded sample. The noise σ comes from the record
+# itself (local cubic fits), so "beyond noise" needs no outside information.
+base = fit(ds, "least-squares", spec=BaseSpec(), max_evaluations=15 if FAST else None)
+print(base.report())
+sigma = {r.name: dense.record_noise(r.displacement, r.force) for r in ds}
+ev = dense.evaluate(ds, BaseSpec(), base.params, sigma, steps=STEPS, flag=True,
+                    contact=ContactSettings(thickness=1.0))
+fig, axes = plt.subplots(1, len(NAMES), figsize=(4.5 * len(NAMES), 3.2), squeeze=False,
+                         layout="constrained")
+for ax, (name, e) in zip(axes[0], ev.experiments.items()):
+    ax.fill_between(e.u, -2 * e.sigma, 2 * e.sigma, color="0.85", label="±2σ noise")
+    ax.plot(e.u, e.residual, ".", ms=2, color="tab:red", label="measured − baseline")
+    for m in locate(name, e.u, e.residual, e.sigma):
+        print(f"{name} {m.from_mm:.3g}–{m.to_mm:.3g} mm: {m.signal} (p = {m.p_value:.2g})")
+    ax.set_title(f"{name}: RMS residual {e.rms / e.sigma:.3g} σ")
+    ax.set_xlabel("displacement u (mm)")
+    ax.set_ylabel("residual (N)")
+    ax.legend()
+fig.savefig(OUT / "mismatch.png", dpi=120)
+
+# %%
+# The residual is no noise: it runs in long arcs over tens of millimetres.
+# What does the baseline simulation do there? ``flag=True`` ran
+# :func:`~bipanto.diagnosis.flag_states` on every state of the fine path: it
+# flags unphysical configurations and where they begin.
+for e in ev.experiments.values():
+    for f in e.flags:
+        print(f"{e.name}: {f.kind:12s} {f.from_mm:5.3g}–{f.to_mm:5.3g} mm  {f.signal}")
+crossing = {e.name: next((f.from_mm for f in e.flags if f.kind == "crossing"), None)
+            for e in ev.experiments.values()}
+
+# %%
+# In the baseline the bars pass through each other — the self-contact the
+# paper names as its model's main gap. Refitting must tell whether contact
+# explains the records (and not, say, stiffening bars).
+
+# %%
+# The whole diagnosis
+# -------------------
+# :func:`~bipanto.diagnosis.diagnose` repeats the steps above, screens each
+# candidate by its force signature against the residual, refits each one on the
+# dense records, ranks them by BIC and accepts one only if the F test against
+# the baseline is significant at 1 % (Bonferroni), its extra parameter differs
+# from its null value, and it predicts the held-out largest displacements better.
+# (``start=base.params``: its baseline fit starts where ours ended.)
+d = diagnose(ds, candidates=["self_contact", "nonlinear_extension"], steps=STEPS,
+             start=base.params, polish_steps=3 if FAST else 6, out=OUT / "diagnosis")
+print(d.report())
+
+# %%
+# Before and after
+# ----------------
+# The records, the baseline and the improved fit; then the residuals of both,
+# with the ±2σ noise band.
+show(plots.force_curves(d, OUT / "force_curves.png"))
+show(plots.residual_plot(d, OUT / "residuals.png"))
+
+# %%
+# The deformed sheet where the baseline misses most: crossing bars red, bars
+# within the fitted contact distance orange.
+shape = plots.worst_shape(d, ds, candidate_specs(["self_contact"]), OUT / "shape.png")
+if shape is not None:
+    show(shape)
+
+# %%
+# In words
+# --------
+print(d.conclusion)
+
+
+# %%
+# Checks (run by pytest)
+# ----------------------
+# The generating truth is kept out of the data directory, in
+# ``tests/diagnosis/truth/contact.json``: penalty contact with a 0.7 mm contact
+# distance at base stiffnesses k_e = 13.8 N/mm, k_r1 = 16.2 and k_r2 = 19.6 N·mm/rad.
+def test_contact_is_named_and_fits_to_noise():
+    assert d.verdict == ["self_contact"]
+    assert d.baseline.stats.rms_ratio > 10  # the baseline misses by far
+    assert d.improved.stats.rms_ratio < 1.3  # the refit is at the noise floor
+
+
+def test_the_refit_recovers_the_sheet():
+    p = d.improved.params
+    assert abs(p["k_e"] / 13.8 - 1) < 0.05
+    assert abs(p["t_c"] / 0.7 - 1) < 0.15  # penalty generator vs barrier candidate
+
+
+def test_bars_cross_in_the_baseline():
+    assert crossing["B1"] is not None and 20 < crossing["B1"] < 45
+
+
+if __name__ == "__main__":
+    print(f"figures in {OUT}")
