@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     except DiagnosisError as err:
         raise CLIError(f"bipanto diagnose: {err}") from None
     print(d.report())
-    if not d.verdict and not d.mismatches:
+    if d.fits_to_noise:
         print(NO_PHYSICS_NEEDED)
     elif d.verdict:
         print(f"missing physics: {', '.join(d.verdict)}")

@@ -21,11 +21,11 @@ def _params(m: ModelFit) -> str:
 def text_report(d: Diagnosis) -> str:
     """Plain-text summary (what the CLI prints)."""
     b = d.baseline
-    lines = [f"diagnosis of {d.dataset or 'data set'} ({', '.join(d.experiments)}): "
-             f"verdict {', '.join(d.verdict) if d.verdict else '[] — ' + NO_PHYSICS_NEEDED}"
-             if not d.verdict and not d.mismatches else
-             f"diagnosis of {d.dataset or 'data set'} ({', '.join(d.experiments)}): verdict "
-             f"{', '.join(d.verdict) or '[] (no candidate explains the mismatch)'}",
+    verdict = ", ".join(d.verdict) if d.verdict else (
+        "[] — " + NO_PHYSICS_NEEDED if d.fits_to_noise else
+        "[] (no candidate explains the mismatch)")
+    lines = [f"diagnosis of {d.dataset or 'data set'} ({', '.join(d.experiments)}): verdict "
+             f"{verdict}",
              "  noise σ from the records: " + ", ".join(f"{k} {1e3 * v:.3g} mN"
                                                        for k, v in d.sigma.items()),
              f"  baseline: K = {b.cost:.5g}, RMS/σ = {b.stats.rms_ratio:.3g}, BIC = "
@@ -75,7 +75,7 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
     out = [f"# Diagnosis of `{d.dataset or 'data set'}`", "",
            f"**Verdict:** {', '.join(d.verdict) if d.verdict else '[]'}"
            + ("" if d.verdict else
-              (f" — {NO_PHYSICS_NEEDED}." if not d.mismatches else
+              (f" — {NO_PHYSICS_NEEDED}." if d.fits_to_noise else
                " — no candidate explains the mismatch.")), "", d.conclusion, "",
            "## Cost per experiment, before and after", "",
            f"Baseline vs improved fit ({i.physics}). K_i is the paper's cost (eq. 20) of "

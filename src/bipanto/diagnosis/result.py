@@ -206,6 +206,12 @@ class Diagnosis:
         """Whether some candidate was accepted."""
         return bool(self.verdict)
 
+    @property
+    def fits_to_noise(self) -> bool:
+        """No candidate needed, and no mismatch located (or the baseline's RMS
+        residual within 10 % of the noise: isolated findings that no physics explains)."""
+        return not self.verdict and (not self.mismatches or self.baseline.stats.rms_ratio <= 1.1)
+
     def candidate(self, physics: str) -> CandidateResult:
         """The result of one candidate by name."""
         for c in self.candidates:

@@ -72,8 +72,10 @@ def conclusion(base: ModelFit, ranked: Sequence[CandidateResult], verdict: Seque
     ftxt = (" Refits that failed: " + "; ".join(f"{c.physics} ({c.failure})" for c in failed)
             + ".") if failed else ""
     if not verdict:
-        if not exps:
-            return (f"{head}, with no systematic pattern in any experiment: "
+        if not exps or bs.rms_ratio <= 1.1:
+            found = (f" (isolated findings in {', '.join(exps)} are within what noise and "
+                     "the candidates explain)") if exps else ""
+            return (f"{head}, with no systematic pattern in any experiment{found}: "
                     f"{NO_PHYSICS_NEEDED}. No candidate improves the fit beyond what noise "
                     f"explains (family-wise level {100 * alpha:.2g} %, Bonferroni over "
                     f"{len(ranked)} candidates).{ftxt}")
