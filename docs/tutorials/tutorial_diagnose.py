@@ -39,7 +39,7 @@ from bipanto.plotting import diagnosis as plots  # noqa: E402
 
 FAST = __name__ != "__main__" or os.environ.get("BIPANTO_TUTORIAL_FAST") == "1"
 NAMES = ["B1", "B2"] if FAST else ["A1", "B1"]
-STEPS = 40 if FAST else 100
+STEPS = 40 if FAST else 60
 if os.environ.get("BIPANTO_TUTORIAL_OUT"):
     OUT = Path(os.environ["BIPANTO_TUTORIAL_OUT"])
 else:  # a fresh directory; removed at exit when pytest runs the tutorial

@@ -85,10 +85,9 @@ def test_base_stiffnesses_are_recovered(committed):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("committed", ["contact"], indirect=True)
 def test_report_files(committed):
     name, _, d, out = committed
-    if out is None:
-        pytest.skip("the report is written for the contact set only")
     report = (out / "report.md").read_text(encoding="utf-8")
     for part in ("## Cost per experiment, before and after", "force_curves.png",
                  "residuals.png", "shape_worst.png", "t_c", d.conclusion):

@@ -31,9 +31,15 @@ def text_report(d: Diagnosis) -> str:
              f"  baseline: K = {b.cost:.5g}, RMS/σ = {b.stats.rms_ratio:.3g}, BIC = "
              f"{b.stats.bic:.6g}; {_params(b)}"]
     if d.mismatches:
-        lines.append("  mismatches of the baseline:")
-        lines += [f"    {m.experiment} {m.from_mm:.3g}–{m.to_mm:.3g} mm: {m.signal} "
-                  f"({m.statistic:.3g}, p = {m.p_value:.2g})" for m in d.mismatches]
+        lines.append("  mismatches of the baseline (all findings in diagnosis.json, report.md):")
+        for name in d.experiments:
+            ms = [m for m in d.mismatches if m.experiment == name]
+            if not ms:
+                continue
+            on = [m for m in ms if m.signal.startswith("onset")]
+            where = f", residual leaves ±3σ for good from {on[0].from_mm:.3g} mm" if on else ""
+            lines.append(f"    {name}: {len(ms) - len(on)} significant tests (smallest p = "
+                         f"{min(m.p_value for m in ms):.2g}){where}")
     else:
         lines.append("  mismatches of the baseline: none beyond noise")
     for s in d.states:
