@@ -58,7 +58,8 @@ def register(subparsers) -> dict:
     p.add_argument("--workers", type=_workers, default=1, help="worker processes (default 1)")
     p.add_argument("--dask", metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)")
     p.add_argument("--method", choices=("least-squares", "nelder-mead"), default="least-squares",
-                   help="optimiser of every fit (default least-squares)")
+                   help="optimiser of the baseline fit (default least-squares; candidate "
+                        "refits use Levenberg–Marquardt on the dense records)")
     p.add_argument("--alpha", type=_alpha, default=0.01,
                    help="family-wise significance level (default 0.01, Bonferroni)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
