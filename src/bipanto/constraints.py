@@ -224,24 +224,13 @@ class Reduction:
 
     def J(self, z: np.ndarray) -> sp.csr_matrix:
         """``∂q/∂z`` as a sparse ``(n_dof, nz)`` matrix."""
-        if not self.rigid and not self.translating:
+        w = self.weights(z)
+        if w is None:
             return self._J_free
-        rows, vals, cols = [], [], []
-        for t, (dofs, d) in enumerate(self.translating):
-            rows.append(dofs)
-            vals.append(d)
-            cols.append(np.full(dofs.size, self.nf + self.nr + t))
-        for r, (dofs, Xr, _) in enumerate(self.rigid):
-            th = z[self.nf + r]
-            dR = np.array([[-np.sin(th), -np.cos(th)], [np.cos(th), -np.sin(th)]])
-            rows.append(dofs)
-            vals.append((Xr @ dR.T).ravel())
-            cols.append(np.full(dofs.size, self.nf + r))
-        Jr = sp.csr_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(self.n_dof, self.nz),
-        )
-        return self._J_free + Jr
+        # every dof feeds at most one reduced coordinate, so J is the weights placed
+        # at (dof, index[dof]) — one definition of the rigid/translating derivatives
+        a = self._active
+        return sp.csr_matrix((w[a], (a, self.index[a])), shape=(self.n_dof, self.nz))
 
     def weights(self, z: np.ndarray) -> np.ndarray | None:
         """``w_i = ∂q_i/∂z_index[i]`` per dof ``(n_dof,)``; ``None`` when all are 1."""

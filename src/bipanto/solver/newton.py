@@ -403,16 +403,20 @@ class PathSolver:
         if s is None or self.red.nz > 50000:
             return ""
         try:
-            lam = self._min_eig(self.reduced_tangent(s))
+            A = self.reduced_tangent(s)
+            lam = self._min_eig(A)
+            scale = float(np.abs(A.diagonal()).max())
         except Exception:  # the hint must never mask the failure itself
             return ""
         if not np.isfinite(lam):
             return ""
         if lam <= 0:
             return (f"; the last equilibrium is unstable (tangent eigenvalue {lam:.3g} N/mm)")
-        return (f"; smallest tangent eigenvalue at the last equilibrium {lam:.3g} N/mm — "
-                "close to 0 means a limit point or bifurcation (the path may continue on "
-                "another branch)")
+        msg = f"; smallest tangent eigenvalue at the last equilibrium {lam:.3g} N/mm"
+        if lam < 1e-3 * scale:  # relative to the tangent's largest diagonal entry
+            msg += (" — nearly singular: a limit point or bifurcation (the path may "
+                    "continue on another branch)")
+        return msg
 
     def _load_tangent(self, s: _State) -> tuple[np.ndarray, np.ndarray]:
         """``(K + Σλ g_qq) q_u`` ``(n_dof,)`` and ``G_q q_u`` ``(n_mult,)`` at a state."""
