@@ -13,19 +13,10 @@ import argparse
 import time
 
 import numpy as np
+from _timing import median_time
 
 import bipanto
 from bipanto.assembly import Pattern, ReducedPattern, assemble_coo
-
-
-def median_time(f, repeats: int) -> float:
-    """Median wall time of ``f()`` over ``repeats`` calls, s."""
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts))
 
 
 def main() -> None:
@@ -45,15 +36,17 @@ def main() -> None:
     pat = Pattern(dofs, exp.network.n_dof)
     t_pat0 = time.perf_counter() - t_pat0
     rpat = ReducedPattern(dofs, red.index, red.nz)
-    t_coo = median_time(lambda: assemble_coo(dofs, blocks, exp.network.n_dof), args.repeats)
-    t_pat = median_time(lambda: pat.fill(blocks), args.repeats)
-    t_red = median_time(lambda: rpat.fill(blocks), args.repeats)
+    t_coo = median_time(lambda: assemble_coo(dofs, blocks, exp.network.n_dof), args.repeats)[0]
+    t_pat = median_time(lambda: pat.fill(blocks), args.repeats)[0]
+    t_red = median_time(lambda: rpat.fill(blocks), args.repeats)[0]
     K1, K2 = assemble_coo(dofs, blocks, exp.network.n_dof), pat.fill(blocks)
     err = abs(K1 - K2).max()
     print(f"{args.cells}x{args.cells} cells, {exp.network.n_dof} dofs, {nb} element blocks")
     print(f"skfem COOData -> CSR      {t_coo * 1e3:9.1f} ms")
-    print(f"Pattern.fill (bincount)   {t_pat * 1e3:9.1f} ms  ({t_coo / t_pat:.1f}x faster; "
-          f"pattern built once in {t_pat0 * 1e3:.0f} ms)")
+    print(
+        f"Pattern.fill (bincount)   {t_pat * 1e3:9.1f} ms  ({t_coo / t_pat:.1f}x faster; "
+        f"pattern built once in {t_pat0 * 1e3:.0f} ms)"
+    )
     print(f"ReducedPattern.fill J^TKJ {t_red * 1e3:9.1f} ms")
     print(f"max |COOData - Pattern| = {err:.2e}")
 

@@ -10,10 +10,9 @@ Usage: ``python benchmarks/bench_constraints.py``.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import scipy.sparse as sp
+from _timing import median_time
 
 import bipanto
 from bipanto.constraints import Bilateral, Fixed, Prescribed
@@ -29,24 +28,16 @@ def multiplier_version(exp: Experiment) -> Experiment:
         if isinstance(c, Fixed):
             dofs = (2 * net.nodes(c.nodes)[:, None] + np.array(c.components)).ravel()
             q0 = net.q0[dofs]
-            G = sp.csr_matrix((np.ones(dofs.size), (np.arange(dofs.size), dofs)),
-                              shape=(dofs.size, net.n_dof))
-            conds.append(Bilateral(lambda q, d=dofs, q0=q0: q[d] - q0, lambda q, G=G: G,
-                                   name="left clamp"))
+            G = sp.csr_matrix(
+                (np.ones(dofs.size), (np.arange(dofs.size), dofs)), shape=(dofs.size, net.n_dof)
+            )
+            conds.append(
+                Bilateral(lambda q, d=dofs, q0=q0: q[d] - q0, lambda q, G=G: G, name="left clamp")
+            )
         else:
             assert isinstance(c, Prescribed)
             conds.append(c)
     return Experiment(exp.name + "-multipliers", net, tuple(conds), exp.kind)
-
-
-def median_s(f, repeats: int = 5) -> float:
-    """Median wall time of ``f()``, s."""
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts))
 
 
 def main() -> None:
@@ -58,11 +49,13 @@ def main() -> None:
         mult = multiplier_version(elim)
         r1 = bipanto.simulate(elim, P, u, opt)
         r2 = bipanto.simulate(mult, P, u, opt)
-        t1 = median_s(lambda: bipanto.simulate(elim, P, u, opt))
-        t2 = median_s(lambda: bipanto.simulate(mult, P, u, opt))
-        print(f"[{solver}] elimination {t1:.3f} s ({r1.iterations.sum()} its), multipliers "
-              f"{t2:.3f} s ({r2.iterations.sum()} its), ratio {t2 / t1:.2f}; "
-              f"max |ΔF| = {np.abs(r1.force - r2.force).max():.2e} N")
+        t1 = median_time(lambda: bipanto.simulate(elim, P, u, opt), 5)[0]
+        t2 = median_time(lambda: bipanto.simulate(mult, P, u, opt), 5)[0]
+        print(
+            f"[{solver}] elimination {t1:.3f} s ({r1.iterations.sum()} its), multipliers "
+            f"{t2:.3f} s ({r2.iterations.sum()} its), ratio {t2 / t1:.2f}; "
+            f"max |ΔF| = {np.abs(r1.force - r2.force).max():.2e} N"
+        )
 
 
 if __name__ == "__main__":

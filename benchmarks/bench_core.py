@@ -18,6 +18,8 @@ import subprocess
 import sys
 import textwrap
 
+from bipanto.io.atomic import write_text
+
 CHILD = textwrap.dedent(
     """
     import json, resource, sys, time
@@ -66,7 +68,9 @@ def run_case(case: str, repeats: int, solver: str) -> dict:
     """Run one case in a subprocess and return its measurements."""
     out = subprocess.run(
         [sys.executable, "-c", CHILD, case, str(repeats), solver],
-        check=True, capture_output=True, text=True,
+        check=True,
+        capture_output=True,
+        text=True,
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -85,11 +89,13 @@ def main() -> None:
         reps = 1 if c == "sheet100" else (3 if c == "sheet30" else args.repeats)
         r = run_case(c, reps, args.solver)
         rows.append(r)
-        print(f"{c:10s} {r['median_s']:10.3f} {r['newton_iterations']:6d} "
-              f"{r['n_dof'] or '':>8} {r['peak_rss_MB']:8.0f}", flush=True)
+        print(
+            f"{c:10s} {r['median_s']:10.3f} {r['newton_iterations']:6d} "
+            f"{r['n_dof'] or '':>8} {r['peak_rss_MB']:8.0f}",
+            flush=True,
+        )
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"solver": args.solver, "results": rows}, fh, indent=2)
+        write_text(args.json, json.dumps({"solver": args.solver, "results": rows}, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -33,14 +33,26 @@ def run(path: Path, workers: int, steps: int, report: Path | None) -> dict:
     """One diagnosis; returns its timings and headline results."""
     ds = load_dataset(path)
     t0 = time.perf_counter()
-    d = diagnose(ds, workers=workers, steps=steps, out=report,
-                 progress=lambda line: print(f"  {line}", flush=True))
+    d = diagnose(
+        ds,
+        workers=workers,
+        steps=steps,
+        out=report,
+        progress=lambda line: print(f"  {line}", flush=True),
+    )
     wall = time.perf_counter() - t0
-    return {"dataset": str(path), "experiments": ds.names, "workers": workers,
-            "stages_s": d.stages, "total_s": wall, "verdict": d.verdict,
-            "rms_ratio_before": d.baseline.stats.rms_ratio,
-            "rms_ratio_after": d.improved.stats.rms_ratio, "params": d.improved.params,
-            "meets_target": wall <= TARGET_S}
+    return {
+        "dataset": str(path),
+        "experiments": ds.names,
+        "workers": workers,
+        "stages_s": d.stages,
+        "total_s": wall,
+        "verdict": d.verdict,
+        "rms_ratio_before": d.baseline.stats.rms_ratio,
+        "rms_ratio_after": d.improved.stats.rms_ratio,
+        "params": d.improved.params,
+        "meets_target": wall <= TARGET_S,
+    }
 
 
 def main() -> None:
@@ -53,8 +65,10 @@ def main() -> None:
     p.add_argument("--out", type=Path, help="write the results as JSON")
     a = p.parse_args()
     sets = sorted((ROOT / "data").glob("concealed-*")) if a.all else [a.dataset]
-    print(f"load average at start: {', '.join(f'{x:.2f}' for x in os.getloadavg())} "
-          f"on {os.cpu_count()} cores")
+    print(
+        f"load average at start: {', '.join(f'{x:.2f}' for x in os.getloadavg())} "
+        f"on {os.cpu_count()} cores"
+    )
     results = []
     for path in sets:
         print(f"{path.name}:")
@@ -62,10 +76,12 @@ def main() -> None:
         r = run(path, a.workers, a.steps, rep)
         results.append(r)
         stages = ", ".join(f"{k} {v:.1f} s" for k, v in r["stages_s"].items())
-        print(f"  => verdict {r['verdict'] or '[]'}; RMS/σ {r['rms_ratio_before']:.3g} -> "
-              f"{r['rms_ratio_after']:.3g}; total {r['total_s']:.1f} s "
-              f"({'meets' if r['meets_target'] else 'MISSES'} the {TARGET_S:.0f} s target)\n"
-              f"     {stages}")
+        print(
+            f"  => verdict {r['verdict'] or '[]'}; RMS/σ {r['rms_ratio_before']:.3g} -> "
+            f"{r['rms_ratio_after']:.3g}; total {r['total_s']:.1f} s "
+            f"({'meets' if r['meets_target'] else 'MISSES'} the {TARGET_S:.0f} s target)\n"
+            f"     {stages}"
+        )
     if a.out:
         write_text(a.out, json.dumps(results, indent=1) + "\n")
 

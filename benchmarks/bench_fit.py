@@ -18,10 +18,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import time
 from pathlib import Path
 
-import numpy as np
+from _timing import median_time
 
 from bipanto import PAPER_PARAMS, PAPER_START
 from bipanto.experiments.recordings import load_dataset
@@ -34,16 +33,6 @@ NAMES = ("k_e", "k_r1", "k_r2")
 TARGETS = {"cost_evaluation_s": 0.3, "least_squares_s": 10.0, "nelder_mead_s": 60.0}
 
 
-def median(f, repeats: int) -> tuple[float, object]:
-    """Median wall time of ``f()`` and its last result."""
-    ts, out = [], None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = f()
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts)), out
-
-
 def bench_cost(ds, workers: int, repeats: int) -> dict:
     out = {}
     for w in sorted({1, workers}):
@@ -51,8 +40,8 @@ def bench_cost(ds, workers: int, repeats: int) -> dict:
         try:
             ev = Evaluator(ds, executor=ex)
             ev.evaluate(PAPER_START)  # warm up workers and experiment caches
-            t0, _ = median(lambda ev=ev: ev.evaluate(PAPER_PARAMS), repeats)
-            t1, _ = median(lambda ev=ev: ev.evaluate(PAPER_PARAMS, NAMES), repeats)
+            t0, _ = median_time(lambda ev=ev: ev.evaluate(PAPER_PARAMS), repeats)
+            t1, _ = median_time(lambda ev=ev: ev.evaluate(PAPER_PARAMS, NAMES), repeats)
         finally:
             ex.close()
         out[f"workers={w}"] = {"cost_s": t0, "cost_and_jacobian_s": t1}
@@ -60,11 +49,20 @@ def bench_cost(ds, workers: int, repeats: int) -> dict:
 
 
 def bench_fit(ds, method: str, workers: int, repeats: int) -> dict:
-    t, r = median(lambda: fit(ds, method, PAPER_START, workers=workers), repeats)
+    t, r = median_time(lambda: fit(ds, method, PAPER_START, workers=workers), repeats)
     err = {k: r.params[k] / PAPER_PARAMS[k] - 1 for k in NAMES}
-    return {"wall_s": t, "evaluations": r.evaluations, "solves": r.solves, "cost": r.cost,
-            "params": r.params, "rel_error_vs_generating": err, "success": r.success,
-            "message": r.message, "stderr": r.stderr, "workers": workers}
+    return {
+        "wall_s": t,
+        "evaluations": r.evaluations,
+        "solves": r.solves,
+        "cost": r.cost,
+        "params": r.params,
+        "rel_error_vs_generating": err,
+        "success": r.success,
+        "message": r.message,
+        "stderr": r.stderr,
+        "workers": workers,
+    }
 
 
 def main() -> None:
@@ -81,15 +79,21 @@ def main() -> None:
     for w in sorted({1, a.workers}):
         res[f"least_squares_workers={w}"] = bench_fit(ds, "least-squares", w, a.repeats)
     if not a.skip_nm:
-        res[f"nelder_mead_workers={a.workers}"] = bench_fit(ds, "nelder-mead", a.workers,
-                                                            a.nm_repeats)
-    best = {"cost_evaluation_s": min(v["cost_s"] for v in res["cost_evaluation"].values()),
-            "least_squares_s": min(v["wall_s"] for k, v in res.items()
-                                   if k.startswith("least_squares"))}
+        res[f"nelder_mead_workers={a.workers}"] = bench_fit(
+            ds, "nelder-mead", a.workers, a.nm_repeats
+        )
+    best = {
+        "cost_evaluation_s": min(v["cost_s"] for v in res["cost_evaluation"].values()),
+        "least_squares_s": min(
+            v["wall_s"] for k, v in res.items() if k.startswith("least_squares")
+        ),
+    }
     if not a.skip_nm:
         best["nelder_mead_s"] = res[f"nelder_mead_workers={a.workers}"]["wall_s"]
-    res["targets"] = {k: {"target_s": TARGETS[k], "measured_s": v, "met": v <= TARGETS[k]}
-                      for k, v in best.items()}
+    res["targets"] = {
+        k: {"target_s": TARGETS[k], "measured_s": v, "met": v <= TARGETS[k]}
+        for k, v in best.items()
+    }
     text = json.dumps(res, indent=1)
     if a.out:
         write_text(a.out, text + "\n")

@@ -8,25 +8,14 @@ of a bias-extended 30×30-cell sheet. Usage: ``python benchmarks/bench_linear.py
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import scipy.sparse.linalg as spla
+from _timing import median_time
 
 import bipanto
 from bipanto.experiments import build
 from bipanto.solver import PathSolver
 from bipanto.solver.linear import cholmod_available
-
-
-def median_ms(f, repeats: int = 15) -> float:
-    """Median wall time of ``f()``, ms."""
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t)
-    return 1e3 * float(np.median(ts))
 
 
 def tangent(exp, u: float):
@@ -38,27 +27,34 @@ def tangent(exp, u: float):
 
 
 def main() -> None:
-    cases = {"A1 @ 50 mm": (bipanto.preset("A1"), 50.0),
-             "30x30 @ 51 mm": (build("s", "extension", 30, 30), 51.0)}
+    cases = {
+        "A1 @ 50 mm": (bipanto.preset("A1"), 50.0),
+        "30x30 @ 51 mm": (build("s", "extension", 30, 30), 51.0),
+    }
     for name, (exp, u) in cases.items():
         A = tangent(exp, u)
         reps = 15 if A.shape[0] < 5000 else 3
         print(f"{name}: {A.shape[0]} unknowns, nnz {A.nnz}")
-        print(f"  splu COLAMD                 {median_ms(lambda: spla.splu(A), reps):9.2f} ms")
-        sym = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                   options={"SymmetricMode": True})
-        t_sym = median_ms(lambda: spla.splu(A, **sym), reps)
+        t_lu = 1e3 * median_time(lambda: spla.splu(A), reps)[0]
+        print(f"  splu COLAMD                 {t_lu:9.2f} ms")
+        sym = dict(
+            permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+        )
+        t_sym = 1e3 * median_time(lambda: spla.splu(A, **sym), reps)[0]
         print(f"  splu symmetric MMD_AT_PLUS_A {t_sym:8.2f} ms")
         if cholmod_available():
             from sksparse.cholmod import analyze, cholesky
 
-            print(f"  cholmod fresh (default)     {median_ms(lambda: cholesky(A), reps):9.2f} ms")
+            t_fresh = 1e3 * median_time(lambda: cholesky(A), reps)[0]
+            print(f"  cholmod fresh (default)     {t_fresh:9.2f} ms")
             for mode in ("simplicial", "supernodal"):
                 for order in ("amd", "metis"):
                     F = analyze(A, mode=mode, ordering_method=order)
-                    t = median_ms(lambda F=F: F.cholesky(A), reps)
-                    print(f"  cholmod cached {mode:10s} {order:5s} {t:9.2f} ms"
-                          f"  nnz(L) {F.cholesky(A).L().nnz}")
+                    t = 1e3 * median_time(lambda F=F: F.cholesky(A), reps)[0]
+                    print(
+                        f"  cholmod cached {mode:10s} {order:5s} {t:9.2f} ms"
+                        f"  nnz(L) {F.cholesky(A).L().nnz}"
+                    )
         else:
             print("  (scikit-sparse not installed: CHOLMOD rows skipped)")
 

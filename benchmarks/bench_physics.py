@@ -17,6 +17,7 @@ import argparse
 import time
 
 import numpy as np
+from _timing import median_time
 
 import bipanto
 from bipanto.experiments import build
@@ -25,36 +26,29 @@ from bipanto.physics import ClampComplianceSpec, ContactSettings, ContactTerm, S
 from bipanto.physics.geometry import candidate_pairs
 
 
-def median_time(f, repeats: int) -> float:
-    """Median wall time of ``f()`` over ``repeats`` calls, s."""
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts))
-
-
 def contact_cost(name: str, exp, x: np.ndarray, repeats: int) -> None:
     """Time one contact evaluation at positions ``x`` (n_nodes, 2)."""
     net = exp.network
     term = ContactTerm.build(net, ContactSettings(thickness=1.0), {"k_c": 10.0})
     q = x.ravel()
     v = term.evaluate(q, 2)
-    t_all = median_time(lambda: term.evaluate(q, 2), repeats)
-    t_f = median_time(lambda: term.evaluate(q, 1), repeats)
-    t_bp = median_time(lambda: candidate_pairs(x, net.bars, 1.0), repeats)
+    t_all = median_time(lambda: term.evaluate(q, 2), repeats)[0]
+    t_f = median_time(lambda: term.evaluate(q, 1), repeats)[0]
+    t_bp = median_time(lambda: candidate_pairs(x, net.bars, 1.0), repeats)[0]
     n_cand = len(candidate_pairs(x, net.bars, 1.0))
-    print(f"{name:>10}: {len(net.bars):6d} bars, {n_cand:6d} candidate pairs, "
-          f"{len(v.energy):5d} active  | evaluate(order 2) {1e3 * t_all:7.2f} ms, "
-          f"order 1 {1e3 * t_f:7.2f} ms, broad phase {1e3 * t_bp:6.2f} ms")
+    print(
+        f"{name:>10}: {len(net.bars):6d} bars, {n_cand:6d} candidate pairs, "
+        f"{len(v.energy):5d} active  | evaluate(order 2) {1e3 * t_all:7.2f} ms, "
+        f"order 1 {1e3 * t_f:7.2f} ms, broad phase {1e3 * t_bp:6.2f} ms"
+    )
     try:
         import ipctk
     except ImportError:
         return
     V = np.asfortranarray(x)
-    mesh = ipctk.CollisionMesh(V, np.asfortranarray(net.bars.astype(np.int32)),
-                               np.zeros((0, 3), np.int32))
+    mesh = ipctk.CollisionMesh(
+        V, np.asfortranarray(net.bars.astype(np.int32)), np.zeros((0, 3), np.int32)
+    )
     barrier = ipctk.BarrierPotential(1.0, 10.0)
 
     def ipc():
@@ -66,9 +60,11 @@ def contact_cost(name: str, exp, x: np.ndarray, repeats: int) -> None:
         return col
 
     col = ipc()
-    t_ipc = median_time(ipc, repeats)
-    print(f"{'ipctk':>10}: same state, dhat 1 mm: {len(col):5d} collisions | build + value + "
-          f"gradient + Hessian {1e3 * t_ipc:7.2f} ms (no same-node/layer filter)")
+    t_ipc = median_time(ipc, repeats)[0]
+    print(
+        f"{'ipctk':>10}: same state, dhat 1 mm: {len(col):5d} collisions | build + value + "
+        f"gradient + Hessian {1e3 * t_ipc:7.2f} ms (no same-node/layer filter)"
+    )
 
 
 def curve(label: str, spec, exp, params, u, opts) -> bipanto.PathResult:
@@ -78,8 +74,10 @@ def curve(label: str, spec, exp, params, u, opts) -> bipanto.PathResult:
     dt = time.perf_counter() - t
     pick = [int(np.argmin(abs(res.displacement - v))) for v in (20.0, 30.0, 40.0, 50.0)]
     forces = " ".join(f"{res.force[k]:7.3f}" for k in pick)
-    print(f"{label:>34}: {dt:6.2f} s, Newton its {int(res.iterations.sum()):4d}, "
-          f"cuts {int(res.cuts.sum()):2d}, complete {res.complete!s:5} | F(20,30,40,50) {forces}")
+    print(
+        f"{label:>34}: {dt:6.2f} s, Newton its {int(res.iterations.sum()):4d}, "
+        f"cuts {int(res.cuts.sum()):2d}, complete {res.complete!s:5} | F(20,30,40,50) {forces}"
+    )
     return res
 
 
@@ -98,19 +96,35 @@ def main() -> None:
         contact_cost(name, exp, res.positions[-1], args.repeats)
     big = build("big", "extension", args.cells, args.cells)
     rng = np.random.default_rng(0)
-    contact_cost(f"{args.cells}x{args.cells}", big,
-                 big.network.X + 0.3 * rng.standard_normal(big.network.X.shape), args.repeats)
+    contact_cost(
+        f"{args.cells}x{args.cells}",
+        big,
+        big.network.X + 0.3 * rng.standard_normal(big.network.X.shape),
+        args.repeats,
+    )
     print("== extension curves, paper parameters ==")
     for name in ("B1", "A1"):
         exp = bipanto.preset(name)
         curve(f"{name} baseline", BaseSpec(), exp, P, u, opts)
         for pot in ("barrier", "penalty"):
             for kc in (0.1, 10.0, 1000.0):
-                curve(f"{name} contact {pot} k_c={kc:g}", SelfContactSpec(potential=pot), exp,
-                      {**P, "k_c": kc}, u, opts)
+                curve(
+                    f"{name} contact {pot} k_c={kc:g}",
+                    SelfContactSpec(potential=pot),
+                    exp,
+                    {**P, "k_c": kc},
+                    u,
+                    opts,
+                )
         for kcl in (5.0, 50.0):
-            curve(f"{name} clamp k_clamp={kcl:g}", ClampComplianceSpec(), exp,
-                  {**P, "k_clamp": kcl}, u, opts)
+            curve(
+                f"{name} clamp k_clamp={kcl:g}",
+                ClampComplianceSpec(),
+                exp,
+                {**P, "k_clamp": kcl},
+                u,
+                opts,
+            )
 
 
 if __name__ == "__main__":

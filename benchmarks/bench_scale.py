@@ -10,7 +10,9 @@ Usage::
 
     python benchmarks/bench_scale.py [--sizes 10,20,30,50,100] [--huge] [--json out.json]
 
-``--huge`` adds the 300×300-cell sheet (≈1.8M DOF; minutes, several GB).
+``--huge`` adds the 300×300-cell sheet (≈1.8M DOF; about 10 minutes, 8 GB);
+``--include earlier.json`` adds the rows of an earlier run to the table and
+the exponent fit (so the 300×300 run need not be repeated).
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ import sys
 import textwrap
 
 import numpy as np
+
+from bipanto.io.atomic import write_text
 
 CHILD = textwrap.dedent(
     """
@@ -37,12 +41,20 @@ CHILD = textwrap.dedent(
     model = bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS)
     S = PathSolver(model, exp.reduction(), NewtonOptions(linear_solver=solver))
     t1 = time.perf_counter()
-    r = S.solve_path(np.linspace(0.1, 1.0, 10) * 1.7 * n)
+    done = [0]
+
+    def step(k):  # progress on stderr, so that long sizes show signs of life
+        done[0] += k
+        print(f"  {n}x{n}: {done[0]}/10 steps, {S.n_factorizations} factorisations, "
+              f"{time.perf_counter() - t1:.0f} s", file=sys.stderr, flush=True)
+
+    r = S.solve_path(np.linspace(0.1, 1.0, 10) * 1.7 * n, progress=step)
     t2 = time.perf_counter()
     print(json.dumps({
         "cells": n, "n_dof": exp.network.n_dof, "steps": 10, "setup_s": t1 - t0,
         "solve_s": t2 - t1, "wall_s": t2 - t0, "newton_iterations": int(r.iterations.sum()),
-        "factorizations": S.n_factorizations, "phases_s": S.timings,
+        "factorizations": S.n_factorizations, "indefinite_fallbacks": S.factorizer.fallbacks,
+        "phases_s": S.timings,
         "linear_solver": S.factorizer.method, "force_N": float(r.force[-1]),
         "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }))
@@ -56,30 +68,55 @@ def main() -> None:
     ap.add_argument("--huge", action="store_true", help="add 300x300 cells")
     ap.add_argument("--solver", default="auto", choices=["auto", "splu", "cholmod"])
     ap.add_argument("--json", help="write the rows to this file")
+    ap.add_argument(
+        "--include",
+        action="append",
+        default=[],
+        help="rows of an earlier --json run to add to the table and the fit",
+    )
     args = ap.parse_args()
-    sizes = [int(s) for s in args.sizes.split(",")] + ([300] if args.huge else [])
+    sizes = [int(s) for s in args.sizes.split(",") if s] + ([300] if args.huge else [])
+    earlier = [r for f in args.include for r in json.loads(open(f).read())]
     rows = []
-    head = (f"{'cells':>7s} {'DOF':>9s} {'steps':>5s} {'wall s':>8s} {'iters':>5s} "
-            f"{'peak MB':>8s} {'µs/DOF':>7s}  elements/assembly/factor/solve s")
+    head = (
+        f"{'cells':>7s} {'DOF':>9s} {'steps':>5s} {'wall s':>8s} {'iters':>5s} "
+        f"{'peak MB':>8s} {'µs/DOF':>7s}  elements/assembly/factor/solve s"
+    )
     print(head)
-    for n in sizes:
-        out = subprocess.run([sys.executable, "-c", CHILD, str(n), args.solver],
-                             check=True, capture_output=True, text=True)
-        r = json.loads(out.stdout.strip().splitlines()[-1])
+    for n in sizes + [r["cells"] for r in earlier]:
+        if n in sizes:
+            out = subprocess.run(
+                [sys.executable, "-c", CHILD, str(n), args.solver],
+                check=True,
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            r = json.loads(out.stdout.strip().splitlines()[-1])
+        else:
+            r = next(r for r in earlier if r["cells"] == n)
         rows.append(r)
         ph = r["phases_s"]
-        print(f"{n:>3d}x{n:<3d} {r['n_dof']:>9d} {r['steps']:>5d} {r['wall_s']:>8.2f} "
-              f"{r['newton_iterations']:>5d} {r['peak_rss_MB']:>8.0f} "
-              f"{1e6 * r['wall_s'] / r['n_dof']:>7.1f}  {ph['elements']:.2f}/"
-              f"{ph['assembly']:.2f}/{ph['factorization']:.2f}/{ph['solve']:.2f}"
-              f"  [{r['linear_solver']}]", flush=True)
+        print(
+            f"{n:>3d}x{n:<3d} {r['n_dof']:>9d} {r['steps']:>5d} {r['wall_s']:>8.2f} "
+            f"{r['newton_iterations']:>5d} {r['peak_rss_MB']:>8.0f} "
+            f"{1e6 * r['wall_s'] / r['n_dof']:>7.1f}  {ph['elements']:.2f}/"
+            f"{ph['assembly']:.2f}/{ph['factorization']:.2f}/{ph['solve']:.2f}"
+            f"  [{r['linear_solver']}]",
+            flush=True,
+        )
+    rows.sort(key=lambda r: r["n_dof"])
     if len(rows) >= 3:
         big = [r for r in rows if r["n_dof"] > 5000] or rows
         p = np.polyfit(np.log([r["n_dof"] for r in big]), np.log([r["wall_s"] for r in big]), 1)
-        print(f"fitted exponent: wall time ∝ DOF^{p[0]:.2f} (sizes with > 5000 DOF)")
+        m = np.polyfit(
+            np.log([r["n_dof"] for r in big]), np.log([r["peak_rss_MB"] for r in big]), 1
+        )
+        print(
+            f"fitted exponent: wall time ∝ DOF^{p[0]:.2f}, peak memory ∝ DOF^{m[0]:.2f} "
+            "(sizes with > 5000 DOF)"
+        )
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(rows, fh, indent=2)
+        write_text(args.json, json.dumps(rows, indent=2) + "\n")
 
 
 if __name__ == "__main__":

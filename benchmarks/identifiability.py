@@ -37,10 +37,23 @@ SEED = 20221107  # as scripts/make_paper_synthetic.py
 
 
 def clean_records() -> DataSet:
-    return DataSet(tuple(
-        synthesize(n, k, r, c, PAPER_PARAMS, 50.0, eps_mm=EPS, reinforced=rf, n_samples=240,
-                   seed=SEED + i)
-        for i, (n, (k, r, c, rf)) in enumerate(PRESETS.items())))
+    return DataSet(
+        tuple(
+            synthesize(
+                n,
+                k,
+                r,
+                c,
+                PAPER_PARAMS,
+                50.0,
+                eps_mm=EPS,
+                reinforced=rf,
+                n_samples=240,
+                seed=SEED + i,
+            )
+            for i, (n, (k, r, c, rf)) in enumerate(PRESETS.items())
+        )
+    )
 
 
 def covariance(J: list[np.ndarray], var: list[np.ndarray]) -> np.ndarray:
@@ -54,8 +67,10 @@ def summary(cov: np.ndarray) -> dict:
     p = np.array([PAPER_PARAMS[n] for n in NAMES])
     se = np.sqrt(np.diag(cov))
     corr = cov / np.outer(se, se)
-    return {"rel_stderr": dict(zip(NAMES, (se / p).tolist())),
-            "correlation": np.round(corr, 4).tolist()}
+    return {
+        "rel_stderr": dict(zip(NAMES, (se / p).tolist())),
+        "correlation": np.round(corr, 4).tolist(),
+    }
 
 
 def local_analysis(ds: DataSet) -> dict:
@@ -70,9 +85,12 @@ def local_analysis(ds: DataSet) -> dict:
         f_end = t.measured[-1] + e.residuals[t.name][19] * t.f_max
         share = Ji[-1] * t.f_max * p / f_end  # p dF/dp / F at u_max
         svals = np.linalg.svd(Ji * p[None, :], compute_uv=False)
-        entry = {"f_max_N": t.f_max, "sensitivity_share_at_umax": dict(zip(NAMES, share.tolist())),
-                 "share_sum": float(share.sum()),
-                 "condition_number": float(svals[0] / svals[-1])}
+        entry = {
+            "f_max_N": t.f_max,
+            "sensitivity_share_at_umax": dict(zip(NAMES, share.tolist())),
+            "share_sum": float(share.sum()),
+            "condition_number": float(svals[0] / svals[-1]),
+        }
         try:
             entry.update(summary(covariance([J[t.name]], [var[t.name]])))
         except np.linalg.LinAlgError:
@@ -81,10 +99,12 @@ def local_analysis(ds: DataSet) -> dict:
     names = [t.name for t in ev.targets]
     for k in (len(names) - 1, len(names)):
         for sub in itertools.combinations(names, k):
-            label = "all five" if k == len(names) else "without " + next(
-                n for n in names if n not in sub)
-            out["subsets"][label] = summary(covariance([J[n] for n in sub],
-                                                       [var[n] for n in sub]))
+            label = (
+                "all five"
+                if k == len(names)
+                else "without " + next(n for n in names if n not in sub)
+            )
+            out["subsets"][label] = summary(covariance([J[n] for n in sub], [var[n] for n in sub]))
     return out
 
 
@@ -92,10 +112,22 @@ def monte_carlo(ds: DataSet, realisations: int, workers: int) -> dict:
     rng = np.random.default_rng(12345)
     fits, ses, evals, walls = [], [], [], []
     for _ in range(realisations):
-        noisy = DataSet(tuple(
-            Recording(r.name, r.kind, r.rows, r.columns, r.eps_mm, r.displacement,
-                      r.force + rng.normal(0, SIGMA, r.force.size), r.beta_deg, r.reinforced)
-            for r in ds))
+        noisy = DataSet(
+            tuple(
+                Recording(
+                    r.name,
+                    r.kind,
+                    r.rows,
+                    r.columns,
+                    r.eps_mm,
+                    r.displacement,
+                    r.force + rng.normal(0, SIGMA, r.force.size),
+                    r.beta_deg,
+                    r.reinforced,
+                )
+                for r in ds
+            )
+        )
         res = fit(noisy, "least-squares", PAPER_START, workers=workers)
         fits.append([res.params[n] for n in NAMES])
         ses.append([res.stderr[n] for n in NAMES])
