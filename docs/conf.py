@@ -42,15 +42,21 @@ exclude_patterns = ["_build", "tutorials", "Thumbs.db", ".DS_Store"]
 root_doc = "index"
 html_theme = "alabaster"
 html_static_path: list[str] = []
-html_theme_options = {"description": "Discrete spring models of bi-pantographic sheets",
-                      "fixed_sidebar": True}
+html_theme_options = {
+    "description": "Discrete spring models of bi-pantographic sheets",
+    "fixed_sidebar": True,
+}
 
 # -- API reference: numpydoc docstrings through napoleon ------------------------
 autosummary_generate = True
 autosummary_imported_members = False
 # ignore __all__: re-exports (bipanto.SpringNetwork ...) are documented once, where defined
-autodoc_default_options = {"members": True, "show-inheritance": True,
-                           "member-order": "bysource", "ignore-module-all": True}
+autodoc_default_options = {
+    "members": True,
+    "show-inheritance": True,
+    "member-order": "bysource",
+    "ignore-module-all": True,
+}
 autodoc_typehints = "description"
 autodoc_typehints_description_target = "documented"
 autodoc_mock_imports: list[str] = []
@@ -72,8 +78,9 @@ def _escape_bars(app, what, name, obj, options, lines) -> None:
     for k, line in enumerate(lines):
         if "|" in line and not line.lstrip().startswith(("|", "+", "=")):
             parts = _LITERAL.split(line)  # odd items are literals / math: leave them
-            lines[k] = "".join(p if i % 2 else _ABS.sub(r"\\|\1\\|", p)
-                               for i, p in enumerate(parts))
+            lines[k] = "".join(
+                p if i % 2 else _ABS.sub(r"\\|\1\\|", p) for i, p in enumerate(parts)
+            )
 
 
 def setup(app) -> None:
@@ -107,6 +114,7 @@ if sphinx_gallery is not None:
         "min_reported_time": 1e9,  # keep the pages free of timings
     }
 else:  # a small include-only gallery, written before the build reads the sources
+
     def _write_fallback_gallery() -> None:
         out = HERE / GALLERY
         out.mkdir(exist_ok=True)
@@ -121,8 +129,9 @@ else:  # a small include-only gallery, written before the build reads the source
             (out / f"{f.stem}.rst").write_text(body, encoding="utf-8")
             pages.append(f.stem)
         toc = "\n".join(f"   {p}" for p in pages)
-        (out / "index.rst").write_text(f"{header}\n.. toctree::\n   :maxdepth: 1\n\n{toc}\n",
-                                       encoding="utf-8")
+        (out / "index.rst").write_text(
+            f"{header}\n.. toctree::\n   :maxdepth: 1\n\n{toc}\n", encoding="utf-8"
+        )
 
     _write_fallback_gallery()
 

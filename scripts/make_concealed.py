@@ -31,13 +31,24 @@ from bipanto.io.atomic import write_text
 ROOT = Path(__file__).resolve().parents[1]
 #: set name -> the concealed truth (base stiffnesses differ from the paper's and between sets)
 SETS = {
-    "contact": Concealment("self_contact", {"k_e": 13.8, "k_r1": 16.2, "k_r2": 19.6},
-                           {"potential": "penalty", "thickness": 0.7, "k_c": 40.0}, seed=101),
-    "stiffening": Concealment("nonlinear_extension", {"k_e": 16.4, "k_r1": 13.1, "k_r2": 24.3},
-                              {"form": "exponential", "strain_scale": 0.05, "c_e": 1.5},
-                              seed=202),
-    "clamp": Concealment("clamp_compliance", {"k_e": 14.2, "k_r1": 15.7, "k_r2": 23.5},
-                         {"k_clamp": 12.0, "beta": 0.0, "f_ref": 50.0}, seed=303),
+    "contact": Concealment(
+        "self_contact",
+        {"k_e": 13.8, "k_r1": 16.2, "k_r2": 19.6},
+        {"potential": "penalty", "thickness": 0.7, "k_c": 40.0},
+        seed=101,
+    ),
+    "stiffening": Concealment(
+        "nonlinear_extension",
+        {"k_e": 16.4, "k_r1": 13.1, "k_r2": 24.3},
+        {"form": "exponential", "strain_scale": 0.05, "c_e": 1.5},
+        seed=202,
+    ),
+    "clamp": Concealment(
+        "clamp_compliance",
+        {"k_e": 14.2, "k_r1": 15.7, "k_r2": 23.5},
+        {"k_clamp": 12.0, "beta": 0.0, "f_ref": 50.0},
+        seed=303,
+    ),
     "none": Concealment("none", {"k_e": 15.9, "k_r1": 13.8, "k_r2": 20.9}, seed=404),
 }
 

@@ -47,19 +47,25 @@ def differences(path: Path, rows: int, cols: int) -> list[str]:
     got = meshio.read(path)
     want = to_meshio(network(rows, cols))
     out = []
-    if got.points.shape != want.points.shape or not np.allclose(got.points, want.points,
-                                                                 rtol=0, atol=1e-12):
+    if got.points.shape != want.points.shape or not np.allclose(
+        got.points, want.points, rtol=0, atol=1e-12
+    ):
         out.append("points differ")
     gc = [(c.type, c.data) for c in got.cells]
     wc = [(c.type, c.data) for c in want.cells]
-    if len(gc) != len(wc) or any(a[0] != b[0] or not np.array_equal(a[1], b[1])
-                                 for a, b in zip(gc, wc)):
+    if len(gc) != len(wc) or any(
+        a[0] != b[0] or not np.array_equal(a[1], b[1]) for a, b in zip(gc, wc)
+    ):
         out.append("cells differ")
     for key, blocks in want.cell_data.items():
         other = got.cell_data.get(key)
-        if other is None or len(other) != len(blocks) or not all(
-                np.allclose(a, b, rtol=0, atol=1e-12, equal_nan=True)
-                for a, b in zip(other, blocks)):
+        if (
+            other is None
+            or len(other) != len(blocks)
+            or not all(
+                np.allclose(a, b, rtol=0, atol=1e-12, equal_nan=True) for a, b in zip(other, blocks)
+            )
+        ):
             out.append(f"cell data {key!r} differs")
     for key, arr in want.point_data.items():
         if key not in got.point_data or not np.allclose(got.point_data[key], arr, atol=1e-12):

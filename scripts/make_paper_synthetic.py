@@ -35,24 +35,45 @@ NOISE_N = 0.025
 SHAPE_NOISE_MM = 0.02
 
 
-def make(params: dict[str, float], noise: float, shape_noise: float, seed: int,
-         samples: int, names: list[str]) -> DataSet:
+def make(
+    params: dict[str, float],
+    noise: float,
+    shape_noise: float,
+    seed: int,
+    samples: int,
+    names: list[str],
+) -> DataSet:
     """The data set (recordings in preset order)."""
     recs = []
     for k, name in enumerate(names):
         kind, rows, cols, reinforced = PRESETS[name]
         u_max = U_MAX[name]
-        src = (f"synthetic, not measured: bipanto baseline model (BaseSpec) of test {name} at the "
-               f"paper's optimum k_e={params['k_e']:g} N/mm, k_r1={params['k_r1']:g}, "
-               f"k_r2={params['k_r2']:g} N*mm/rad; {samples} samples on a jittered grid "
-               f"(±0.4 spacing) from 0 to {u_max:g} mm; Gaussian force noise sigma={noise:g} N; "
-               f"all vertices at u_max/4..u_max with sigma={shape_noise:g} mm; seed {seed + k}; "
-               "scripts/make_paper_synthetic.py")
-        recs.append(synthesize(
-            name, kind, rows, cols, params, u_max, eps_mm=EPS, reinforced=reinforced,
-            n_samples=samples, noise_N=noise,
-            shape_displacements=[u_max * f for f in (0.25, 0.5, 0.75, 1.0)],
-            shape_noise_mm=shape_noise, seed=seed + k, source=src))
+        src = (
+            f"synthetic, not measured: bipanto baseline model (BaseSpec) of test {name} at the "
+            f"paper's optimum k_e={params['k_e']:g} N/mm, k_r1={params['k_r1']:g}, "
+            f"k_r2={params['k_r2']:g} N*mm/rad; {samples} samples on a jittered grid "
+            f"(±0.4 spacing) from 0 to {u_max:g} mm; Gaussian force noise sigma={noise:g} N; "
+            f"all vertices at u_max/4..u_max with sigma={shape_noise:g} mm; seed {seed + k}; "
+            "scripts/make_paper_synthetic.py"
+        )
+        recs.append(
+            synthesize(
+                name,
+                kind,
+                rows,
+                cols,
+                params,
+                u_max,
+                eps_mm=EPS,
+                reinforced=reinforced,
+                n_samples=samples,
+                noise_N=noise,
+                shape_displacements=[u_max * f for f in (0.25, 0.5, 0.75, 1.0)],
+                shape_noise_mm=shape_noise,
+                seed=seed + k,
+                source=src,
+            )
+        )
     return DataSet(tuple(recs))
 
 
@@ -71,8 +92,9 @@ def check(ds: DataSet, params: dict[str, float]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1]
-                   / "data" / "paper-synthetic")
+    p.add_argument(
+        "--out", type=Path, default=Path(__file__).resolve().parents[1] / "data" / "paper-synthetic"
+    )
     p.add_argument("--seed", type=int, default=SEED)
     p.add_argument("--samples", type=int, default=SAMPLES)
     p.add_argument("--noise", type=float, default=NOISE_N, help="force noise sigma, N")
@@ -84,8 +106,10 @@ def main(argv: list[str] | None = None) -> int:
     ds = make(dict(PAPER_PARAMS), a.noise, a.shape_noise, a.seed, a.samples, names)
     ds.save(a.out)
     for r in ds:
-        print(f"{r.name}: {r.displacement.size} samples to {r.u_max:g} mm, "
-              f"F_max = {r.f_max:.4g} N, {r.shapes.displacement.size} shape rows")
+        print(
+            f"{r.name}: {r.displacement.size} samples to {r.u_max:g} mm, "
+            f"F_max = {r.f_max:.4g} N, {r.shapes.displacement.size} shape rows"
+        )
     if a.check:
         clean = make(dict(PAPER_PARAMS), 0.0, 0.0, a.seed, a.samples, names)
         print("\n".join(check(clean, dict(PAPER_PARAMS))))

@@ -22,8 +22,9 @@ from bipanto.elements.kinematics import bar_length  # noqa: E402
 def main(out: str = "docs/readme_figure.png") -> None:
     P = bipanto.PAPER_PARAMS
     u = np.linspace(2.5, 50.0, 20)
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), dpi=110,
-                             gridspec_kw={"width_ratios": [1.25, 1.25, 1.3]})
+    fig, axes = plt.subplots(
+        1, 3, figsize=(13, 4.2), dpi=110, gridspec_kw={"width_ratios": [1.25, 1.25, 1.3]}
+    )
     a1 = bipanto.simulate("A1", P, u)
     net = bipanto.preset("A1").network
     for ax, k in zip(axes[:2], (9, 19)):

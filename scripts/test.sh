@@ -15,5 +15,6 @@ fi
 python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q -e ".[$EXTRAS]"
-.venv/bin/ruff check src tests benchmarks docs
+.venv/bin/ruff check src tests benchmarks docs scripts
+.venv/bin/ruff format --check src tests benchmarks docs scripts
 .venv/bin/python -m pytest -q "$@"

@@ -60,8 +60,9 @@ def test_pattern_coo_and_dense_agree():
     assert pat.nnz == int(touched.sum())
     # refilling with other data reuses the structure
     blocks2 = [2.0 * b + 1.0 for b in blocks]
-    np.testing.assert_allclose(pat.fill(blocks2).toarray(), dense_matrix(dofs, blocks2, n),
-                               rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(
+        pat.fill(blocks2).toarray(), dense_matrix(dofs, blocks2, n), rtol=1e-13, atol=1e-13
+    )
 
 
 def test_to_coo_single_term():
@@ -109,7 +110,9 @@ def test_model_tangent_both_paths():
     ref = dense_matrix(dofs, blocks, net.n_dof)
     _, f, K = model.evaluate(q)
     np.testing.assert_allclose(K.toarray(), ref, rtol=1e-12, atol=1e-10)
-    np.testing.assert_allclose(assemble_coo(dofs, blocks, net.n_dof).toarray(), ref,
-                               rtol=1e-12, atol=1e-10)
-    np.testing.assert_allclose(f, dense_vector(dofs, [v.force for v in vals], net.n_dof),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        assemble_coo(dofs, blocks, net.n_dof).toarray(), ref, rtol=1e-12, atol=1e-10
+    )
+    np.testing.assert_allclose(
+        f, dense_vector(dofs, [v.force for v in vals], net.n_dof), rtol=1e-12, atol=1e-12
+    )

@@ -32,8 +32,20 @@ def read_csv(path):
 @pytest.fixture(scope="module")
 def a1_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("cli") / "run"
-    code = main(["simulate", "A1", *PAPER, "--max-displacement", "50", "--steps", "20",
-                 "--out", str(out), "--quiet"])
+    code = main(
+        [
+            "simulate",
+            "A1",
+            *PAPER,
+            "--max-displacement",
+            "50",
+            "--steps",
+            "20",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     return code, out
 
 
@@ -63,8 +75,23 @@ def test_simulate_csv_matches_library(a1_run):
 
 def test_size_override_and_no_plot(tmp_path, capsys):
     out = tmp_path / "small"
-    code = main(["simulate", "a2", "--rows", "2", "--cols", "3", "--steps", "3",
-                 "--max-displacement", "3", "--no-plot", "--out", str(out)])
+    code = main(
+        [
+            "simulate",
+            "a2",
+            "--rows",
+            "2",
+            "--cols",
+            "3",
+            "--steps",
+            "3",
+            "--max-displacement",
+            "3",
+            "--no-plot",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     _, data = read_csv(out / "force.csv")
     np.testing.assert_allclose(data[:, 0], [1.0, 2.0, 3.0])
@@ -119,8 +146,20 @@ def test_version_and_help(capsys):
 def test_module_entry_point(tmp_path):
     """``python -m bipanto.cli`` end to end: same files; and a bad call exits 2, one line."""
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "bipanto.cli", "simulate", "A1", *PAPER,
-           "--max-displacement", "50", "--steps", "20", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "bipanto.cli",
+        "simulate",
+        "A1",
+        *PAPER,
+        "--max-displacement",
+        "50",
+        "--steps",
+        "20",
+        "--out",
+        str(out),
+    ]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     header, data = read_csv(out / "force.csv")
@@ -128,8 +167,12 @@ def test_module_entry_point(tmp_path):
     np.testing.assert_allclose(data[:, 0], 2.5 * np.arange(1, 21))
     assert (out / "force.png").read_bytes().startswith(PNG_MAGIC)
     bad = tmp_path / "bad"
-    p = subprocess.run([sys.executable, "-m", "bipanto.cli", "simulate", "A1", "--steps", "0",
-                        "--out", str(bad)], capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-m", "bipanto.cli", "simulate", "A1", "--steps", "0", "--out", str(bad)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and "--steps" in p.stderr
     assert not bad.exists()

@@ -45,7 +45,7 @@ def random_z(red, seed):
     rng = np.random.default_rng(seed)
     z = red.z0()
     z[: red.nf] += rng.uniform(-0.5, 0.5, red.nf)
-    z[red.nf:] = rng.uniform(-0.3, 0.3, len(red.rigid))
+    z[red.nf :] = rng.uniform(-0.3, 0.3, len(red.rigid))
     return z
 
 
@@ -79,8 +79,7 @@ def test_q_reproduces_conditions(net, red):
     np.testing.assert_array_equal(q[red.free], z[: red.nf])
     assert 2 * v in red.free and 2 * cl[0] in red.free
     # the load direction q_u = ∂q/∂u
-    np.testing.assert_allclose((red.q(z, u + 1e-3) - red.q(z, u - 1e-3)) / 2e-3, red.q_u,
-                               atol=1e-9)
+    np.testing.assert_allclose((red.q(z, u + 1e-3) - red.q(z, u - 1e-3)) / 2e-3, red.q_u, atol=1e-9)
 
 
 def test_jacobian_vs_fd(red):
@@ -127,8 +126,9 @@ def test_conflicting_conditions_name_the_node(net):
     with pytest.raises(ConstraintError, match=rf"PivotedRigidBody: node {v} "):
         Reduction(net, [Fixed([v], components=(0,)), PivotedRigidBody("left", PIVOT)])
     # disjoint components of the same nodes do not conflict
-    red = Reduction(net, [Fixed("left", components=(0,)),
-                          Prescribed("left", direction=(0, 1), components=(1,))])
+    red = Reduction(
+        net, [Fixed("left", components=(0,)), Prescribed("left", direction=(0, 1), components=(1,))]
+    )
     assert red.nf == net.n_dof - 2 * 3
 
 
@@ -174,8 +174,9 @@ def test_bilateral_multiplier_count(net):
     left = net.nodes("left")
     dofs = np.r_[2 * left, 2 * left + 1]
 
-    cond = Bilateral(lambda q: q[dofs] - net.q0[dofs],
-                     lambda q: np.eye(net.n_dof)[dofs], name="clamp")
+    cond = Bilateral(
+        lambda q: q[dofs] - net.q0[dofs], lambda q: np.eye(net.n_dof)[dofs], name="clamp"
+    )
     red = Reduction(net, [cond, Prescribed("right")])
     assert red.n_multipliers == dofs.size
     assert red.nf == net.n_dof - 2 * 3  # the bilateral dofs stay free

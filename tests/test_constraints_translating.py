@@ -16,10 +16,14 @@ from bipanto.lattice import chain
 
 def _series(k_e: float = 7.0):
     net = chain(2, length=3.0)
-    exp = Experiment("series", net, (Fixed("first"), Translating([1], (1.0, 0.0)),
-                                     Prescribed("last", (1.0, 0.0))))
-    model = bipanto.SpringModel(net, {"k_e": k_e, "k_b": 1.0},
-                                family_parameters={"bar": "k_e", "bend": "k_b"})
+    exp = Experiment(
+        "series",
+        net,
+        (Fixed("first"), Translating([1], (1.0, 0.0)), Prescribed("last", (1.0, 0.0))),
+    )
+    model = bipanto.SpringModel(
+        net, {"k_e": k_e, "k_b": 1.0}, family_parameters={"bar": "k_e", "bend": "k_b"}
+    )
     return exp, model
 
 
@@ -40,8 +44,9 @@ def test_translating_jacobian_matches_finite_differences():
     z = red.z0() + 0.01 * np.arange(red.nz)
     J = red.J(z).toarray()
     h = 1e-7
-    fd = np.stack([(red.q(z + h * e, 0.2) - red.q(z - h * e, 0.2)) / (2 * h)
-                   for e in np.eye(red.nz)], axis=1)
+    fd = np.stack(
+        [(red.q(z + h * e, 0.2) - red.q(z - h * e, 0.2)) / (2 * h) for e in np.eye(red.nz)], axis=1
+    )
     np.testing.assert_allclose(J, fd, atol=1e-8)
     w = red.weights(z)
     v = np.arange(red.n_dof, dtype=float)

@@ -23,10 +23,15 @@ def sheet():
 
 @pytest.mark.parametrize("laws", ["hookean", "nonlinear"])
 def test_global_force_and_tangent_vs_fd(sheet, laws):
-    law_map = {} if laws == "hookean" else {
-        "bar": Polynomial(c2=0.5, c3=1.0), "pin": Exponential(s_c=0.05),
-        "bend_vertex": Polynomial(c2=-0.3),
-    }
+    law_map = (
+        {}
+        if laws == "hookean"
+        else {
+            "bar": Polynomial(c2=0.5, c3=1.0),
+            "pin": Exponential(s_c=0.05),
+            "bend_vertex": Polynomial(c2=-0.3),
+        }
+    )
     model = SpringModel(sheet, PAPER_PARAMS, laws=law_map)
     q = perturbed(sheet.q0, 0.4, seed=100)
     E, f, K = model.evaluate(q)
@@ -53,7 +58,8 @@ def test_energy_is_sum_over_families(sheet):
     dphi = np.arctan2(r1[:, 0] * r2[:, 1] - r1[:, 1] * r2[:, 0], np.sum(r1 * r2, axis=1))
     k_h = np.where(sheet.hinge_family == "pin", PAPER_PARAMS["k_r1"], PAPER_PARAMS["k_r2"])
     E = 0.5 * PAPER_PARAMS["k_e"] * np.sum((l - sheet.l0) ** 2) + 0.5 * np.sum(
-        k_h * (dphi - sheet.phi0) ** 2)
+        k_h * (dphi - sheet.phi0) ** 2
+    )
     assert SpringModel(sheet, PAPER_PARAMS).energy(q) == pytest.approx(E, rel=1e-12)
 
 
@@ -72,8 +78,7 @@ def test_force_parameter_derivatives_vs_fd(sheet):
         assert_close(d[p], fd, rtol=1e-7, what=f"df/d{p}")
     # the three contributions add up to f (every law is linear in k)
     _, f, _ = model.evaluate(q, 1)
-    np.testing.assert_allclose(sum(PAPER_PARAMS[p] * d[p] for p in d), f, rtol=1e-10,
-                               atol=1e-12)
+    np.testing.assert_allclose(sum(PAPER_PARAMS[p] * d[p] for p in d), f, rtol=1e-10, atol=1e-12)
 
 
 def test_family_parameters_mapping(sheet):
@@ -108,8 +113,9 @@ class _Tether:
     def evaluate(self, q, order=2):
         d = q[:2] - self.p
         K = np.broadcast_to(self.c * np.eye(2), (1, 2, 2)) if order >= 2 else None
-        return ElementValues(np.array([0.5 * self.c * d @ d]), (self.c * d)[None], K,
-                             np.array([[0, 1]]))
+        return ElementValues(
+            np.array([0.5 * self.c * d @ d]), (self.c * d)[None], K, np.array([[0, 1]])
+        )
 
 
 def test_extra_terms_are_added(sheet):
@@ -147,7 +153,10 @@ def test_bad_parameters(sheet, params, match):
 
 def test_family_without_parameter(sheet):
     with pytest.raises(ValueError, match="bend_vertex"):
-        SpringModel(sheet, PAPER_PARAMS, family_parameters={"bar": "k_e", "pin": "k_r1",
-                                                            "bend_cell": "k_r2"})
+        SpringModel(
+            sheet,
+            PAPER_PARAMS,
+            family_parameters={"bar": "k_e", "pin": "k_r1", "bend_cell": "k_r2"},
+        )
     with pytest.raises(TypeError, match="params must be a mapping"):
         SpringModel(sheet, [15.0, 14.0, 22.0])

@@ -59,14 +59,16 @@ def test_sensitivities_vs_fd(kind):
         fd = (fp.force - fm.force) / (2 * h)
         np.testing.assert_allclose(res.force_sensitivity[p], fd, rtol=1e-5)
         dx = (fp.positions - fm.positions) / (2 * h)
-        np.testing.assert_allclose(res.position_sensitivity[p], dx, rtol=1e-4,
-                                   atol=1e-6 * np.abs(dx).max())
+        np.testing.assert_allclose(
+            res.position_sensitivity[p], dx, rtol=1e-4, atol=1e-6 * np.abs(dx).max()
+        )
 
 
 def test_prepared_model(small):
     """A prepared model (here a nonlinear bar law) is used, with its params replaced."""
-    model = SpringModel(small.network, {"k_e": 1.0, "k_r1": 1.0, "k_r2": 1.0},
-                        laws={"bar": Polynomial(c2=5.0)})
+    model = SpringModel(
+        small.network, {"k_e": 1.0, "k_r1": 1.0, "k_r2": 1.0}, laws={"bar": Polynomial(c2=5.0)}
+    )
     lin = simulate(small, PAPER_PARAMS, [6.0])
     non = simulate(small, PAPER_PARAMS, [6.0], model=model)
     assert non.params == PAPER_PARAMS

@@ -60,8 +60,10 @@ def show(png):
 exp = bipanto.preset("A1")
 net = exp.network
 print(exp.description)
-print(f"{net.n_nodes} nodes, {len(net.bars)} bars, {len(net.hinges)} hinges, "
-      f"{net.n_dof} generalised coordinates")
+print(
+    f"{net.n_nodes} nodes, {len(net.bars)} bars, {len(net.hinges)} hinges, "
+    f"{net.n_dof} generalised coordinates"
+)
 params = bipanto.PAPER_PARAMS  # k_e = 15.03 N/mm, k_r1 = 14.53, k_r2 = 22.10 N·mm/rad
 
 # %%
@@ -107,9 +109,13 @@ if (DATA / "A1" / "force.csv").is_file():
 # Each bar is coloured by ``l / l0``; the reference sheet is drawn in grey.
 # The bars at the four clamped corners carry the largest stretch.
 files = figures.spring_maps(
-    [(net, res.positions[len(u) // 2 - 1], f"u = {u[len(u) // 2 - 1]:g} mm"),
-     (net, res.positions[-1], f"u = {u[-1]:g} mm")],
-    OUT / "a1_stretch", field="stretch")
+    [
+        (net, res.positions[len(u) // 2 - 1], f"u = {u[len(u) // 2 - 1]:g} mm"),
+        (net, res.positions[-1], f"u = {u[-1]:g} mm"),
+    ],
+    OUT / "a1_stretch",
+    field="stretch",
+)
 show(files[0])
 
 # %%

@@ -124,11 +124,20 @@ if RENDER:
     from bipanto.plotting.render import deformed_shapes, render_overlay
 
     tracked = read_shapes(rec / "shapes.csv")[50.0]
-    info = render_overlay(net, res.positions[-1], OUT / "overlay_50.png", field="energy",
-                          params=res.params, image=rec / "image_50.png", tracked=tracked,
-                          size=(1200, 900))
-    print(f"rendered {info.path.name} in {info.seconds:.2f} s; RMS distance of the tracked "
-          f"points to the simulated vertices {info.panels[0]['rms_mm']:.3f} mm")
+    info = render_overlay(
+        net,
+        res.positions[-1],
+        OUT / "overlay_50.png",
+        field="energy",
+        params=res.params,
+        image=rec / "image_50.png",
+        tracked=tracked,
+        size=(1200, 900),
+    )
+    print(
+        f"rendered {info.path.name} in {info.seconds:.2f} s; RMS distance of the tracked "
+        f"points to the simulated vertices {info.panels[0]['rms_mm']:.3f} mm"
+    )
     show(info.path)
 
 # %%
@@ -138,8 +147,14 @@ if RENDER:
 # experiment is looked up as ``data/<name>/``. B1 has no recording here, so
 # its panels show the simulation only.
 if RENDER:
-    grid = deformed_shapes(["A1", "B1"], [25.0, 50.0], OUT / "fig10.png", data=OUT / "data",
-                           results={"A1": res}, panel_size=(560, 420))
+    grid = deformed_shapes(
+        ["A1", "B1"],
+        [25.0, 50.0],
+        OUT / "fig10.png",
+        data=OUT / "data",
+        results={"A1": res},
+        panel_size=(560, 420),
+    )
     for p in grid.panels:
         print(f"{p['title']}: F = {p['force_N']:.2f} N, {p['points']} tracked points")
     show(grid.path)
@@ -164,8 +179,9 @@ def test_renders_in_a_subprocess(tmp_path):
     env = dict(os.environ, BIPANTO_TUTORIAL_FAST="1", BIPANTO_TUTORIAL_OUT=str(tmp_path))
     if not env.get("DISPLAY"):
         env.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkOSOpenGLRenderWindow")
-    p = subprocess.run([sys.executable, __file__], env=env, capture_output=True, text=True,
-                       timeout=600)
+    p = subprocess.run(
+        [sys.executable, __file__], env=env, capture_output=True, text=True, timeout=600
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     img = plt.imread(tmp_path / "overlay_50.png")
     assert img.shape[:2] == (900, 1200)

@@ -66,8 +66,11 @@ X = np.column_stack([10.0 * np.arange(n + 1), np.zeros(n + 1)])
 bars = np.column_stack([np.arange(n), np.arange(1, n + 1)])
 hinges = np.column_stack([np.arange(n - 1), np.arange(1, n), np.arange(2, n + 1)])
 chain = SpringNetwork(
-    X=X, bars=bars, hinges=hinges,
-    bar_family=["bar"] * n, hinge_family=["bend"] * (n - 1),
+    X=X,
+    bars=bars,
+    hinges=hinges,
+    bar_family=["bar"] * n,
+    hinge_family=["bend"] * (n - 1),
     node_sets={"first": [0], "last": [n]},
 )
 print(chain.families(), chain.l0, chain.phi0)
@@ -75,8 +78,9 @@ print(chain.families(), chain.l0, chain.phi0)
 # %%
 # Every family needs a stiffness parameter; the model maps families to names.
 k_e = 15.0  # N/mm
-model = bipanto.SpringModel(chain, {"k_e": k_e, "k_b": 20.0},
-                            family_parameters={"bar": "k_e", "bend": "k_b"})
+model = bipanto.SpringModel(
+    chain, {"k_e": k_e, "k_b": 20.0}, family_parameters={"bar": "k_e", "bend": "k_b"}
+)
 
 # %%
 # Boundary conditions: node 0 fixed, node ``n`` moved by ``(u, 0)``. They are
@@ -96,9 +100,9 @@ print("F =", res_chain.force, "N;  k_e u / n =", k_e * u_chain / n, "N")
 sheet = pantographic(6, 12, spacing=10.0)
 print(f"{sheet.n_nodes} nodes, {len(sheet.bars)} bars; families {sheet.families()}")
 sheet_params = {"k_e": 15.0, "k_r1": 14.5, "k_r2": 22.1}
-sheet_model = bipanto.SpringModel(sheet, sheet_params,
-                                  family_parameters={"bar": "k_e", "pin": "k_r1",
-                                                     "bend": "k_r2"})
+sheet_model = bipanto.SpringModel(
+    sheet, sheet_params, family_parameters={"bar": "k_e", "pin": "k_r1", "bend": "k_r2"}
+)
 sheet_red = Reduction(sheet, [Fixed("left"), Prescribed("right", (1.0, 0.0))])
 u_sheet = np.linspace(1.0, 20.0, 4 * STEPS)
 res_sheet = PathSolver(sheet_model, sheet_red).solve_path(u_sheet)
@@ -109,7 +113,10 @@ print(res_sheet.report())
 # model here, because these families are not the bi-pantographic ones.
 files = figures.spring_maps(
     [(sheet, res_sheet.positions[-1], f"u = {u_sheet[-1]:g} mm")],
-    OUT / "sheet_energy", field="energy", model=sheet_model)
+    OUT / "sheet_energy",
+    field="energy",
+    model=sheet_model,
+)
 show(files[0])
 files = write_state(OUT / "sheet.vtu", sheet, res_sheet.positions[-1], model=sheet_model)
 print("wrote", *files)

@@ -67,8 +67,10 @@ data = load_dataset(DATA)
 if FAST:
     data = data.subset(["A1", "B1", "A3"])
 for rec in data.recordings:
-    print(f"{rec.name}: {rec.kind}, {len(rec.displacement)} samples up to "
-          f"{rec.displacement.max():g} mm, synthetic={rec.provenance.get('synthetic')}")
+    print(
+        f"{rec.name}: {rec.kind}, {len(rec.displacement)} samples up to "
+        f"{rec.displacement.max():g} mm, synthetic={rec.provenance.get('synthetic')}"
+    )
 
 # %%
 # Least squares with exact sensitivities
@@ -82,8 +84,10 @@ print(ls.report())
 files = plot_fit_curves(
     {r.name: (r.displacement, r.force) for r in data.recordings},
     {n: (e.u_mm, e.simulated_N) for n, e in ls.per_experiment.items()},
-    OUT / "fit_curves.png", title="least-squares fit",
-    costs={n: e.cost for n, e in ls.per_experiment.items()})
+    OUT / "fit_curves.png",
+    title="least-squares fit",
+    costs={n: e.cost for n, e in ls.per_experiment.items()},
+)
 show(files[0])
 
 # %%
@@ -93,8 +97,10 @@ show(files[0])
 # many more cost evaluations (each one path solve per experiment).
 if not FAST:
     nm = fit(data, "nelder-mead", start=bipanto.PAPER_START)
-    print(f"Nelder–Mead: {nm.evaluations} evaluations, {nm.wall_s:.1f} s, K = {nm.cost:.5f}; "
-          f"least squares: {ls.evaluations} evaluations, {ls.wall_s:.1f} s, K = {ls.cost:.5f}")
+    print(
+        f"Nelder–Mead: {nm.evaluations} evaluations, {nm.wall_s:.1f} s, K = {nm.cost:.5f}; "
+        f"least squares: {ls.evaluations} evaluations, {ls.wall_s:.1f} s, K = {ls.cost:.5f}"
+    )
 
 # %%
 # How far to trust the parameters
@@ -112,8 +118,10 @@ for name in ls.varied:
 # predict the remaining ones with the fitted values.
 train = ["A1", "B1"]
 tt = train_test(data, train, start=bipanto.PAPER_START)
-print(f"fitted on {train}: K = {tt.cost:.5f}; predicted {tt.test['experiments']}: "
-      f"K = {tt.test['cost']:.5f}")
+print(
+    f"fitted on {train}: K = {tt.cost:.5f}; predicted {tt.test['experiments']}: "
+    f"K = {tt.test['cost']:.5f}"
+)
 
 # %%
 # The loss surface (paper Fig. 9)

@@ -68,8 +68,10 @@ def show(png):
 DATA = Path(bipanto.__file__).resolve().parents[2] / "data" / "concealed-contact"
 ds = load_dataset(DATA).subset(NAMES)
 for r in ds:
-    print(f"{r.name}: {r.kind}, {r.displacement.size} samples to {r.u_max:g} mm, "
-          f"F_max = {r.f_max:.3g} N")
+    print(
+        f"{r.name}: {r.kind}, {r.displacement.size} samples to {r.u_max:g} mm, "
+        f"F_max = {r.f_max:.3g} N"
+    )
 
 # %%
 # The baseline fit and where it misses
@@ -80,10 +82,18 @@ for r in ds:
 base = fit(ds, "least-squares", spec=BaseSpec(), max_evaluations=15 if FAST else None)
 print(base.report())
 sigma = {r.name: dense.record_noise(r.displacement, r.force) for r in ds}
-ev = dense.evaluate(ds, BaseSpec(), base.params, sigma, steps=STEPS, flag=True,
-                    contact=ContactSettings(thickness=1.0))
-fig, axes = plt.subplots(1, len(NAMES), figsize=(4.5 * len(NAMES), 3.2), squeeze=False,
-                         layout="constrained")
+ev = dense.evaluate(
+    ds,
+    BaseSpec(),
+    base.params,
+    sigma,
+    steps=STEPS,
+    flag=True,
+    contact=ContactSettings(thickness=1.0),
+)
+fig, axes = plt.subplots(
+    1, len(NAMES), figsize=(4.5 * len(NAMES), 3.2), squeeze=False, layout="constrained"
+)
 for ax, (name, e) in zip(axes[0], ev.experiments.items()):
     ax.fill_between(e.u, -2 * e.sigma, 2 * e.sigma, color="0.85", label="±2σ noise")
     ax.plot(e.u, e.residual, ".", ms=2, color="tab:red", label="measured − baseline")
@@ -103,8 +113,10 @@ fig.savefig(OUT / "mismatch.png", dpi=120)
 for e in ev.experiments.values():
     for f in e.flags:
         print(f"{e.name}: {f.kind:12s} {f.from_mm:5.3g}–{f.to_mm:5.3g} mm  {f.signal}")
-crossing = {e.name: next((f.from_mm for f in e.flags if f.kind == "crossing"), None)
-            for e in ev.experiments.values()}
+crossing = {
+    e.name: next((f.from_mm for f in e.flags if f.kind == "crossing"), None)
+    for e in ev.experiments.values()
+}
 
 # %%
 # In the baseline the bars pass through each other — the self-contact the
@@ -120,8 +132,14 @@ crossing = {e.name: next((f.from_mm for f in e.flags if f.kind == "crossing"), N
 # the baseline is significant at 1 % (Bonferroni), its extra parameter differs
 # from its null value, and it predicts the held-out largest displacements better.
 # (``start=base.params``: its baseline fit starts where ours ended.)
-d = diagnose(ds, candidates=["self_contact", "nonlinear_extension"], steps=STEPS,
-             start=base.params, polish_steps=3 if FAST else 6, out=OUT / "diagnosis")
+d = diagnose(
+    ds,
+    candidates=["self_contact", "nonlinear_extension"],
+    steps=STEPS,
+    start=base.params,
+    polish_steps=3 if FAST else 6,
+    out=OUT / "diagnosis",
+)
 print(d.report())
 
 # %%

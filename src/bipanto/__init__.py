@@ -16,6 +16,15 @@ from .solver import ConvergenceError, NewtonOptions, PathResult
 __version__ = "0.1.0"
 
 __all__ = [
-    "PAPER_PARAMS", "PAPER_START", "ConvergenceError", "Experiment", "NewtonOptions",
-    "PathResult", "SpringModel", "SpringNetwork", "bipantographic", "preset", "simulate",
+    "PAPER_PARAMS",
+    "PAPER_START",
+    "ConvergenceError",
+    "Experiment",
+    "NewtonOptions",
+    "PathResult",
+    "SpringModel",
+    "SpringNetwork",
+    "bipantographic",
+    "preset",
+    "simulate",
 ]

@@ -152,8 +152,10 @@ class ReducedPattern:
         for d in dofs:
             ri = index[d]
             k = (ri[:, :, None] * self.nz + ri[:, None, :]).ravel()
-            m = (np.broadcast_to(ri[:, :, None] >= 0, (*ri.shape, ri.shape[1]))
-                 & np.broadcast_to(ri[:, None, :] >= 0, (*ri.shape, ri.shape[1]))).ravel()
+            m = (
+                np.broadcast_to(ri[:, :, None] >= 0, (*ri.shape, ri.shape[1]))
+                & np.broadcast_to(ri[:, None, :] >= 0, (*ri.shape, ri.shape[1]))
+            ).ravel()
             masks.append(None if m.all() else m)
             keys.append(k if m.all() else k[m])
         sizes = [len(k) for k in keys]
@@ -162,7 +164,7 @@ class ReducedPattern:
         self._terms = []
         starts = np.cumsum([0, *sizes])
         for i, (d, m) in enumerate(zip(dofs, masks)):
-            slot = slots[starts[i]:starts[i + 1]]
+            slot = slots[starts[i] : starts[i + 1]]
             rc = None
             if weighted:
                 nd = d.shape[1]

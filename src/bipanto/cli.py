@@ -68,23 +68,46 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="equilibrium path of one experiment")
     s.add_argument("experiment", help=f"preset name ({', '.join(PRESETS)})")
-    s.add_argument("--k-e", type=_positive("--k-e"), default=PAPER_PARAMS["k_e"],
-                   help="extensional stiffness, N/mm (default: paper value)")
-    s.add_argument("--k-r1", type=_positive("--k-r1"), default=PAPER_PARAMS["k_r1"],
-                   help="pin stiffness, N·mm/rad")
-    s.add_argument("--k-r2", type=_positive("--k-r2"), default=PAPER_PARAMS["k_r2"],
-                   help="fibre bending stiffness, N·mm/rad")
-    s.add_argument("--max-displacement", type=_positive("--max-displacement"), default=50.0,
-                   help="largest displacement u, mm (default 50)")
-    s.add_argument("--steps", type=_count("--steps"), default=20,
-                   help="equilibria at u = umax/steps ... umax (default 20)")
+    s.add_argument(
+        "--k-e",
+        type=_positive("--k-e"),
+        default=PAPER_PARAMS["k_e"],
+        help="extensional stiffness, N/mm (default: paper value)",
+    )
+    s.add_argument(
+        "--k-r1",
+        type=_positive("--k-r1"),
+        default=PAPER_PARAMS["k_r1"],
+        help="pin stiffness, N·mm/rad",
+    )
+    s.add_argument(
+        "--k-r2",
+        type=_positive("--k-r2"),
+        default=PAPER_PARAMS["k_r2"],
+        help="fibre bending stiffness, N·mm/rad",
+    )
+    s.add_argument(
+        "--max-displacement",
+        type=_positive("--max-displacement"),
+        default=50.0,
+        help="largest displacement u, mm (default 50)",
+    )
+    s.add_argument(
+        "--steps",
+        type=_count("--steps"),
+        default=20,
+        help="equilibria at u = umax/steps ... umax (default 20)",
+    )
     s.add_argument("--rows", type=_count("--rows"), help="override the preset's cell rows N")
     s.add_argument("--cols", type=_count("--cols"), help="override the preset's cell columns M")
     s.add_argument("--out", type=_out_dir, default=Path("out"), help="output directory")
     s.add_argument("--no-plot", action="store_true", help="skip the PNG")
-    s.add_argument("--export", choices=("vtu", "xdmf"),
-                   help="also write the path for ParaView (xdmf: <name>.xdmf + .h5; "
-                        "vtu: <name>_*.vtu + <name>.pvd)")
+    s.add_argument(
+        "--export",
+        choices=("vtu", "xdmf"),
+        help="also write the path for ParaView (xdmf: <name>.xdmf + .h5; "
+        "vtu: <name>_*.vtu + <name>.pvd)",
+    )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     for mod in _plugins():
         COMMANDS.update(mod.register(sub))
@@ -121,8 +144,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     name = args.experiment.upper()
     if name not in PRESETS:
-        raise CLIError(f"bipanto simulate: unknown experiment {args.experiment!r}; "
-                       f"choose one of {', '.join(PRESETS)}")
+        raise CLIError(
+            f"bipanto simulate: unknown experiment {args.experiment!r}; "
+            f"choose one of {', '.join(PRESETS)}"
+        )
     exp = preset(name)
     if args.rows or args.cols:
         kind, rows, cols, reinf = PRESETS[name]
@@ -144,8 +169,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     res.to_json(args.out / "result.json")
     files = ["force.csv", "result.json"]
     if not args.no_plot and res.n_steps:
-        plot_force_curves({name: (res.displacement, res.force)}, args.out / "force.png",
-                          title=f"{name}: k_e={args.k_e:g}, k_r1={args.k_r1:g}, k_r2={args.k_r2:g}")
+        plot_force_curves(
+            {name: (res.displacement, res.force)},
+            args.out / "force.png",
+            title=f"{name}: k_e={args.k_e:g}, k_r1={args.k_r1:g}, k_r2={args.k_r2:g}",
+        )
         files.append("force.png")
     if args.export and res.n_steps:
         from .io.mesh import export_result

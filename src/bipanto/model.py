@@ -111,9 +111,17 @@ class SpringModel:
                     continue
                 pnames = np.array([self.family_parameters[f] for f in labels[mask]])
                 k = np.array([self.params[p] for p in pnames], dtype=float)
-                terms.append(SpringTerm(kind, conn[mask], rest[mask], k, law=law,
-                                        parameter=pnames, name="+".join(
-                                            f for f in fams if f in set(labels[mask]))))
+                terms.append(
+                    SpringTerm(
+                        kind,
+                        conn[mask],
+                        rest[mask],
+                        k,
+                        law=law,
+                        parameter=pnames,
+                        name="+".join(f for f in fams if f in set(labels[mask])),
+                    )
+                )
         self.terms = terms
         self._pattern: Pattern | None = None
 
@@ -140,12 +148,12 @@ class SpringModel:
         new.params = validate_params({**self.params, **dict(params)}, needed)
         new.terms = [
             t.with_stiffness(np.array([new.params[str(p)] for p in t.parameter_labels()]))
-            if t.parameter is not None else t
+            if t.parameter is not None
+            else t
             for t in self.terms
         ]
         new.extra_terms = [
-            t.with_params(new.params) if hasattr(t, "with_params") else t
-            for t in self.extra_terms
+            t.with_params(new.params) if hasattr(t, "with_params") else t for t in self.extra_terms
         ]
         return new
 
@@ -159,8 +167,10 @@ class SpringModel:
     ) -> tuple[list[ElementValues], list[ElementValues]]:
         """Element values of the spring terms (fixed connectivity) and of the extra terms."""
         q = np.asarray(q, dtype=float)
-        return ([t.evaluate(q, order) for t in self.terms],
-                [t.evaluate(q, order) for t in self.extra_terms])
+        return (
+            [t.evaluate(q, order) for t in self.terms],
+            [t.evaluate(q, order) for t in self.extra_terms],
+        )
 
     def evaluate(
         self, q: np.ndarray, order: int = 2

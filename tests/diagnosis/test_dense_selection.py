@@ -91,8 +91,10 @@ def test_thickness_sensitivity_matches_finite_differences():
     p = {"k_e": 13.8, "k_r1": 16.2, "k_r2": 19.6, "k_c": 30.0, "t_c": 0.8}
     res = spec.simulate(exp, p, u, sensitivities=True)
     h = 1e-5
-    fd = (spec.simulate(exp, {**p, "t_c": 0.8 + h}, u).force
-          - spec.simulate(exp, {**p, "t_c": 0.8 - h}, u).force) / (2 * h)
+    fd = (
+        spec.simulate(exp, {**p, "t_c": 0.8 + h}, u).force
+        - spec.simulate(exp, {**p, "t_c": 0.8 - h}, u).force
+    ) / (2 * h)
     an = res.force_sensitivity["t_c"]
     assert np.abs(an).max() > 0.1  # contact is active: the test can fail
     assert np.abs(an - fd).max() < 1e-5 * np.abs(an).max() + 1e-7
@@ -114,26 +116,39 @@ def test_score_is_the_linear_refit_gain():
 
 
 def _stats(chi2, k, tail=1.0, se=None):
-    return ModelStats(chi2, 1200, k, chi2 + 2 * k, chi2 + k * math.log(1200),
-                      math.sqrt(chi2 / 1200), {}, se or {}, tail)
+    return ModelStats(
+        chi2,
+        1200,
+        k,
+        chi2 + 2 * k,
+        chi2 + k * math.log(1200),
+        math.sqrt(chi2 / 1200),
+        {},
+        se or {},
+        tail,
+    )
 
 
 def test_compare_accepts_only_beyond_noise():
     base = _stats(1300.0, 3, tail=2.0)
-    good = compare(base, _stats(1180.0, 4, tail=1.0, se={"c_e": 0.01}), {"c_e": 0.2}, ["c_e"],
-                   0.01, 4)
+    good = compare(
+        base, _stats(1180.0, 4, tail=1.0, se={"c_e": 0.01}), {"c_e": 0.2}, ["c_e"], 0.01, 4
+    )
     assert good.accepted and good.f_p < 0.0025 and good.z == pytest.approx(20.0)
     # a χ² drop of 4 for one parameter is what noise does: rejected
-    weak = compare(base, _stats(1296.0, 4, tail=1.9, se={"c_e": 0.01}), {"c_e": 0.2}, ["c_e"],
-                   0.01, 4)
+    weak = compare(
+        base, _stats(1296.0, 4, tail=1.9, se={"c_e": 0.01}), {"c_e": 0.2}, ["c_e"], 0.01, 4
+    )
     assert not weak.accepted and "not beyond noise" in weak.reasons[0]
     # significant drop but the coefficient is within noise of its null
-    null = compare(base, _stats(1180.0, 4, tail=1.0, se={"c_e": 0.1}), {"c_e": 0.2}, ["c_e"],
-                   0.01, 4)
+    null = compare(
+        base, _stats(1180.0, 4, tail=1.0, se={"c_e": 0.1}), {"c_e": 0.2}, ["c_e"], 0.01, 4
+    )
     assert not null.accepted and any("null" in r for r in null.reasons)
     # the held-out prediction must improve too
-    worse = compare(base, _stats(1180.0, 4, tail=2.5, se={"c_e": 0.01}), {"c_e": 0.2}, ["c_e"],
-                    0.01, 4)
+    worse = compare(
+        base, _stats(1180.0, 4, tail=2.5, se={"c_e": 0.01}), {"c_e": 0.2}, ["c_e"], 0.01, 4
+    )
     assert not worse.accepted and any("held-out" in r for r in worse.reasons)
 
 
@@ -145,8 +160,18 @@ def test_null_z_of_a_clamp_is_on_the_compliance():
 
 def _linear_eval(params, u, y, sigma):
     a, b = params["a"], params["b"]
-    e = dense.ExperimentDense("X", u, y, a * u + b * u * u, sigma, np.column_stack([u, u * u]),
-                              u, a * u + b * u * u, True, "")
+    e = dense.ExperimentDense(
+        "X",
+        u,
+        y,
+        a * u + b * u * u,
+        sigma,
+        np.column_stack([u, u * u]),
+        u,
+        a * u + b * u * u,
+        True,
+        "",
+    )
     return dense.DenseEval("lin", dict(params), ["a", "b"], {"X": e})
 
 
@@ -155,16 +180,18 @@ def test_levenberg_marquardt_reaches_the_least_squares_solution():
     u = np.linspace(0, 10, 100)
     y = 1.5 * u + 0.2 * u * u + rng.normal(0, 0.1, u.size)
     P = Parameters([Parameter("a", 0.5, -10, 10), Parameter("b", 0.0, -10, 10)])
-    ev, res = levenberg_marquardt(lambda p: _linear_eval(p, u, y, 0.1), P, max_iterations=30,
-                                  min_gain=1e-9, rtol=1e-14)
+    ev, res = levenberg_marquardt(
+        lambda p: _linear_eval(p, u, y, 0.1), P, max_iterations=30, min_gain=1e-9, rtol=1e-14
+    )
     ref = np.linalg.lstsq(np.column_stack([u, u * u]), y, rcond=None)[0]
     assert res.success
     assert ev.params["a"] == pytest.approx(ref[0], rel=1e-4)
     assert ev.params["b"] == pytest.approx(ref[1], rel=1e-4)
     # with b bounded below its optimum the fit ends on the bound, χ² still decreasing
     Pb = Parameters([Parameter("a", 0.5, -10, 10), Parameter("b", 0.0, -1, 0.1)])
-    evb, resb = levenberg_marquardt(lambda p: _linear_eval(p, u, y, 0.1), Pb, max_iterations=30,
-                                    min_gain=1e-9, rtol=1e-14)
+    evb, resb = levenberg_marquardt(
+        lambda p: _linear_eval(p, u, y, 0.1), Pb, max_iterations=30, min_gain=1e-9, rtol=1e-14
+    )
     assert evb.params["b"] == pytest.approx(0.1)
     assert resb.history == sorted(resb.history, reverse=True)
 
@@ -174,8 +201,14 @@ def test_concealment_validates_and_hides_the_truth():
         Concealment("friction", {"k_e": 1.0, "k_r1": 1.0, "k_r2": 1.0})
     with pytest.raises(ConcealedError):
         Concealment("self_contact", {"k_e": 1.0, "k_r1": 1.0, "k_r2": 1.0}, {"mu": 0.3})
-    c = Concealment("clamp_compliance", {"k_e": 14.0, "k_r1": 15.0, "k_r2": 22.0},
-                    {"k_clamp": 10.0}, experiments=("B2",), samples=40, noise_N=0.0)
+    c = Concealment(
+        "clamp_compliance",
+        {"k_e": 14.0, "k_r1": 15.0, "k_r2": 22.0},
+        {"k_clamp": 10.0},
+        experiments=("B2",),
+        samples=40,
+        noise_N=0.0,
+    )
     rec = make_dataset(c)["B2"]
     text = rec.provenance["source"].lower()
     assert rec.provenance["synthetic"] is True

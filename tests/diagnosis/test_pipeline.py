@@ -49,8 +49,7 @@ def small(tmp_path_factory) -> Path:
 
 
 def test_failed_candidate_is_reported_and_the_others_run(small):
-    d = diagnose(load_dataset(small), candidates=[BrokenSpec(), "nonlinear_rotation"],
-                 workers=1)
+    d = diagnose(load_dataset(small), candidates=[BrokenSpec(), "nonlinear_rotation"], workers=1)
     broken = d.candidate("broken_physics")
     assert not broken.ok and "not implemented" in broken.failure
     assert d.candidates[-1].physics == "broken_physics"  # failed ones last
@@ -66,8 +65,17 @@ def test_failed_candidate_is_reported_and_the_others_run(small):
 
 def test_cli_says_the_baseline_fits_to_noise(small, tmp_path, capsys):
     out = tmp_path / "diag"
-    code = main(["diagnose", str(small), "--out", str(out), "--candidates",
-                 "nonlinear_extension,clamp_compliance", "--quiet"])
+    code = main(
+        [
+            "diagnose",
+            str(small),
+            "--out",
+            str(out),
+            "--candidates",
+            "nonlinear_extension,clamp_compliance",
+            "--quiet",
+        ]
+    )
     cap = capsys.readouterr()
     assert code == 0
     assert NO_PHYSICS_NEEDED in cap.out
@@ -78,11 +86,13 @@ def test_cli_says_the_baseline_fits_to_noise(small, tmp_path, capsys):
     assert d["verdict"] == [] and d["mismatches"] == []
     assert d["improved"]["params"] == d["baseline"]["params"]
     assert [c["physics"] for c in d["candidates"]] and all(
-        {"physics", "cost", "criterion", "accepted", "params"} <= set(c) for c in d["candidates"])
+        {"physics", "cost", "criterion", "accepted", "params"} <= set(c) for c in d["candidates"]
+    )
     crit = [c["criterion"] for c in d["candidates"] if c["ok"]]
     assert crit == sorted(crit)
-    assert {"k_clamp"} <= set(d["candidates"][[c["physics"] for c in d["candidates"]]
-                                              .index("clamp_compliance")]["params"])
+    assert {"k_clamp"} <= set(
+        d["candidates"][[c["physics"] for c in d["candidates"]].index("clamp_compliance")]["params"]
+    )
     report = (out / "report.md").read_text(encoding="utf-8")
     assert NO_PHYSICS_NEEDED in report and "force_curves.png" in report
     assert (out / "force_curves.png").stat().st_size > 1000
@@ -93,8 +103,7 @@ def test_cli_says_the_baseline_fits_to_noise(small, tmp_path, capsys):
 
 
 def test_cli_user_errors_are_one_line(small, tmp_path, capsys):
-    code = main(["diagnose", str(small), "--out", str(tmp_path / "x"), "--candidates",
-                 "friction"])
+    code = main(["diagnose", str(small), "--out", str(tmp_path / "x"), "--candidates", "friction"])
     err = capsys.readouterr().err
     assert code == 2 and "unknown candidate" in err and err.count("\n") == 1
     code = main(["diagnose", str(tmp_path / "missing"), "--out", str(tmp_path / "y")])

@@ -26,8 +26,12 @@ from bipanto.experiments.recordings import load_dataset
 ROOT = Path(__file__).resolve().parents[2]
 TRUTH = Path(__file__).resolve().parent / "truth"
 #: committed set -> experiments diagnosed (two, to keep the suite short)
-SUBSETS = {"contact": ("A1", "B1"), "stiffening": ("A1", "A3"), "clamp": ("A1", "A2"),
-           "none": ("B1", "A3")}
+SUBSETS = {
+    "contact": ("A1", "B1"),
+    "stiffening": ("A1", "A3"),
+    "clamp": ("A1", "A2"),
+    "none": ("B1", "A3"),
+}
 STEPS = 50
 NOISE_FLOOR = 1.3  # RMS residual / σ of the refit
 STIFFNESS_TOL = 0.04  # relative error of the recovered base stiffnesses
@@ -77,8 +81,10 @@ def test_base_stiffnesses_are_recovered(committed):
     _, truth, d, _ = committed
     for k, v in truth.base.items():
         assert abs(d.improved.params[k] / v - 1) < STIFFNESS_TOL, (k, d.improved.params[k], v)
-    extra = {"self_contact": ("t_c", "thickness", 0.1), "clamp_compliance": ("k_clamp",
-                                                                             "k_clamp", 0.05)}
+    extra = {
+        "self_contact": ("t_c", "thickness", 0.1),
+        "clamp_compliance": ("k_clamp", "k_clamp", 0.05),
+    }
     if truth.effect in extra:
         p, s, tol = extra[truth.effect]
         assert abs(d.improved.params[p] / truth.settings[s] - 1) < tol
@@ -89,8 +95,14 @@ def test_base_stiffnesses_are_recovered(committed):
 def test_report_files(committed):
     name, _, d, out = committed
     report = (out / "report.md").read_text(encoding="utf-8")
-    for part in ("## Cost per experiment, before and after", "force_curves.png",
-                 "residuals.png", "shape_worst.png", "t_c", d.conclusion):
+    for part in (
+        "## Cost per experiment, before and after",
+        "force_curves.png",
+        "residuals.png",
+        "shape_worst.png",
+        "t_c",
+        d.conclusion,
+    ):
         assert part in report
     data = json.loads((out / "diagnosis.json").read_text(encoding="utf-8"))
     assert data["verdict"] == ["self_contact"]
@@ -101,19 +113,36 @@ def test_report_files(committed):
 
 #: generated here: other seeds, strengths, base stiffnesses and experiments
 VARIATIONS = {
-    "thicker contact": (Concealment("self_contact", {"k_e": 12.5, "k_r1": 17.5, "k_r2": 21.0},
-                                    {"thickness": 0.9, "k_c": 100.0},
-                                    experiments=("B1", "A3"), seed=7),
-                        ["self_contact", "nonlinear_extension"]),
-    "milder stiffening": (Concealment("nonlinear_extension",
-                                      {"k_e": 17.5, "k_r1": 12.4, "k_r2": 23.0},
-                                      {"c_e": 1.0, "strain_scale": 0.04},
-                                      experiments=("A1", "B1"), seed=8),
-                          ["nonlinear_extension", "clamp_compliance"]),
+    "thicker contact": (
+        Concealment(
+            "self_contact",
+            {"k_e": 12.5, "k_r1": 17.5, "k_r2": 21.0},
+            {"thickness": 0.9, "k_c": 100.0},
+            experiments=("B1", "A3"),
+            seed=7,
+        ),
+        ["self_contact", "nonlinear_extension"],
+    ),
+    "milder stiffening": (
+        Concealment(
+            "nonlinear_extension",
+            {"k_e": 17.5, "k_r1": 12.4, "k_r2": 23.0},
+            {"c_e": 1.0, "strain_scale": 0.04},
+            experiments=("A1", "B1"),
+            seed=8,
+        ),
+        ["nonlinear_extension", "clamp_compliance"],
+    ),
     "stiffer, slightly nonlinear clamp": (
-        Concealment("clamp_compliance", {"k_e": 13.0, "k_r1": 16.5, "k_r2": 21.5},
-                    {"k_clamp": 20.0, "beta": 0.02}, experiments=("A1", "A3"), seed=9),
-        ["clamp_compliance", "nonlinear_extension"]),
+        Concealment(
+            "clamp_compliance",
+            {"k_e": 13.0, "k_r1": 16.5, "k_r2": 21.5},
+            {"k_clamp": 20.0, "beta": 0.02},
+            experiments=("A1", "A3"),
+            seed=9,
+        ),
+        ["clamp_compliance", "nonlinear_extension"],
+    ),
 }
 
 

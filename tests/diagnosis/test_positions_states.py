@@ -45,8 +45,9 @@ def test_position_residuals_find_the_perturbed_region(a1):
     assert pm.worst_rows[0] == 6 and pm.worst_cols[0] == 2
     assert set(pm.worst_nodes.tolist()) <= set(np.flatnonzero(sel).tolist())
     assert pm.record.p_value < 1e-6 and pm.record.from_mm == 10.0
-    clean = position_residuals(net, res.positions + rng.normal(0, 0.01, meas.shape),
-                               res.positions, sigma=0.01)
+    clean = position_residuals(
+        net, res.positions + rng.normal(0, 0.01, meas.shape), res.positions, sigma=0.01
+    )
     assert clean.record.p_value > 1e-3
 
 

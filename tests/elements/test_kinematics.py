@@ -54,6 +54,7 @@ def _per_element_fd(fun, x: np.ndarray) -> np.ndarray:
     m, k, _ = x.shape
     cols = []
     for a in range(2 * k):
+
         def f(t, a=a):
             y = x.reshape(m, -1).copy()
             y[:, a] += t

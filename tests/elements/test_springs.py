@@ -63,8 +63,7 @@ def _fd_elementwise(fun, q: np.ndarray, dofs: np.ndarray, h: float = 1e-6) -> np
         qm[i] -= h
         cols[int(i)] = (fun(qp) - fun(qm)) / (2 * h)
     m, nd = dofs.shape
-    out = np.stack([np.stack([cols[int(dofs[e, a])][e] for a in range(nd)], -1)
-                    for e in range(m)])
+    out = np.stack([np.stack([cols[int(dofs[e, a])][e] for a in range(nd)], -1) for e in range(m)])
     return out
 
 
@@ -81,8 +80,9 @@ def test_force_and_tangent_vs_fd(kind, law):
     assert_close(v.force, fd_f, what=f"{kind}/{law} force")
     fd_K = _fd_elementwise(lambda y: term.evaluate(y, 1).force, q, v.dofs)
     assert_close(v.tangent, fd_K, what=f"{kind}/{law} tangent")
-    np.testing.assert_allclose(v.tangent, np.swapaxes(v.tangent, 1, 2), rtol=0,
-                               atol=1e-12 * np.abs(v.tangent).max())
+    np.testing.assert_allclose(
+        v.tangent, np.swapaxes(v.tangent, 1, 2), rtol=0, atol=1e-12 * np.abs(v.tangent).max()
+    )
     # order 0 / 1 give the same energy and force, no tangent
     v1 = term.evaluate(q, order=1)
     assert v1.tangent is None
@@ -108,8 +108,9 @@ def test_rigid_motion_invariance(kind, law):
         y = (q.reshape(-1, 2) @ R.T + t).ravel()
         w = term.evaluate(y)
         np.testing.assert_allclose(w.energy, v.energy, rtol=1e-10, atol=1e-14)
-        np.testing.assert_allclose(w.force.reshape(-1, 2), v.force.reshape(-1, 2) @ R.T,
-                                   rtol=1e-9, atol=1e-11)
+        np.testing.assert_allclose(
+            w.force.reshape(-1, 2), v.force.reshape(-1, 2) @ R.T, rtol=1e-9, atol=1e-11
+        )
         Rb = np.kron(np.eye(nd // 2), R)
         np.testing.assert_allclose(w.tangent, Rb @ v.tangent @ Rb.T, rtol=1e-8, atol=1e-9)
 
@@ -148,8 +149,7 @@ def test_rotation_hand_values():
     term = SpringTerm("rotation", [[0, 1, 2]], [0.0], [2.0])
     v = term.evaluate(np.array([-1.0, 0.0, 0.0, 0.0, 0.0, 1.0]))
     assert v.energy[0] == pytest.approx((math.pi / 2) ** 2)
-    np.testing.assert_allclose(v.force[0], math.pi * np.array([0, 1, 1, -1, -1, 0]),
-                               atol=1e-14)
+    np.testing.assert_allclose(v.force[0], math.pi * np.array([0, 1, 1, -1, -1, 0]), atol=1e-14)
 
 
 def test_rotation_spring_near_pi():

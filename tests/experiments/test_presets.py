@@ -88,7 +88,8 @@ def test_point_force_options():
     exp = point_force(net, pivot=(0.0, 0.0), load_vertex=(3, 2), reinforced=True)
     body = exp.conditions[0]
     assert set(net.nodes(body.nodes).tolist()) == set(net.vertex_ids[:, 0].tolist()) | set(
-        net.nodes("centre_left").tolist())
+        net.nodes("centre_left").tolist()
+    )
     np.testing.assert_array_equal(net.nodes(exp.conditions[1].nodes), [net.vertex(3, 2)])
     with pytest.raises(ValueError, match=r"load vertex \(2, 0\) is on the rigid body"):
         point_force(net, load_vertex=(2, 0))

@@ -63,11 +63,14 @@ def test_good_recording_reads_every_field(good: Path) -> None:
 
 
 def test_unknown_keys_are_kept_and_ignored(good: Path) -> None:
-    text = TOML.replace("[specimen]", "operator = \"jh\"\n[specimen]\nprinter = \"EOS P396\"")
-    (good / "experiment.toml").write_text(text + "\n[machine]\ncell = \"250 N\"\n")
+    text = TOML.replace("[specimen]", 'operator = "jh"\n[specimen]\nprinter = "EOS P396"')
+    (good / "experiment.toml").write_text(text + '\n[machine]\ncell = "250 N"\n')
     r = load_recording(good)
-    assert r.extra == {"operator": "jh", "machine": {"cell": "250 N"},
-                       "specimen": {"printer": "EOS P396"}}
+    assert r.extra == {
+        "operator": "jh",
+        "machine": {"cell": "250 N"},
+        "specimen": {"printer": "EOS P396"},
+    }
     assert r.rows == 2  # the known keys are unaffected
 
 
@@ -79,8 +82,9 @@ def test_optional_keys_default(good: Path) -> None:
 
 
 def test_point_test_keys(good: Path) -> None:
-    text = TOML.replace('kind = "extension"', 'kind = "point"\npivot_mm = [-5.1, -4.35]\n'
-                        'load_vertex = [2, 2]')
+    text = TOML.replace(
+        'kind = "extension"', 'kind = "point"\npivot_mm = [-5.1, -4.35]\nload_vertex = [2, 2]'
+    )
     (good / "experiment.toml").write_text(text)
     r = load_recording(good)
     assert r.pivot_mm == (-5.1, -4.35) and r.load_vertex == (2, 2)
@@ -88,15 +92,41 @@ def test_point_test_keys(good: Path) -> None:
 
 
 def test_save_load_round_trip(tmp_path: Path) -> None:
-    sh = Shapes(np.array([1.0, 1.0]), np.array([0, 1]), np.array([2, 0]),
-                np.array([[1.5, 2.5], [3.25, -0.125]]))
-    r = Recording("R", "point", 2, 2, 12.0, np.array([0.0, 0.3, 1.0]),
-                  np.array([0.01, 0.2, 0.7]), 28.0, True, (-4.0, -3.0), (2, 1), sh,
-                  provenance={"source": "a \"quoted\" text", "synthetic": True})
+    sh = Shapes(
+        np.array([1.0, 1.0]),
+        np.array([0, 1]),
+        np.array([2, 0]),
+        np.array([[1.5, 2.5], [3.25, -0.125]]),
+    )
+    r = Recording(
+        "R",
+        "point",
+        2,
+        2,
+        12.0,
+        np.array([0.0, 0.3, 1.0]),
+        np.array([0.01, 0.2, 0.7]),
+        28.0,
+        True,
+        (-4.0, -3.0),
+        (2, 1),
+        sh,
+        provenance={"source": 'a "quoted" text', "synthetic": True},
+    )
     r.save(tmp_path / "R")
     back = load_recording(tmp_path / "R")
-    for attr in ("name", "kind", "rows", "columns", "eps_mm", "beta_deg", "reinforced",
-                 "pivot_mm", "load_vertex", "provenance"):
+    for attr in (
+        "name",
+        "kind",
+        "rows",
+        "columns",
+        "eps_mm",
+        "beta_deg",
+        "reinforced",
+        "pivot_mm",
+        "load_vertex",
+        "provenance",
+    ):
         assert getattr(back, attr) == getattr(r, attr), attr
     np.testing.assert_array_equal(back.displacement, r.displacement)
     np.testing.assert_array_equal(back.force, r.force)
@@ -123,19 +153,34 @@ def _toml(old: str, new: str) -> tuple[str, str]:
 
 CORPUS = {
     "missing column": ("force.csv", "displacement_mm\n0\n1\n", "force.csv", "line 1"),
-    "extra column": ("force.csv", "displacement_mm,force_N,t_s\n0,0,0\n1,1,1\n", "force.csv",
-                     "line 1"),
+    "extra column": (
+        "force.csv",
+        "displacement_mm,force_N,t_s\n0,0,0\n1,1,1\n",
+        "force.csv",
+        "line 1",
+    ),
     "renamed column": ("force.csv", "u,force_N\n0,0\n1,1\n", "force.csv", "line 1"),
-    "non-numeric cell": ("force.csv", "displacement_mm,force_N\n0,0\n1,abc\n2,3\n", "force.csv",
-                         "line 3"),
+    "non-numeric cell": (
+        "force.csv",
+        "displacement_mm,force_N\n0,0\n1,abc\n2,3\n",
+        "force.csv",
+        "line 3",
+    ),
     "NaN": ("force.csv", "displacement_mm,force_N\n0,0\n1,1\n2,nan\n", "force.csv", "line 4"),
     "infinite": ("force.csv", "displacement_mm,force_N\n0,0\ninf,1\n", "force.csv", "line 3"),
-    "decreasing displacement": ("force.csv", "displacement_mm,force_N\n0,0\n2,1\n1.5,2\n3,3\n",
-                                "force.csv", "line 4"),
-    "duplicate displacement": ("force.csv", "displacement_mm,force_N\n0,0\n1,1\n1,1.1\n2,2\n",
-                               "force.csv", "line 4"),
-    "negative start": ("force.csv", "displacement_mm,force_N\n-1,0\n1,1\n", "force.csv",
-                       "line 2"),
+    "decreasing displacement": (
+        "force.csv",
+        "displacement_mm,force_N\n0,0\n2,1\n1.5,2\n3,3\n",
+        "force.csv",
+        "line 4",
+    ),
+    "duplicate displacement": (
+        "force.csv",
+        "displacement_mm,force_N\n0,0\n1,1\n1,1.1\n2,2\n",
+        "force.csv",
+        "line 4",
+    ),
+    "negative start": ("force.csv", "displacement_mm,force_N\n-1,0\n1,1\n", "force.csv", "line 2"),
     "ragged row": ("force.csv", "displacement_mm,force_N\n0,0\n1,1,7\n", "force.csv", "line 3"),
     "empty file": ("force.csv", "", "force.csv", "line 1"),
     "header only": ("force.csv", "displacement_mm,force_N\n", "force.csv", "line 1"),
@@ -143,32 +188,68 @@ CORPUS = {
     "missing name": (*_toml('name = "T1"\n', ""), "experiment.toml", "'name'"),
     "missing rows": (*_toml("rows = 2\n", ""), "experiment.toml", "'specimen.rows'"),
     "missing kind": (*_toml('kind = "extension"\n', ""), "experiment.toml", "'test.kind'"),
-    "rows not integer": (*_toml("rows = 2", 'rows = "two"'), "experiment.toml",
-                         "'specimen.rows'"),
+    "rows not integer": (*_toml("rows = 2", 'rows = "two"'), "experiment.toml", "'specimen.rows'"),
     "rows zero": (*_toml("rows = 2", "rows = 0"), "experiment.toml", "'specimen.rows'"),
-    "negative eps": (*_toml("eps_mm = 12.020815280171307", "eps_mm = -1.0"), "experiment.toml",
-                     "'specimen.eps_mm'"),
-    "beta out of range": (*_toml("beta_deg = 30.0", "beta_deg = 95.0"), "experiment.toml",
-                          "'specimen.beta_deg'"),
-    "reinforced not bool": (*_toml("reinforced = false", 'reinforced = "no"'),
-                            "experiment.toml", "'test.reinforced'"),
-    "bad pivot": (*_toml('kind = "extension"', 'kind = "point"\npivot_mm = [1.0]'),
-                  "experiment.toml", "'test.pivot_mm'"),
-    "load vertex outside": (*_toml('kind = "extension"', 'kind = "point"\nload_vertex = [5, 1]'),
-                            "experiment.toml", "'test.load_vertex'"),
-    "specimen cannot be built": (*_toml('kind = "extension"',
-                                        'kind = "point"\nload_vertex = [0, 0]'),
-                                 "experiment.toml", "'test.load_vertex'"),
-    "invalid toml": ("experiment.toml", TOML.replace("rows = 2", "rows = = 2"),
-                     "experiment.toml", "line 3"),
-    "shape vertex outside": ("shapes.csv", "displacement_mm,row,col,x_mm,y_mm\n1,0,0,0,0\n"
-                                           "1,3,0,0,0\n", "shapes.csv", "line 3"),
-    "shape beyond record": ("shapes.csv", "displacement_mm,row,col,x_mm,y_mm\n9,0,0,0,0\n",
-                            "shapes.csv", "line 2"),
-    "shape non-integer row": ("shapes.csv", "displacement_mm,row,col,x_mm,y_mm\n1,0.5,0,0,0\n",
-                              "shapes.csv", "line 2"),
-    "shape missing column": ("shapes.csv", "displacement_mm,row,col,x_mm\n1,0,0,0\n",
-                             "shapes.csv", "line 1"),
+    "negative eps": (
+        *_toml("eps_mm = 12.020815280171307", "eps_mm = -1.0"),
+        "experiment.toml",
+        "'specimen.eps_mm'",
+    ),
+    "beta out of range": (
+        *_toml("beta_deg = 30.0", "beta_deg = 95.0"),
+        "experiment.toml",
+        "'specimen.beta_deg'",
+    ),
+    "reinforced not bool": (
+        *_toml("reinforced = false", 'reinforced = "no"'),
+        "experiment.toml",
+        "'test.reinforced'",
+    ),
+    "bad pivot": (
+        *_toml('kind = "extension"', 'kind = "point"\npivot_mm = [1.0]'),
+        "experiment.toml",
+        "'test.pivot_mm'",
+    ),
+    "load vertex outside": (
+        *_toml('kind = "extension"', 'kind = "point"\nload_vertex = [5, 1]'),
+        "experiment.toml",
+        "'test.load_vertex'",
+    ),
+    "specimen cannot be built": (
+        *_toml('kind = "extension"', 'kind = "point"\nload_vertex = [0, 0]'),
+        "experiment.toml",
+        "'test.load_vertex'",
+    ),
+    "invalid toml": (
+        "experiment.toml",
+        TOML.replace("rows = 2", "rows = = 2"),
+        "experiment.toml",
+        "line 3",
+    ),
+    "shape vertex outside": (
+        "shapes.csv",
+        "displacement_mm,row,col,x_mm,y_mm\n1,0,0,0,0\n1,3,0,0,0\n",
+        "shapes.csv",
+        "line 3",
+    ),
+    "shape beyond record": (
+        "shapes.csv",
+        "displacement_mm,row,col,x_mm,y_mm\n9,0,0,0,0\n",
+        "shapes.csv",
+        "line 2",
+    ),
+    "shape non-integer row": (
+        "shapes.csv",
+        "displacement_mm,row,col,x_mm,y_mm\n1,0.5,0,0,0\n",
+        "shapes.csv",
+        "line 2",
+    ),
+    "shape missing column": (
+        "shapes.csv",
+        "displacement_mm,row,col,x_mm\n1,0,0,0\n",
+        "shapes.csv",
+        "line 1",
+    ),
 }
 
 
@@ -196,8 +277,9 @@ def test_dataset_reports_problems_of_all_recordings_before_fitting(good: Path) -
     root = good.parent
     shutil.copytree(good, root / "T2")
     shutil.copytree(good, root / "T3")
-    (root / "T2" / "experiment.toml").write_text(TOML.replace('"T1"', '"T2"').replace(
-        '"extension"', '"bend"'))
+    (root / "T2" / "experiment.toml").write_text(
+        TOML.replace('"T1"', '"T2"').replace('"extension"', '"bend"')
+    )
     (root / "T3" / "experiment.toml").write_text(TOML.replace('"T1"', '"T3"'))
     (root / "T3" / "force.csv").write_text("displacement_mm,force_N\n0,0\n1,x\n")
     (root / "README.md").write_text("not a recording")  # ignored

@@ -36,8 +36,20 @@ def make(cases, samples: int, shapes: bool) -> DataSet:
     recs = []
     for k, (name, kind, rows, cols, reinf, umax) in enumerate(cases):
         su = [umax / 2, umax] if shapes else []
-        recs.append(synthesize(name, kind, rows, cols, TRUTH, umax, reinforced=reinf,
-                               n_samples=samples, shape_displacements=su, seed=100 + k))
+        recs.append(
+            synthesize(
+                name,
+                kind,
+                rows,
+                cols,
+                TRUTH,
+                umax,
+                reinforced=reinf,
+                n_samples=samples,
+                shape_displacements=su,
+                seed=100 + k,
+            )
+        )
     return DataSet(tuple(recs))
 
 
@@ -48,12 +60,26 @@ def with_noise(ds: DataSet, sigma: float, shape_sigma: float, seed: int) -> Data
     for r in ds:
         sh = r.shapes
         if sh is not None:
-            sh = type(sh)(sh.displacement, sh.row, sh.col,
-                          sh.xy + rng.normal(0, shape_sigma, sh.xy.shape))
-        out.append(Recording(r.name, r.kind, r.rows, r.columns, r.eps_mm, r.displacement,
-                             r.force + rng.normal(0, sigma, r.force.size), r.beta_deg,
-                             r.reinforced, r.pivot_mm, r.load_vertex, sh,
-                             provenance=dict(r.provenance)))
+            sh = type(sh)(
+                sh.displacement, sh.row, sh.col, sh.xy + rng.normal(0, shape_sigma, sh.xy.shape)
+            )
+        out.append(
+            Recording(
+                r.name,
+                r.kind,
+                r.rows,
+                r.columns,
+                r.eps_mm,
+                r.displacement,
+                r.force + rng.normal(0, sigma, r.force.size),
+                r.beta_deg,
+                r.reinforced,
+                r.pivot_mm,
+                r.load_vertex,
+                sh,
+                provenance=dict(r.provenance),
+            )
+        )
     return DataSet(tuple(out))
 
 

@@ -50,11 +50,22 @@ def _lines(path: Path) -> int:
 
 
 @pytest.mark.slow
-def test_sigkill_mid_fit_then_rerun_reaches_the_same_result(tiny_dir: Path, tmp_path: Path
-                                                            ) -> None:
+def test_sigkill_mid_fit_then_rerun_reaches_the_same_result(tiny_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "bipanto.cli", "fit", str(tiny_dir), "--method", "nelder-mead",
-           "--max-evaluations", "60", "--out", str(out), "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "bipanto.cli",
+        "fit",
+        str(tiny_dir),
+        "--method",
+        "nelder-mead",
+        "--max-evaluations",
+        "60",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     env = {**os.environ, "PYTHONHASHSEED": "0"}
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     cp = out / "checkpoint.jsonl"
@@ -80,8 +91,20 @@ def test_sigkill_mid_fit_then_rerun_reaches_the_same_result(tiny_dir: Path, tmp_
 @pytest.mark.slow
 def test_sigterm_stops_cleanly_and_keeps_the_checkpoint(tiny_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "bipanto.cli", "fit", str(tiny_dir), "--method", "nelder-mead",
-           "--max-evaluations", "60", "--out", str(out), "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "bipanto.cli",
+        "fit",
+        str(tiny_dir),
+        "--method",
+        "nelder-mead",
+        "--max-evaluations",
+        "60",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     cp = out / "checkpoint.jsonl"
     deadline = time.monotonic() + 120

@@ -14,8 +14,9 @@ from bipanto.cli import main
 
 def test_fit_writes_json_and_plots(tiny_dir: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "fit"
-    rc = main(["fit", str(tiny_dir), "--method", "least-squares", "--out", str(out), "--quiet",
-               "--svg"])
+    rc = main(
+        ["fit", str(tiny_dir), "--method", "least-squares", "--out", str(out), "--quiet", "--svg"]
+    )
     assert rc == 0, capsys.readouterr().err
     d = json.loads((out / "fit.json").read_text())
     assert d["method"] == "least-squares" and set(d["params"]) == {"k_e", "k_r1", "k_r2"}
@@ -29,22 +30,39 @@ def test_fit_writes_json_and_plots(tiny_dir: Path, tmp_path: Path, capsys) -> No
 
 def test_fit_train_test_split(tiny_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "tt"
-    assert main(["fit", str(tiny_dir), "--train", "X,P", "--start", "k_e=15,k_r1=15,k_r2=25",
-                 "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "fit",
+                str(tiny_dir),
+                "--train",
+                "X,P",
+                "--start",
+                "k_e=15,k_r1=15,k_r2=25",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     d = json.loads((out / "fit.json").read_text())
     assert set(d["per_experiment"]) == {"X", "P"}
     assert d["test"]["experiments"] == ["S"] and d["test"]["per_experiment"]["S"]["cost"] < 1e-3
     assert d["start"] == {"k_e": 15.0, "k_r1": 15.0, "k_r2": 25.0}
 
 
-@pytest.mark.parametrize("args, expect", [
-    (["--start", "20,x,50"], "not a number"),
-    (["--start", "20,10,50,7"], "more values"),
-    (["--train", "X,Q"], "unknown experiment"),
-    (["--fix", "k_q"], "unknown parameter"),
-    (["--workers", "0"], "--workers"),
-    (["--method", "bfgs"], "invalid choice"),
-])
+@pytest.mark.parametrize(
+    "args, expect",
+    [
+        (["--start", "20,x,50"], "not a number"),
+        (["--start", "20,10,50,7"], "more values"),
+        (["--train", "X,Q"], "unknown experiment"),
+        (["--fix", "k_q"], "unknown parameter"),
+        (["--workers", "0"], "--workers"),
+        (["--method", "bfgs"], "invalid choice"),
+    ],
+)
 def test_fit_user_errors_exit_2_with_one_line(tiny_dir, tmp_path, capsys, args, expect) -> None:
     rc = main(["fit", str(tiny_dir), "--out", str(tmp_path / "o"), "--quiet", *args])
     err = capsys.readouterr().err
@@ -62,19 +80,40 @@ def test_fit_rejects_a_bad_data_set_before_fitting(tiny_dir, tmp_path, capsys) -
     assert not (tmp_path / "o" / "checkpoint.jsonl").exists()
 
 
-def test_dask_option_without_dask_is_a_clear_error(tiny_dir, tmp_path, capsys,
-                                                   monkeypatch) -> None:
+def test_dask_option_without_dask_is_a_clear_error(tiny_dir, tmp_path, capsys, monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "distributed", None)  # as if not installed
-    rc = main(["fit", str(tiny_dir), "--dask", "tcp://127.0.0.1:1", "--out",
-               str(tmp_path / "o"), "--quiet"])
+    rc = main(
+        [
+            "fit",
+            str(tiny_dir),
+            "--dask",
+            "tcp://127.0.0.1:1",
+            "--out",
+            str(tmp_path / "o"),
+            "--quiet",
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 2 and "pip install" in err and err.count("\n") == 1, err
 
 
 def test_loss_surface_writes_json_csv_png(tiny_dir: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "ls"
-    rc = main(["loss-surface", str(tiny_dir), "--params", "12,18,30", "--span", "0.2", "--n", "3",
-               "--out", str(out), "--quiet"])
+    rc = main(
+        [
+            "loss-surface",
+            str(tiny_dir),
+            "--params",
+            "12,18,30",
+            "--span",
+            "0.2",
+            "--n",
+            "3",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     d = json.loads((out / "loss_surface.json").read_text())
     K = d["cost"]
@@ -84,6 +123,22 @@ def test_loss_surface_writes_json_csv_png(tiny_dir: Path, tmp_path: Path, capsys
     assert rows[0] == "kind,k_e,k_r1,k_r2,K" and len(rows) == 1 + 9 + 3
     assert (out / "loss_surface.png").stat().st_size > 0
     # a rerun replays the checkpoint
-    assert main(["loss-surface", str(tiny_dir), "--params", "12,18,30", "--span", "0.2",
-                 "--n", "3", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "loss-surface",
+                str(tiny_dir),
+                "--params",
+                "12,18,30",
+                "--span",
+                "0.2",
+                "--n",
+                "3",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert "12 evaluations (12 replayed)" in capsys.readouterr().out

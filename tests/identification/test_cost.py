@@ -50,8 +50,9 @@ def test_eq19_eq20_by_hand() -> None:
 
 
 def test_interpolation_variance_factor() -> None:
-    rec = Recording("V", "extension", 2, 2, 12.0, np.array([0.0, 10.0, 20.0]),
-                    np.array([0.0, 1.0, 2.0]))
+    rec = Recording(
+        "V", "extension", 2, 2, 12.0, np.array([0.0, 10.0, 20.0]), np.array([0.0, 1.0, 2.0])
+    )
     t = make_target(rec, CostSettings(n_points=4))  # u = 5, 10, 15, 20
     np.testing.assert_allclose(t.interp_var, [0.5, 1.0, 0.5, 1.0])
 
@@ -61,8 +62,12 @@ def test_substeps_and_shape_points_enter_the_path() -> None:
     t = make_target(rec, CostSettings(substeps=2))
     np.testing.assert_allclose(t.path, 0.25 * np.arange(1, 41))
     np.testing.assert_allclose(t.path[t.force_index], t.u)
-    sh = Shapes(np.array([0.0, 1.3, 10.0]), np.array([0, 1, 2]), np.array([0, 1, 2]),
-                np.array([[0.0, 0.0], [17.0, 17.0], [44.0, 34.0]]))
+    sh = Shapes(
+        np.array([0.0, 1.3, 10.0]),
+        np.array([0, 1, 2]),
+        np.array([0, 1, 2]),
+        np.array([[0.0, 0.0], [17.0, 17.0], [44.0, 34.0]]),
+    )
     rec2 = Recording("L", "extension", 2, 2, 12.0, rec.displacement, rec.force, shapes=sh)
     t2 = make_target(rec2, CostSettings(shape_weight=4.0))
     assert t2.path.size == 21  # 20 cost points + 1.3 mm (10 mm coincides, 0 mm dropped)
@@ -79,8 +84,13 @@ def test_substeps_and_shape_points_enter_the_path() -> None:
 
 
 def test_settings_validation() -> None:
-    for bad in ({"n_points": 0}, {"substeps": 0}, {"shape_weight": -1.0},
-                {"fd_step": 0.5}, {"fd_scheme": "backward"}):
+    for bad in (
+        {"n_points": 0},
+        {"substeps": 0},
+        {"shape_weight": -1.0},
+        {"fd_step": 0.5},
+        {"fd_scheme": "backward"},
+    ):
         with pytest.raises(ValueError):
             CostSettings(**bad)
     assert CostSettings(shape_weight={"A1": 2.0}).weight("A1") == 2.0

@@ -40,8 +40,9 @@ def test_full_field_jacobian_matches_fd(clean_small) -> None:
     J = e.matrix(NAMES)
     for k, n in enumerate(NAMES):
         h = 1e-5 * P0[n]
-        col = (ev.evaluate({**P0, n: P0[n] + h}).vector()
-               - ev.evaluate({**P0, n: P0[n] - h}).vector()) / (2 * h)
+        col = (
+            ev.evaluate({**P0, n: P0[n] + h}).vector() - ev.evaluate({**P0, n: P0[n] - h}).vector()
+        ) / (2 * h)
         assert np.linalg.norm(J[:, k] - col) < 1e-6 * np.linalg.norm(col), n
     fd = _fd_gradient(ev, P0, NAMES)
     assert np.all(np.abs(e.gradient(NAMES) - fd) < 1e-6 * np.abs(fd))

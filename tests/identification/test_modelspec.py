@@ -11,9 +11,12 @@ from ._data import TINY, TRUTH, ScaledSpec, rel_err
 def test_extra_parameter_without_sensitivities_is_fitted_by_finite_differences() -> None:
     spec = ScaledSpec()
     truth = {**TRUTH, "scale": 1.1}
-    ds = DataSet(tuple(
-        synthesize(n, k, r, c, truth, u, reinforced=rf, n_samples=300, seed=i, spec=spec)
-        for i, (n, k, r, c, rf, u) in enumerate(TINY)))
+    ds = DataSet(
+        tuple(
+            synthesize(n, k, r, c, truth, u, reinforced=rf, n_samples=300, seed=i, spec=spec)
+            for i, (n, k, r, c, rf, u) in enumerate(TINY)
+        )
+    )
     # the force is homogeneous of degree 1 in (k_e, k_r1, k_r2, ·scale): hold k_e
     res = fit(ds, "least-squares", {"k_e": 12.0}, spec=spec, fixed=("k_e",))
     assert res.varied == ["k_r1", "k_r2", "scale"] and res.spec == "scaled"

@@ -41,8 +41,9 @@ def test_make_executor_choices() -> None:
 @pytest.mark.slow
 def test_dask_cluster_matches_serial(tiny) -> None:
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         ex = DaskExecutor(cluster.scheduler_address)
         try:
             par = Evaluator(tiny, executor=ex).evaluate(P0, NAMES)

@@ -31,8 +31,17 @@ def test_required_json_keys(result: FitResult, tmp_path: Path) -> None:
     result.save(tmp_path / "fit.json")
     d = json.loads((tmp_path / "fit.json").read_text())
     assert set(d["params"]) == {"k_e", "k_r1", "k_r2"}
-    for key in ("cost", "method", "evaluations", "wall_s", "solves", "history", "stderr",
-                "correlation", "noise_N"):
+    for key in (
+        "cost",
+        "method",
+        "evaluations",
+        "wall_s",
+        "solves",
+        "history",
+        "stderr",
+        "correlation",
+        "noise_N",
+    ):
         assert key in d
     assert set(d["per_experiment"]) == {"X", "S"} and "cost" in d["per_experiment"]["X"]
     assert d["test"]["experiments"] == ["P"] and d["test"]["cost"] < 1e-3

@@ -32,8 +32,10 @@ def test_loss_surface_has_its_minimum_at_the_generating_beta(tiny, tmp_path: Pat
     rows = list(csv.DictReader((tmp_path / "s.csv").open()))
     assert len(rows) == 12 and {r["kind"] for r in rows} == {"surface", "line"}
     assert plot_loss_surface(s, tmp_path / "s.png") == [str(tmp_path / "s.png")]
-    plot_history([{"params": TRUTH, "cost": 0.1}, {"params": TRUTH, "cost": float("inf")}],
-                 tmp_path / "h.png")
+    plot_history(
+        [{"params": TRUTH, "cost": 0.1}, {"params": TRUTH, "cost": float("inf")}],
+        tmp_path / "h.png",
+    )
     assert (tmp_path / "h.png").stat().st_size > 0
 
 

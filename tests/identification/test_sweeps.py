@@ -53,8 +53,7 @@ def test_starts_are_log_uniform_in_the_box_seeded_per_start() -> None:
     for n, c in (("k_e", 20.0), ("k_r1", 10.0)):
         r = np.log([x[n] / c for x in s])
         assert r.min() >= -math.log(4) and r.max() <= math.log(4)
-        assert abs(r.mean()) < 0.1 and r.std() == pytest.approx(math.log(4) / math.sqrt(3),
-                                                                rel=0.1)
+        assert abs(r.mean()) < 0.1 and r.std() == pytest.approx(math.log(4) / math.sqrt(3), rel=0.1)
     assert all(x["k_r2"] == 50.0 for x in s)  # fixed: not drawn
     assert draw_starts(p, 5, 3, 4.0) == s[:5]  # start k depends on (seed, k) only
     assert draw_starts(p, 5, 4, 4.0) != s[:5]
@@ -65,10 +64,13 @@ def test_starts_are_log_uniform_in_the_box_seeded_per_start() -> None:
 
 
 def test_distinct_minima_groups_end_points_best_first() -> None:
-    f = [SimpleNamespace(params={"a": 1.0}, cost=0.5), None,
-         SimpleNamespace(params={"a": 2.0}, cost=0.1),
-         SimpleNamespace(params={"a": 1.0000001}, cost=0.4),
-         SimpleNamespace(params={"a": 3.0}, cost=math.inf)]
+    f = [
+        SimpleNamespace(params={"a": 1.0}, cost=0.5),
+        None,
+        SimpleNamespace(params={"a": 2.0}, cost=0.1),
+        SimpleNamespace(params={"a": 1.0000001}, cost=0.4),
+        SimpleNamespace(params={"a": 3.0}, cost=math.inf),
+    ]
     m = distinct_minima(f, ["a"])
     assert [g["starts"] for g in m] == [[2], [0, 3]]
     assert m[1]["cost"] == 0.4 and m[1]["params"] == {"a": 1.0000001}
@@ -100,8 +102,9 @@ def test_run_tasks_order_replay_and_partial_checkpoint(tmp_path: Path) -> None:
     for k in (0, 3):
         cp.add(keys[k], _square(tasks[k]))
     ex = Reversed()
-    got, replayed = run_tasks(keys, tasks, _square,
-                              ex, ResultCheckpoint(tmp_path / "cp.jsonl", {"what": "squares"}))
+    got, replayed = run_tasks(
+        keys, tasks, _square, ex, ResultCheckpoint(tmp_path / "cp.jsonl", {"what": "squares"})
+    )
     assert got == ref and replayed == 2 and ex.seen == [tasks[1], tasks[2], tasks[4]]
     assert len(ResultCheckpoint(tmp_path / "cp.jsonl", {"what": "squares"})) == 5
     with pytest.raises(CheckpointMismatch, match="different sweep"):
@@ -141,7 +144,9 @@ def test_multistart_checkpoint_resumes_to_the_same_result(pair, tmp_path: Path) 
     a = multistart(pair, 2, seed=5, checkpoint=cp)
     assert len(cp.read_text().splitlines()) == 3  # header + one line per fit
     assert sorted(p.name for p in (tmp_path / "ms.checkpoint.jsonl.d").iterdir()) == [
-        "start_000.jsonl", "start_001.jsonl"]
+        "start_000.jsonl",
+        "start_001.jsonl",
+    ]
     b = multistart(pair, 2, seed=5, checkpoint=cp)
     assert strip(b.to_dict()) == strip(a.to_dict())
     more = multistart(pair, 3, seed=5, checkpoint=cp)  # two replayed, one new
@@ -161,10 +166,13 @@ def test_replicates_add_seeded_noise_of_the_given_level(clean_pair) -> None:
     curves = {r.name: r.force for r in clean_pair}
     sig = {"X": 0.05, "S": 0.2}
     a = replicate(clean_pair, curves, sig, 7, 0)
-    assert replicate(clean_pair, curves, sig, 7, 0).recordings[0].force.tolist() == \
-        a.recordings[0].force.tolist()
-    assert not np.array_equal(replicate(clean_pair, curves, sig, 7, 1).recordings[0].force,
-                              a.recordings[0].force)
+    assert (
+        replicate(clean_pair, curves, sig, 7, 0).recordings[0].force.tolist()
+        == a.recordings[0].force.tolist()
+    )
+    assert not np.array_equal(
+        replicate(clean_pair, curves, sig, 7, 1).recordings[0].force, a.recordings[0].force
+    )
     for r, c in zip(a, clean_pair):
         e = r.force - c.force
         assert e.std() == pytest.approx(sig[r.name], rel=0.2)

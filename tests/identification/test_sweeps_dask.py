@@ -78,15 +78,25 @@ def test_loss_surface_and_fit_on_dask_equal_serial(pair, cluster) -> None:
     np.testing.assert_array_equal(fb.correlation, fa.correlation)
 
 
-def test_cli_dask_local_starts_and_closes_its_own_cluster(pair, tmp_path: Path,
-                                                          capsys) -> None:
+def test_cli_dask_local_starts_and_closes_its_own_cluster(pair, tmp_path: Path, capsys) -> None:
     data = pair.save(tmp_path / "set")
     out, ref = tmp_path / "dask", tmp_path / "serial"
-    args = ["loss-surface", str(data), "--params", "12,18,30", "--span", "0.2", "--n", "2",
-            "--quiet"]
+    args = [
+        "loss-surface",
+        str(data),
+        "--params",
+        "12,18,30",
+        "--span",
+        "0.2",
+        "--n",
+        "2",
+        "--quiet",
+    ]
     assert main([*args, "--out", str(ref)]) == 0
-    assert main([*args, "--out", str(out), "--dask", "local", "--workers", "2"]) == 0, \
+    assert main([*args, "--out", str(out), "--dask", "local", "--workers", "2"]) == 0, (
         capsys.readouterr().err
+    )
     assert capsys.readouterr().err == ""  # no cluster chatter on stderr
     assert json.loads((out / "loss_surface.json").read_text()) == json.loads(
-        (ref / "loss_surface.json").read_text())
+        (ref / "loss_surface.json").read_text()
+    )

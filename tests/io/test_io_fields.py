@@ -36,8 +36,9 @@ def test_hand_checked_chain():
     np.testing.assert_allclose(f["strain"][0], [0.5, -0.5])
     np.testing.assert_allclose(f["rotation"][1], [np.pi / 2])  # counter-clockwise turn at node 1
     # 1/2 k_e (l - l0)^2 = 1/2 * 2 * 1^2 per bar; 1/2 k (pi/2)^2 at the hinge
-    model = bipanto.SpringModel(net, {"k_e": 2.0, "k_r2": 1.0},
-                                family_parameters={"bar": "k_e", "bend": "k_r2"})
+    model = bipanto.SpringModel(
+        net, {"k_e": 2.0, "k_r2": 1.0}, family_parameters={"bar": "k_e", "bend": "k_r2"}
+    )
     eb, eh = spring_energies(net, x, model=model)
     np.testing.assert_allclose(eb, [1.0, 1.0])
     np.testing.assert_allclose(eh, [0.5 * (np.pi / 2) ** 2])

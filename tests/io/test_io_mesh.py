@@ -81,8 +81,9 @@ def test_pvd_series_round_trip(small_path, tmp_path):
     assert reader.time_values == pytest.approx([0.0, *res.displacement])
     reader.set_active_time_value(float(res.displacement[-1]))
     g = reader.read()[0]
-    np.testing.assert_allclose(g.point_data["displacement"][:, :2],
-                               res.positions[-1] - exp.network.X, atol=1e-12)
+    np.testing.assert_allclose(
+        g.point_data["displacement"][:, :2], res.positions[-1] - exp.network.X, atol=1e-12
+    )
     # files are readable by others (atomic temporaries start as 0600)
     assert (tmp_path / "run_0001.vtu").stat().st_mode & 0o044
 

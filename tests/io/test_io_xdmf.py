@@ -18,8 +18,7 @@ pv = pytest.importorskip("pyvista")
 
 def _h5_refs(xdmf) -> set[str]:
     root = ET.parse(xdmf).getroot()
-    return {d.text.split(":")[0].strip() for d in root.iter("DataItem")
-            if d.get("Format") == "HDF"}
+    return {d.text.split(":")[0].strip() for d in root.iter("DataItem") if d.get("Format") == "HDF"}
 
 
 @pytest.fixture()
@@ -37,15 +36,20 @@ def series(small_path, tmp_path, monkeypatch):
 
 def test_h5_beside_xdmf_and_nothing_in_cwd(series):
     _, _, out, cwd, files = series
-    assert [f.name for f in files] == ["path.xdmf", "path.h5", "path_hinges.xdmf",
-                                       "path_hinges.h5"]
-    assert sorted(os.listdir(out)) == ["path.h5", "path.xdmf", "path_hinges.h5",
-                                       "path_hinges.xdmf"]  # no temporaries left
+    assert [f.name for f in files] == ["path.xdmf", "path.h5", "path_hinges.xdmf", "path_hinges.h5"]
+    assert sorted(os.listdir(out)) == [
+        "path.h5",
+        "path.xdmf",
+        "path_hinges.h5",
+        "path_hinges.xdmf",
+    ]  # no temporaries left
     assert os.listdir(cwd) == []
     assert _h5_refs(out / "path.xdmf") == {"path.h5"}  # relative: beside the .xdmf
     assert _h5_refs(out / "path_hinges.xdmf") == {"path_hinges.h5"}
-    info = {i.get("Name"): i.get("Value") for i in ET.parse(out / "path.xdmf").getroot().iter(
-        "Information")}
+    info = {
+        i.get("Name"): i.get("Value")
+        for i in ET.parse(out / "path.xdmf").getroot().iter("Information")
+    }
     assert info["family_legend"].startswith("0=bar;1=pin")
 
 
@@ -103,8 +107,12 @@ def test_vtk_xdmf_reader_reads_the_series(series):
 
 def test_single_state_xdmf_and_errors(small_path, tmp_path):
     exp, res = small_path
-    files = write_state(tmp_path / "one.xdmf", exp.network, res.positions[0],
-                        displacement=float(res.displacement[0]))
+    files = write_state(
+        tmp_path / "one.xdmf",
+        exp.network,
+        res.positions[0],
+        displacement=float(res.displacement[0]),
+    )
     t, *_ = read_xdmf_series(files[0])
     np.testing.assert_allclose(t, [res.displacement[0]])
     with pytest.raises(MeshExportError, match="holds one state"):

@@ -28,8 +28,9 @@ def test_committed_mesh_matches_generator(name):
     assert mod.differences(ROOT / "meshes" / name, rows, cols) == []
 
 
-@pytest.mark.parametrize("preset,name", [("A1", "bipantographic_9x9.vtu"),
-                                         ("B2", "bipantographic_7x11.vtu")])
+@pytest.mark.parametrize(
+    "preset,name", [("A1", "bipantographic_9x9.vtu"), ("B2", "bipantographic_7x11.vtu")]
+)
 def test_meshes_are_the_preset_specimens(preset, name):
     import meshio
 
@@ -37,9 +38,10 @@ def test_meshes_are_the_preset_specimens(preset, name):
     net = bipanto.preset(preset).network
     np.testing.assert_allclose(m.points[:, :2], net.X, atol=1e-12)
     np.testing.assert_array_equal(m.cells[0].data, net.bars)
-    assert 2 * len(m.points) == 2 * ((net.vertex_ids.shape[0]) * net.vertex_ids.shape[1]
-                                     + 9 * (net.vertex_ids.shape[0] - 1)
-                                     * (net.vertex_ids.shape[1] - 1))
+    assert 2 * len(m.points) == 2 * (
+        (net.vertex_ids.shape[0]) * net.vertex_ids.shape[1]
+        + 9 * (net.vertex_ids.shape[0] - 1) * (net.vertex_ids.shape[1] - 1)
+    )
 
 
 def test_check_mode_detects_a_changed_file(tmp_path):

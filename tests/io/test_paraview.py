@@ -42,11 +42,19 @@ SCRIPT = textwrap.dedent(
 def test_paraview_reads_xdmf_series_with_every_reader(tmp_path):
     exp = bipanto.preset("A1")
     res = bipanto.simulate(exp, bipanto.PAPER_PARAMS, [10.0, 20.0])
-    files = write_xdmf_series(tmp_path / "a1.xdmf", exp.network, np.r_[0.0, res.displacement],
-                              np.concatenate([exp.network.X[None], res.positions]))
+    files = write_xdmf_series(
+        tmp_path / "a1.xdmf",
+        exp.network,
+        np.r_[0.0, res.displacement],
+        np.concatenate([exp.network.X[None], res.positions]),
+    )
     (tmp_path / "check.py").write_text(SCRIPT)
-    out = subprocess.run([PVPYTHON, str(tmp_path / "check.py"), str(files[0])],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [PVPYTHON, str(tmp_path / "check.py"), str(files[0])],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     rows = [ln.split() for ln in out.stdout.splitlines() if ln.startswith(("XDMF", "Xdmf3"))]
     assert len(rows) == 3

@@ -308,7 +308,8 @@ def test_fibre_layers():
         assert np.ptp(a) < 1e-9 and a.size == 4 * 3 * 2
     np.testing.assert_allclose(
         np.sort([ang[net.bar_layer == k][0] for k in np.unique(net.bar_layer)]),
-        [15.0, 75.0, 105.0, 165.0], atol=1e-9,
+        [15.0, 75.0, 105.0, 165.0],
+        atol=1e-9,
     )
 
 

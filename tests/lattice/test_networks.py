@@ -40,8 +40,9 @@ def test_rest_values_derived_from_reference():
 def test_explicit_rest_values_override():
     """Given l0 / phi0 define a pre-stressed network (non-zero reference energy)."""
     net = SpringNetwork(**_two_bars(l0=[0.5, 1.0], phi0=[0.0]))
-    model = SpringModel(net, {"k_e": 2.0, "k_r": 3.0},
-                        family_parameters={"bar": "k_e", "bend": "k_r"})
+    model = SpringModel(
+        net, {"k_e": 2.0, "k_r": 3.0}, family_parameters={"bar": "k_e", "bend": "k_r"}
+    )
     # ½·2·0.5² + ½·3·(π/2)²
     assert model.energy(net.q0) == pytest.approx(0.25 + 1.5 * (math.pi / 2) ** 2, rel=1e-13)
 
@@ -127,8 +128,11 @@ def test_pantographic_sheet(rows, cols):
     assert set(np.round(ang, 9)) <= {45.0, -45.0}
     np.testing.assert_allclose(net.phi0[net.hinge_family == "pin"], math.pi / 2)
     np.testing.assert_allclose(net.phi0[net.hinge_family == "bend"], 0.0, atol=1e-14)
-    model = SpringModel(net, {"k_e": 1.0, "k_b": 1.0, "k_p": 1.0},
-                        family_parameters={"bar": "k_e", "bend": "k_b", "pin": "k_p"})
+    model = SpringModel(
+        net,
+        {"k_e": 1.0, "k_b": 1.0, "k_p": 1.0},
+        family_parameters={"bar": "k_e", "bend": "k_b", "pin": "k_p"},
+    )
     E, f, _ = model.evaluate(net.q0, order=1)
     assert abs(E) < 1e-20 and np.abs(f).max() < 1e-12
     assert net.bar_layer is not None and net.bar_layer.shape == (len(net.bars),)

@@ -24,14 +24,15 @@ def test_series_spring_small_u(name):
     base = BaseSpec().simulate(exp, PAPER_PARAMS, u, options=TIGHT)
     k_spec = base.force[0] / u[0]
     for k_clamp in (0.5 * k_spec, 3.0 * k_spec):
-        res = ClampComplianceSpec().simulate(exp, {**PAPER_PARAMS, "k_clamp": k_clamp}, u,
-                                             sensitivities=True, options=TIGHT)
+        res = ClampComplianceSpec().simulate(
+            exp, {**PAPER_PARAMS, "k_clamp": k_clamp}, u, sensitivities=True, options=TIGHT
+        )
         k_tot = 1.0 / (1.0 / k_spec + 1.0 / k_clamp)
         np.testing.assert_allclose(res.force, k_tot * u, rtol=1e-3)
-        np.testing.assert_allclose(res.specimen_displacement, u - res.force / k_clamp,
-                                   rtol=1e-9)
-        np.testing.assert_allclose(res.force_sensitivity["k_clamp"],
-                                   k_spec**2 * u / (k_spec + k_clamp) ** 2, rtol=2e-3)
+        np.testing.assert_allclose(res.specimen_displacement, u - res.force / k_clamp, rtol=1e-9)
+        np.testing.assert_allclose(
+            res.force_sensitivity["k_clamp"], k_spec**2 * u / (k_spec + k_clamp) ** 2, rtol=2e-3
+        )
         assert res.positions.shape[1] == exp.network.n_nodes
 
 

@@ -18,15 +18,31 @@ from tests._helpers import assert_close, fd_jacobian, rotation
 
 
 def _network(X, bars, layer=None):
-    return SpringNetwork(X=X, bars=bars, hinges=np.zeros((0, 3), int),
-                         bar_family=["bar"] * len(bars), hinge_family=[], bar_layer=layer)
+    return SpringNetwork(
+        X=X,
+        bars=bars,
+        hinges=np.zeros((0, 3), int),
+        bar_family=["bar"] * len(bars),
+        hinge_family=[],
+        bar_layer=layer,
+    )
 
 
 @pytest.fixture
 def pile():
     """Four bars, two close pairs within contact distance 1 mm (no crossing)."""
-    X = np.array([[0.0, 0.0], [6.0, 0.3], [1.0, 0.7], [5.0, 0.9],
-                  [7.0, -0.4], [9.0, 2.5], [6.2, 1.0], [7.6, 1.1]])
+    X = np.array(
+        [
+            [0.0, 0.0],
+            [6.0, 0.3],
+            [1.0, 0.7],
+            [5.0, 0.9],
+            [7.0, -0.4],
+            [9.0, 2.5],
+            [6.2, 1.0],
+            [7.6, 1.1],
+        ]
+    )
     return _network(X, [[0, 1], [2, 3], [4, 5], [6, 7]], layer=[0, 1, 0, 1])
 
 
@@ -53,8 +69,9 @@ def test_potential_derivatives(potential):
 
 @pytest.mark.parametrize("potential", ["barrier", "penalty"])
 def test_contact_force_and_tangent_fd(pile, potential):
-    term = ContactTerm.build(pile, ContactSettings(thickness=1.0, potential=potential),
-                             {"k_c": 7.0})
+    term = ContactTerm.build(
+        pile, ContactSettings(thickness=1.0, potential=potential), {"k_c": 7.0}
+    )
     q = pile.q0
     v = term.evaluate(q, 2)
     assert len(v.energy) >= 2 and np.all(v.energy > 0)
@@ -101,8 +118,9 @@ def test_touch_rules(pile):
         energy[touch] = term.evaluate(q, 0).energy.sum()
     np.testing.assert_allclose(energy["all"], energy["same_layer"] + energy["different_layer"])
     # layer map: classes (0, 1) both on print layer 0 -> everything is "same layer"
-    term = ContactTerm.build(pile, ContactSettings(thickness=1.0, touch="same_layer",
-                                                   layers=(0, 0)), {"k_c": 1.0})
+    term = ContactTerm.build(
+        pile, ContactSettings(thickness=1.0, touch="same_layer", layers=(0, 0)), {"k_c": 1.0}
+    )
     np.testing.assert_allclose(term.evaluate(q, 0).energy.sum(), energy["all"])
 
 
@@ -112,8 +130,10 @@ def test_adjacent_exclusion():
     net = _network(X, [[0, 1], [1, 2], [2, 3]])
     pairs = np.array([[0, 2], [0, 1]])
     assert PairRule.build(net, ContactSettings()).allowed(pairs).tolist() == [True, False]
-    assert PairRule.build(net, ContactSettings(exclude="adjacent")).allowed(pairs).tolist() \
-        == [False, False]
+    assert PairRule.build(net, ContactSettings(exclude="adjacent")).allowed(pairs).tolist() == [
+        False,
+        False,
+    ]
 
 
 def _push_experiment():
@@ -129,8 +149,9 @@ def test_pushed_bars_do_not_pass_through(kc):
     exp = _push_experiment()
     settings = ContactSettings(thickness=0.5)
     params = {"k_e": 5.0, "k_c": kc}
-    model = PhysicsModel(exp.network, params, extra_terms=[ContactTerm.build(exp.network,
-                                                                           settings)])
+    model = PhysicsModel(
+        exp.network, params, extra_terms=[ContactTerm.build(exp.network, settings)]
+    )
     u = np.linspace(0.25, 4.0, 16)  # without contact node 2 would reach y = -2
     res = simulate(exp, params, u, model=model)
     y = res.positions[:, 2, 1]
@@ -146,7 +167,8 @@ def test_soft_penalty_cannot_push_through_silently():
     exp = _push_experiment()
     settings = ContactSettings(thickness=0.5, potential="penalty")
     params = {"k_e": 5.0, "k_c": 0.01}  # contact force at most k_c t = 5 mN
-    model = PhysicsModel(exp.network, params, extra_terms=[ContactTerm.build(exp.network,
-                                                                           settings)])
+    model = PhysicsModel(
+        exp.network, params, extra_terms=[ContactTerm.build(exp.network, settings)]
+    )
     with pytest.raises(ConvergenceError):
         simulate(exp, params, np.linspace(0.5, 4.0, 8), model=model)

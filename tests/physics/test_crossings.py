@@ -16,8 +16,14 @@ from bipanto.physics import ContactSettings, crossings
 
 
 def _net(X, bars, layer=None):
-    return SpringNetwork(X=np.asarray(X, float), bars=bars, hinges=np.zeros((0, 3), int),
-                         bar_family=["bar"] * len(bars), hinge_family=[], bar_layer=layer)
+    return SpringNetwork(
+        X=np.asarray(X, float),
+        bars=bars,
+        hinges=np.zeros((0, 3), int),
+        bar_family=["bar"] * len(bars),
+        hinge_family=[],
+        bar_layer=layer,
+    )
 
 
 def test_hand_made_crossing():

@@ -55,16 +55,23 @@ def a1_base():
     return BaseSpec().simulate(preset("A1"), PAPER_PARAMS, U)
 
 
-@pytest.mark.parametrize("spec", [NonlinearExtensionSpec(), NonlinearRotationSpec(),
-                                  NonlinearRotationSpec(hinges="pin", form="quadratic")])
+@pytest.mark.parametrize(
+    "spec",
+    [
+        NonlinearExtensionSpec(),
+        NonlinearRotationSpec(),
+        NonlinearRotationSpec(hinges="pin", form="quadratic"),
+    ],
+)
 def test_zero_coefficient_is_exactly_baseline(spec, a1_base):
     res = spec.simulate(preset("A1"), PAPER_PARAMS, U)  # extras default to 0
     assert np.array_equal(res.force, a1_base.force)
     assert np.array_equal(res.positions, a1_base.positions)
 
 
-@pytest.mark.parametrize("spec, name", [(NonlinearExtensionSpec(), "c_e"),
-                                        (NonlinearRotationSpec(), "c_r")])
+@pytest.mark.parametrize(
+    "spec, name", [(NonlinearExtensionSpec(), "c_e"), (NonlinearRotationSpec(), "c_r")]
+)
 def test_stiffening_raises_and_softening_lowers_force(spec, name, a1_base):
     exp = preset("A1")
     stiff = spec.simulate(exp, {**PAPER_PARAMS, name: 2.0}, U, sensitivities=True)
@@ -76,5 +83,6 @@ def test_stiffening_raises_and_softening_lowers_force(spec, name, a1_base):
     # analytic dF/dc against a forward difference
     h = 1e-4
     plus = spec.simulate(exp, {**PAPER_PARAMS, name: 2.0 + h}, U)
-    np.testing.assert_allclose(stiff.force_sensitivity[name], (plus.force - stiff.force) / h,
-                               rtol=2e-3)
+    np.testing.assert_allclose(
+        stiff.force_sensitivity[name], (plus.force - stiff.force) / h, rtol=2e-3
+    )

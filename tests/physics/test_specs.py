@@ -25,8 +25,12 @@ from bipanto.physics import (
 
 
 def test_registry_names():
-    assert set(CANDIDATES) == {"self_contact", "nonlinear_extension", "nonlinear_rotation",
-                               "clamp_compliance"}
+    assert set(CANDIDATES) == {
+        "self_contact",
+        "nonlinear_extension",
+        "nonlinear_rotation",
+        "clamp_compliance",
+    }
     for name, cls in CANDIDATES.items():
         spec = cls()
         assert spec.name == name and isinstance(spec, ModelSpec)
@@ -69,8 +73,9 @@ def test_combined():
     with pytest.raises(ValueError, match="two combined"):
         _ = Combined((SelfContactSpec(), SelfContactSpec())).extra_defaults
     u = np.array([10.0, 30.0])
-    res = combo.simulate(preset("B1"), {**PAPER_PARAMS, "k_c": 10.0, "k_clamp": 1e3}, u,
-                         sensitivities=True)
+    res = combo.simulate(
+        preset("B1"), {**PAPER_PARAMS, "k_c": 10.0, "k_clamp": 1e3}, u, sensitivities=True
+    )
     assert {"k_c", "k_clamp", "k_e"} <= set(res.force_sensitivity)
     base = BaseSpec().simulate(preset("B1"), PAPER_PARAMS, u)
     assert res.force[0] < base.force[0]  # before contact, only the clamp acts (softer)

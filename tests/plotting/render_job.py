@@ -44,12 +44,14 @@ def main(out: Path) -> None:
     x = res.positions[-1]
     rec = out / "data" / "S23"
     rec.mkdir(parents=True)
-    rows = [f"{u:g},{i},{j},{p[0]:.6f},{p[1]:.6f}"
-            for k, u in enumerate(res.displacement)
-            for i in range(3) for j in range(4)
-            for p in [res.positions[k][net.vertex(i, j)] + [0.2, -0.1]]]
-    (rec / "shapes.csv").write_text("displacement_mm,row,col,x_mm,y_mm\n" + "\n".join(rows)
-                                    + "\n")
+    rows = [
+        f"{u:g},{i},{j},{p[0]:.6f},{p[1]:.6f}"
+        for k, u in enumerate(res.displacement)
+        for i in range(3)
+        for j in range(4)
+        for p in [res.positions[k][net.vertex(i, j)] + [0.2, -0.1]]
+    ]
+    (rec / "shapes.csv").write_text("displacement_mm,row,col,x_mm,y_mm\n" + "\n".join(rows) + "\n")
     # a photograph spanning a known extent, with a green block near the sheet's upper-left
     # corner (inside the rendered frame; a flipped texture would put it lower-left)
     ext = (-10.0, 70.0, -10.0, 44.0)
@@ -68,9 +70,17 @@ def main(out: Path) -> None:
     size = (640, 480)
     tracked = read_shapes(rec / "shapes.csv")[8.0]
     t0 = time.perf_counter()
-    info = render.render_overlay(net, x, out / "overlay.png", field="stretch",
-                                 image=rec / "image_8.png", tracked=tracked, size=size,
-                                 point_size=12.0, padding=0.0)
+    info = render.render_overlay(
+        net,
+        x,
+        out / "overlay.png",
+        field="stretch",
+        image=rec / "image_8.png",
+        tracked=tracked,
+        size=size,
+        point_size=12.0,
+        padding=0.0,
+    )
     t_overlay = time.perf_counter() - t0
     # the camera framing render_panels used (see render._fit_camera, padding 0)
     b = render.Panel(net, x, dic=tracked.xy).bounds()
@@ -83,19 +93,34 @@ def main(out: Path) -> None:
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        grid = render.deformed_shapes([exp], [4.0, 8.0], out / "fig10.png", data=out / "data",
-                                      results={exp.name: res}, panel_size=(320, 240))
+        grid = render.deformed_shapes(
+            [exp],
+            [4.0, 8.0],
+            out / "fig10.png",
+            data=out / "data",
+            results={exp.name: res},
+            panel_size=(320, 240),
+        )
     t_grid = time.perf_counter() - t0
-    print(json.dumps({
-        "overlay": str(info.path), "size": info.size, "seconds": t_overlay,
-        "rms_mm": info.panels[0]["rms_mm"],
-        "bar_pixels": world_to_pixel(mid, center, half_h, size).tolist(),
-        "dic_pixels": world_to_pixel(tracked.xy, center, half_h, size).tolist(),
-        "green_pixel": world_to_pixel([[5.0, 29.0]], center, half_h, size).tolist()[0],
-        "mirror_pixel": world_to_pixel([[5.0, 5.0]], center, half_h, size).tolist()[0],
-        "grid": str(grid.path), "grid_size": grid.size, "grid_seconds": t_grid,
-        "grid_panels": grid.panels, "warnings": [str(w.message) for w in caught],
-    }))
+    print(
+        json.dumps(
+            {
+                "overlay": str(info.path),
+                "size": info.size,
+                "seconds": t_overlay,
+                "rms_mm": info.panels[0]["rms_mm"],
+                "bar_pixels": world_to_pixel(mid, center, half_h, size).tolist(),
+                "dic_pixels": world_to_pixel(tracked.xy, center, half_h, size).tolist(),
+                "green_pixel": world_to_pixel([[5.0, 29.0]], center, half_h, size).tolist()[0],
+                "mirror_pixel": world_to_pixel([[5.0, 5.0]], center, half_h, size).tolist()[0],
+                "grid": str(grid.path),
+                "grid_size": grid.size,
+                "grid_seconds": t_grid,
+                "grid_panels": grid.panels,
+                "warnings": [str(w.message) for w in caught],
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -26,8 +26,12 @@ def test_force_displacement_png_and_svg(path, tmp_path):
     exp, res = path
     um = np.linspace(0, 6, 50)
     meas = (um, 1.1 * np.interp(um, np.r_[0, res.displacement], np.r_[0, res.force]))
-    files = F.force_displacement({"S22": res, "toy": (res.displacement, 2 * res.force)},
-                                 tmp_path / "fd.png", {"S22": meas}, title="t")
+    files = F.force_displacement(
+        {"S22": res, "toy": (res.displacement, 2 * res.force)},
+        tmp_path / "fd.png",
+        {"S22": meas},
+        title="t",
+    )
     assert [f.name for f in files] == ["fd.png", "fd.svg"]
     w, h = _png_size(files[0])
     assert w > 400 and h > 200
@@ -59,8 +63,12 @@ def test_residuals_drop_states_beyond_the_record():
 def test_spring_maps_colour_by_stretch_and_energy(path, tmp_path):
     exp, res = path
     net = exp.network
-    files = F.spring_maps([(net, res.positions[0], "u=1"), (net, res.positions[-1], "u=6")],
-                          tmp_path / "maps", field="energy", params=res.params)
+    files = F.spring_maps(
+        [(net, res.positions[0], "u=1"), (net, res.positions[-1], "u=6")],
+        tmp_path / "maps",
+        field="energy",
+        params=res.params,
+    )
     assert files[0].exists() and files[1].exists()
     svg = files[1].read_text()
     assert "energy [N·mm]" in svg and "x [mm]" in svg

@@ -32,8 +32,14 @@ def _png(path):
 @pytest.fixture(scope="module")
 def job(tmp_path_factory):
     out = tmp_path_factory.mktemp("render")
-    p = subprocess.run([sys.executable, str(HERE / "render_job.py"), str(out)], env=_env(),
-                       capture_output=True, text=True, timeout=300, cwd=ROOT)
+    p = subprocess.run(
+        [sys.executable, str(HERE / "render_job.py"), str(out)],
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert p.returncode == 0, f"render process died ({p.returncode}): {p.stderr[-2000:]}"
     return json.loads(p.stdout.strip().splitlines()[-1])
 
@@ -41,7 +47,7 @@ def job(tmp_path_factory):
 def _near(img, px, r=3):
     c, row = int(round(px[0])), int(round(px[1]))
     h, w = img.shape[:2]
-    return img[max(row - r, 0):min(row + r + 1, h), max(c - r, 0):min(c + r + 1, w)]
+    return img[max(row - r, 0) : min(row + r + 1, h), max(c - r, 0) : min(c + r + 1, w)]
 
 
 def test_overlay_has_exact_size_and_is_not_blank(job):
@@ -56,12 +62,14 @@ def test_lines_and_markers_are_where_the_geometry_is(job):
     img = _png(job["overlay"])
     white = np.array([1.0, 1.0, 1.0])
     # most bar midpoints are covered by a coloured (non-white) line
-    hits = [np.any(np.abs(_near(img, p, 2) - white).max(axis=2) > 0.2)
-            for p in job["bar_pixels"]]
+    hits = [np.any(np.abs(_near(img, p, 2) - white).max(axis=2) > 0.2) for p in job["bar_pixels"]]
     assert np.mean(hits) > 0.9
     # tracked points are crimson markers
-    red = [np.any((_near(img, p, 2)[..., 0] > 0.6) & (_near(img, p, 2)[..., 1] < 0.3))
-           for p in job["dic_pixels"] if 3 < p[0] < 637 and 3 < p[1] < 477]
+    red = [
+        np.any((_near(img, p, 2)[..., 0] > 0.6) & (_near(img, p, 2)[..., 1] < 0.3))
+        for p in job["dic_pixels"]
+        if 3 < p[0] < 637 and 3 < p[1] < 477
+    ]
     assert len(red) >= 6 and np.mean(red) > 0.8
     assert job["rms_mm"] == pytest.approx(np.hypot(0.2, 0.1), rel=1e-6)
 
@@ -89,9 +97,28 @@ def test_fig10_grid(job):
 
 
 def test_cli_render_runs_headless(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "bipanto.cli", "render", "A1", "--at", "25",
-                        "--panel-size", "400x300", "--out", str(tmp_path), "--steps", "10"],
-                       env=_env(), capture_output=True, text=True, timeout=300, cwd=ROOT)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bipanto.cli",
+            "render",
+            "A1",
+            "--at",
+            "25",
+            "--panel-size",
+            "400x300",
+            "--out",
+            str(tmp_path),
+            "--steps",
+            "10",
+        ],
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     assert "A1  u = 25 mm: F = 15.2" in p.stdout  # model.md: about 15.3 N at 25 mm
     img = _png(tmp_path / "deformed_shapes.png")

@@ -15,11 +15,14 @@ TRUTH = {"k_e": 12.0, "k_r1": 18.0, "k_r2": 30.0}
 
 def make_valid() -> DataSet:
     """Two 2×2-cell synthetic recordings (extension, reinforced shear), 40 noisy samples each."""
-    return DataSet((
-        synthesize("X", "extension", 2, 2, TRUTH, 12.0, n_samples=40, noise_N=0.02, seed=1),
-        synthesize("S", "shear", 2, 2, TRUTH, 12.0, reinforced=True, n_samples=40,
-                   noise_N=0.02, seed=2),
-    ))
+    return DataSet(
+        (
+            synthesize("X", "extension", 2, 2, TRUTH, 12.0, n_samples=40, noise_N=0.02, seed=1),
+            synthesize(
+                "S", "shear", 2, 2, TRUTH, 12.0, reinforced=True, n_samples=40, noise_N=0.02, seed=2
+            ),
+        )
+    )
 
 
 @pytest.fixture(scope="session")

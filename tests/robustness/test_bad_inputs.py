@@ -28,8 +28,9 @@ build_parser()  # registers the plugin commands
 #: the console script's entry point in a fresh interpreter (``python -m bipanto.cli``
 #: would load bipanto.cli twice, as ``__main__`` too; the plugins raise the other CLIError)
 BIPANTO = [sys.executable, "-c", "import sys; from bipanto.cli import main; sys.exit(main())"]
-DATA_COMMANDS = [c for c in ("fit", "loss-surface", "multistart", "bootstrap", "diagnose")
-                 if c in COMMANDS]
+DATA_COMMANDS = [
+    c for c in ("fit", "loss-surface", "multistart", "bootstrap", "diagnose") if c in COMMANDS
+]
 
 
 def test_the_corpus_is_large_and_the_data_commands_exist() -> None:
@@ -68,8 +69,9 @@ def _nothing_written(out: Path) -> None:
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_every_command_exits_2_with_one_line(work_set: Path, tmp_path: Path, case: str,
-                                             capsys) -> None:
+def test_every_command_exits_2_with_one_line(
+    work_set: Path, tmp_path: Path, case: str, capsys
+) -> None:
     path, where, text = apply(case, work_set)
     for cmd in DATA_COMMANDS:
         out = tmp_path / f"out-{cmd}"
@@ -108,8 +110,7 @@ def test_absurd_geometry_is_refused_before_any_allocation(work_set: Path) -> Non
     assert wall < 2.0 and peak < 10e6, (wall, peak)
 
 
-def test_all_problems_of_all_recordings_in_one_line(work_set: Path, tmp_path: Path,
-                                                    capsys) -> None:
+def test_all_problems_of_all_recordings_in_one_line(work_set: Path, tmp_path: Path, capsys) -> None:
     apply("eps in metres", work_set)
     (work_set / "S" / "force.csv").write_text("displacement_mm,force_N\n0,0\n1,x\n")
     rc, err = _cli("fit", work_set, tmp_path / "o", capsys)
@@ -117,16 +118,21 @@ def test_all_problems_of_all_recordings_in_one_line(work_set: Path, tmp_path: Pa
     assert "X/experiment.toml, key 'specimen.eps_mm'" in err and "S/force.csv, line 3" in err
 
 
-@pytest.mark.parametrize("case", ["header in m and kN", "toml unclosed string",
-                                  "1e6 x 1e6 cells"])
-def test_real_process_prints_one_line_and_no_traceback(work_set: Path, tmp_path: Path,
-                                                       case: str) -> None:
+@pytest.mark.parametrize("case", ["header in m and kN", "toml unclosed string", "1e6 x 1e6 cells"])
+def test_real_process_prints_one_line_and_no_traceback(
+    work_set: Path, tmp_path: Path, case: str
+) -> None:
     """The console entry point in a fresh interpreter (import-time warnings included)."""
     path, _, text = apply(case, work_set)
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONWARNINGS": "default"}
-    p = subprocess.run([*BIPANTO, "loss-surface", str(work_set), "--out", str(out)],
-                       capture_output=True, text=True, env=env, timeout=120)
+    p = subprocess.run(
+        [*BIPANTO, "loss-surface", str(work_set), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert p.returncode == 2 and p.stdout == "", p
     assert p.stderr.count("\n") == 1 and str(path) in p.stderr and text in p.stderr, p.stderr
     _nothing_written(out)

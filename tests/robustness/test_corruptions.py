@@ -37,20 +37,83 @@ with tempfile.TemporaryDirectory() as _d:
     FORCE = (Path(_d) / "X" / "force.csv").read_text()
 
 JUNK = st.one_of(
-    st.sampled_from(["", " ", "nan", "NaN", "inf", "-inf", "1e999", "-1e999", "abc", "0x1F",
-                     "1_0", "+5", "--1", '"', '"1', "1,5", "١٢٣", "1e-400", "0", "-0.0",
-                     "1e308", "9" * 400, "\t", "None", "true"]),
+    st.sampled_from(
+        [
+            "",
+            " ",
+            "nan",
+            "NaN",
+            "inf",
+            "-inf",
+            "1e999",
+            "-1e999",
+            "abc",
+            "0x1F",
+            "1_0",
+            "+5",
+            "--1",
+            '"',
+            '"1',
+            "1,5",
+            "١٢٣",
+            "1e-400",
+            "0",
+            "-0.0",
+            "1e308",
+            "9" * 400,
+            "\t",
+            "None",
+            "true",
+        ]
+    ),
     st.text(max_size=6),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
 )
-TOML_JUNK = st.sampled_from([
-    "0", "-1", "1", "3", "1000000", "2000000", "2.5", "0.0", "-12.0", "0.012", "12020.8",
-    "90", "89.9", "0.1", "nan", "inf", "-inf", '"x"', '""', '"point"', '"shear"', "true",
-    "false", "[1, 2]", "[]", '["a", 1]', "{}", "= =", "", "1e400", "[[1]]", "'single'",
-    '"""', "9223372036854775808",
-])
-SETTINGS = settings(max_examples=150, deadline=None, database=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow])
+TOML_JUNK = st.sampled_from(
+    [
+        "0",
+        "-1",
+        "1",
+        "3",
+        "1000000",
+        "2000000",
+        "2.5",
+        "0.0",
+        "-12.0",
+        "0.012",
+        "12020.8",
+        "90",
+        "89.9",
+        "0.1",
+        "nan",
+        "inf",
+        "-inf",
+        '"x"',
+        '""',
+        '"point"',
+        '"shear"',
+        "true",
+        "false",
+        "[1, 2]",
+        "[]",
+        '["a", 1]',
+        "{}",
+        "= =",
+        "",
+        "1e400",
+        "[[1]]",
+        "'single'",
+        '"""',
+        "9223372036854775808",
+    ]
+)
+SETTINGS = settings(
+    max_examples=150,
+    deadline=None,
+    database=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 
 
 @st.composite
@@ -58,8 +121,9 @@ def csv_edit(draw, text: str) -> str:
     lines = text.splitlines()
     if not lines:
         return text + draw(JUNK)
-    kind = draw(st.sampled_from(["cell", "delete", "duplicate", "swap", "insert", "truncate",
-                                 "bytes"]))
+    kind = draw(
+        st.sampled_from(["cell", "delete", "duplicate", "swap", "insert", "truncate", "bytes"])
+    )
     k = draw(st.integers(0, len(lines) - 1))
     if kind == "cell":
         cells = lines[k].split(",")
@@ -86,8 +150,7 @@ def toml_edit(draw, text: str) -> str:
     keyed = [i for i, ln in enumerate(lines) if "=" in ln]
     if not keyed:
         return text + "\n" + draw(TOML_JUNK)
-    kind = draw(st.sampled_from(["remove", "value", "misspell", "duplicate", "truncate",
-                                 "table"]))
+    kind = draw(st.sampled_from(["remove", "value", "misspell", "duplicate", "truncate", "table"]))
     k = draw(st.sampled_from(keyed))
     key, _, _ = lines[k].partition("=")
     if kind == "remove":
@@ -97,7 +160,7 @@ def toml_edit(draw, text: str) -> str:
     elif kind == "misspell":
         name = key.strip() or "x"
         j = draw(st.integers(0, len(name) - 1))
-        lines[k] = name[:j] + name[j + 1:] + " =" + lines[k].partition("=")[2]
+        lines[k] = name[:j] + name[j + 1 :] + " =" + lines[k].partition("=")[2]
     elif kind == "duplicate":
         lines.insert(k, lines[k])
     elif kind == "truncate":

@@ -32,16 +32,18 @@ BIPANTO = [sys.executable, "-c", "import sys; from bipanto.cli import main; sys.
 ENV = {**os.environ, "PYTHONHASHSEED": "0"}
 COMMANDS = {
     "fit": (["fit"], "fit.json"),
-    "loss-surface": (["loss-surface", "--params", "12,18,30", "--n", "8"],
-                     "loss_surface.json"),
-    "multistart": (["multistart", "--n", "6", "--seed", "3", "--workers", "2"],
-                   "multistart.json"),
-    "bootstrap": (["bootstrap", "--n", "6", "--seed", "1", "--params", "12,18,30"],
-                  "bootstrap.json"),
+    "loss-surface": (["loss-surface", "--params", "12,18,30", "--n", "8"], "loss_surface.json"),
+    "multistart": (["multistart", "--n", "6", "--seed", "3", "--workers", "2"], "multistart.json"),
+    "bootstrap": (
+        ["bootstrap", "--n", "6", "--seed", "1", "--params", "12,18,30"],
+        "bootstrap.json",
+    ),
 }
-CHECKPOINTS = {"loss-surface": "loss_surface.checkpoint.jsonl",
-               "multistart": "multistart.checkpoint.jsonl",
-               "bootstrap": "bootstrap.checkpoint.jsonl"}
+CHECKPOINTS = {
+    "loss-surface": "loss_surface.checkpoint.jsonl",
+    "multistart": "multistart.checkpoint.jsonl",
+    "bootstrap": "bootstrap.checkpoint.jsonl",
+}
 
 pytestmark = pytest.mark.slow
 
@@ -52,8 +54,7 @@ def _cmd(name: str, data: Path, out: Path) -> list[str]:
 
 
 def _run(name: str, data: Path, out: Path) -> dict:
-    p = subprocess.run(_cmd(name, data, out), capture_output=True, text=True, env=ENV,
-                       timeout=300)
+    p = subprocess.run(_cmd(name, data, out), capture_output=True, text=True, env=ENV, timeout=300)
     assert p.returncode == 0, p.stderr
     return _load(out / COMMANDS[name][1])
 
@@ -99,18 +100,22 @@ def test_two_fresh_runs_give_the_same_json(reference, name: str) -> None:
     if name == "loss-surface":
         assert a.read_bytes() == b.read_bytes()
         assert (a.parent / "loss_surface.csv").read_bytes() == (
-            b.parent / "loss_surface.csv").read_bytes()
+            b.parent / "loss_surface.csv"
+        ).read_bytes()
 
 
 def test_synthetic_data_generation_is_byte_identical(tmp_path: Path) -> None:
-    code = ("import sys; from bipanto.experiments.recordings import DataSet; "
-            "from bipanto.identification import synthesize; "
-            "DataSet((synthesize('P', 'point', 2, 2, {'k_e': 12, 'k_r1': 18, 'k_r2': 30}, 10.0, "
-            "n_samples=60, noise_N=0.03, shape_displacements=[5, 10], shape_noise_mm=0.02, "
-            "seed=11),)).save(sys.argv[1])")
+    code = (
+        "import sys; from bipanto.experiments.recordings import DataSet; "
+        "from bipanto.identification import synthesize; "
+        "DataSet((synthesize('P', 'point', 2, 2, {'k_e': 12, 'k_r1': 18, 'k_r2': 30}, 10.0, "
+        "n_samples=60, noise_N=0.03, shape_displacements=[5, 10], shape_noise_mm=0.02, "
+        "seed=11),)).save(sys.argv[1])"
+    )
     for k in (1, 2):
-        subprocess.run([sys.executable, "-c", code, str(tmp_path / f"s{k}")], check=True,
-                       env=ENV, timeout=120)
+        subprocess.run(
+            [sys.executable, "-c", code, str(tmp_path / f"s{k}")], check=True, env=ENV, timeout=120
+        )
     files = sorted(p.relative_to(tmp_path / "s1") for p in (tmp_path / "s1").rglob("*.*"))
     assert [str(f) for f in files] == ["P/experiment.toml", "P/force.csv", "P/shapes.csv"]
     for f in files:
@@ -143,7 +148,8 @@ def _kill_when(cmd: list[str], ready, timeout: float = 120.0) -> None:
 
 @pytest.mark.parametrize("name", list(CHECKPOINTS))
 def test_sigkill_mid_run_then_rerun_reaches_the_uninterrupted_result(
-        data: Path, reference, tmp_path: Path, name: str) -> None:
+    data: Path, reference, tmp_path: Path, name: str
+) -> None:
     out = tmp_path / "out"
     cp = out / CHECKPOINTS[name]
     need = 8 if name == "loss-surface" else 2  # evaluations / finished fits
@@ -157,19 +163,21 @@ def test_sigkill_mid_run_then_rerun_reaches_the_uninterrupted_result(
     assert no_wall(resumed) == no_wall(ref)
 
 
-def test_killed_restart_leaves_the_previous_result_intact(data: Path, reference,
-                                                          tmp_path: Path) -> None:
+def test_killed_restart_leaves_the_previous_result_intact(
+    data: Path, reference, tmp_path: Path
+) -> None:
     """``--restart`` recomputes from scratch; killed half way, the old JSON, CSV and PNG
     are untouched, and the same command without ``--restart`` then completes."""
     import shutil
 
     out = Path(shutil.copytree(reference["bootstrap"][0], tmp_path / "out"))
-    old = {p.name: p.read_bytes() for p in out.iterdir() if p.suffix in (".json", ".csv",
-                                                                         ".png")}
+    old = {p.name: p.read_bytes() for p in out.iterdir() if p.suffix in (".json", ".csv", ".png")}
     cp = out / CHECKPOINTS["bootstrap"]
     start = cp.stat().st_mtime_ns
-    _kill_when([*_cmd("bootstrap", data, out), "--restart"],
-               lambda: cp.stat().st_mtime_ns != start and _lines(cp) >= 1)
+    _kill_when(
+        [*_cmd("bootstrap", data, out), "--restart"],
+        lambda: cp.stat().st_mtime_ns != start and _lines(cp) >= 1,
+    )
     for name, content in old.items():
         assert (out / name).read_bytes() == content, name
     assert no_wall(_run("bootstrap", data, out)) == no_wall(json.loads(old["bootstrap.json"]))
@@ -191,11 +199,14 @@ with atomic_open(path) as fh:
 
 
 @pytest.mark.parametrize("before", ["old", "none"])
-def test_a_write_killed_half_way_leaves_the_old_file_or_none(tmp_path: Path,
-                                                             before: str) -> None:
+def test_a_write_killed_half_way_leaves_the_old_file_or_none(tmp_path: Path, before: str) -> None:
     target = tmp_path / "result.json"
-    proc = subprocess.Popen([sys.executable, "-c", WRITER, str(target), before],
-                            stdout=subprocess.PIPE, text=True, env=ENV)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", WRITER, str(target), before],
+        stdout=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
     assert proc.stdout.readline().strip() == "writing"
     proc.send_signal(signal.SIGKILL)
     proc.wait(30)

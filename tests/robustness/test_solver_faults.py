@@ -43,8 +43,9 @@ SOFT_PINS = {"k_e": 40.0, "k_r1": 3.0, "k_r2": 100.0}
 def _column():
     net = chain(2, length=L)
     exp = Experiment("column", net, (Fixed("first"), Prescribed("last", direction=(-1.0, 0.0))))
-    model = bipanto.SpringModel(net, {"k_e": K_E, "k_r": K_R},
-                                family_parameters={"bar": "k_e", "bend": "k_r"})
+    model = bipanto.SpringModel(
+        net, {"k_e": K_E, "k_r": K_R}, family_parameters={"bar": "k_e", "bend": "k_r"}
+    )
     return exp, model
 
 
@@ -63,8 +64,9 @@ def test_column_far_past_euler_returns_what_converged(numpy_kernels, caplog) -> 
     assert 4 * K_R / (L * K_E) == pytest.approx(0.2)  # u_cr: every state is far beyond it
     caplog.set_level(logging.INFO, logger=LOGGER)
     with pytest.warns(RuntimeWarning, match="failed to converge"):
-        res = bipanto.simulate(exp, model.params, COLUMN_PATH,
-                               NewtonOptions(on_failure="return"), model=model)
+        res = bipanto.simulate(
+            exp, model.params, COLUMN_PATH, NewtonOptions(on_failure="return"), model=model
+        )
     assert res.complete is False and res.n_steps == 7
     np.testing.assert_allclose(res.displacement, COLUMN_PATH[:7])
     assert res.positions.shape == (7, 3, 2) and np.all(np.isfinite(res.force))
@@ -94,13 +96,15 @@ def test_column_with_compiled_kernels_fails_the_same_way() -> None:
     """Compiled kernels use numba's error_model='numpy': a zero bar length gives
     non-finite values, which the solver turns into step cuts and a clear failure."""
     exp, model = _column()
-    res = bipanto.simulate(exp, model.params, COLUMN_PATH,
-                           NewtonOptions(on_failure="return"), model=model)
+    res = bipanto.simulate(
+        exp, model.params, COLUMN_PATH, NewtonOptions(on_failure="return"), model=model
+    )
     assert res.complete is False and res.n_steps == 7
 
 
-@pytest.mark.parametrize("params", [{"k_e": 1e6, "k_r1": 1e-6, "k_r2": 1e-6},
-                                    {"k_e": 1e-9, "k_r1": 1e-9, "k_r2": 1e9}])
+@pytest.mark.parametrize(
+    "params", [{"k_e": 1e6, "k_r1": 1e-6, "k_r2": 1e-6}, {"k_e": 1e-9, "k_r1": 1e-9, "k_r2": 1e9}]
+)
 def test_absurd_parameters_fail_on_the_first_step(params, caplog) -> None:
     exp = build("T", "extension", 2, 2)
     u = np.linspace(2.0, 20.0, 10)
@@ -133,9 +137,30 @@ def test_limit_point_in_shear_with_soft_pins() -> None:
 
 def test_cli_simulate_prints_the_partial_result_and_exits_1(tmp_path: Path, capsys) -> None:
     out = tmp_path / "sim"
-    rc = main(["simulate", "A2", "--rows", "2", "--cols", "2", "--k-e", "40", "--k-r1", "3",
-               "--k-r2", "100", "--max-displacement", "15", "--steps", "20", "--out", str(out),
-               "--no-plot", "--quiet"])
+    rc = main(
+        [
+            "simulate",
+            "A2",
+            "--rows",
+            "2",
+            "--cols",
+            "2",
+            "--k-e",
+            "40",
+            "--k-r1",
+            "3",
+            "--k-r2",
+            "100",
+            "--max-displacement",
+            "15",
+            "--steps",
+            "20",
+            "--out",
+            str(out),
+            "--no-plot",
+            "--quiet",
+        ]
+    )
     cap = capsys.readouterr()
     assert rc == 1, cap.err
     assert "INCOMPLETE" in cap.out and "equilibria" in cap.out
@@ -154,7 +179,8 @@ def test_step_cuts_and_branch_guard_are_logged(caplog) -> None:
     assert res.complete and res.cuts[0] > 0
     assert len(_cuts(caplog)) == int(res.cuts.sum())  # one record per cut
     caplog.clear()
-    res = bipanto.simulate(exp, p, np.linspace(2.0, 12.0, 6),
-                           NewtonOptions(max_correction=1e-9, max_cuts=3))
+    res = bipanto.simulate(
+        exp, p, np.linspace(2.0, 12.0, 6), NewtonOptions(max_correction=1e-9, max_cuts=3)
+    )
     guard = [r for r in caplog.records if "exceeds" in r.message and "predicted" in r.message]
     assert res.complete and len(guard) > 0 and len(_cuts(caplog)) == int(res.cuts.sum())

@@ -51,8 +51,13 @@ def test_chain_axial_nonlinear_law():
     n, k, c2, c3 = 3, 5.0, 0.8, 2.0
     net = chain(n, length=1.5)
     u = np.linspace(0.2, 1.2, 6)
-    r = solve(net, {"k_e": k, "k_r": 0.5}, [Fixed("first"), Prescribed("last")], u,
-              laws={"bar": Polynomial(c2, c3)})
+    r = solve(
+        net,
+        {"k_e": k, "k_r": 0.5},
+        [Fixed("first"), Prescribed("last")],
+        u,
+        laws={"bar": Polynomial(c2, c3)},
+    )
     s = u / n
     np.testing.assert_allclose(r.force, k * (s + c2 * s**2 + c3 * s**3), rtol=1e-10)
 
@@ -79,8 +84,9 @@ def test_single_bar_rigid_rotation():
     L = 2.0
     net = chain(1, length=L)
     u = np.linspace(0.1, 0.9, 9) * L
-    r = solve(net, {"k_e": 10.0},
-              [Fixed("first"), Prescribed("last", (0.0, 1.0), components=(1,))], u)
+    r = solve(
+        net, {"k_e": 10.0}, [Fixed("first"), Prescribed("last", (0.0, 1.0), components=(1,))], u
+    )
     np.testing.assert_allclose(r.positions[:, 1, 0], np.sqrt(L**2 - u**2), rtol=1e-10)
     np.testing.assert_allclose(r.force, 0.0, atol=1e-9)
     np.testing.assert_allclose(r.energy, 0.0, atol=1e-18)
@@ -102,10 +108,15 @@ def test_two_bar_chain_with_hinge():
     L, k_e, k_r = 3.0, 10.0, 2.0
     net = chain(2, length=L)
     u = np.array([0.01, 0.3, 1.0, 1.8, 2.4])
-    r = solve(net, {"k_e": k_e, "k_r": k_r},
-              [Fixed([0, 1]), Prescribed([2], (0.0, 1.0), components=(1,))], u)
+    r = solve(
+        net,
+        {"k_e": k_e, "k_r": k_r},
+        [Fixed([0, 1]), Prescribed([2], (0.0, 1.0), components=(1,))],
+        u,
+    )
     F, xs = [], []
     for ui in u:
+
         def g(a, ui=ui):
             l = math.hypot(a, ui)
             return k_e * (l - L) * a / l - k_r * math.atan2(ui, a) * ui / l**2
@@ -132,8 +143,12 @@ def test_rigid_body_rotation_moment_balance():
     L, k_e, k_r = 2.0, 4.0, 3.0
     net = chain(2, length=L)
     u = np.array([0.2, 0.8, 1.5])
-    r = solve(net, {"k_e": k_e, "k_r": k_r},
-              [PivotedRigidBody([0, 1], (0.0, 0.0)), Prescribed([2], (0.0, 1.0))], u)
+    r = solve(
+        net,
+        {"k_e": k_e, "k_r": k_r},
+        [PivotedRigidBody([0, 1], (0.0, 0.0)), Prescribed([2], (0.0, 1.0))],
+        u,
+    )
 
     def energy(th, ui):
         x1 = L * np.array([math.cos(th), math.sin(th)])
@@ -142,8 +157,12 @@ def test_rigid_body_rotation_moment_balance():
         return 0.5 * k_e * (np.linalg.norm(r2) - L) ** 2 + 0.5 * k_r * phi**2
 
     for k, ui in enumerate(u):
-        th = minimize_scalar(lambda t, ui=ui: energy(t, ui), bounds=(-1.0, 1.5),
-                             method="bounded", options={"xatol": 1e-10}).x
+        th = minimize_scalar(
+            lambda t, ui=ui: energy(t, ui),
+            bounds=(-1.0, 1.5),
+            method="bounded",
+            options={"xatol": 1e-10},
+        ).x
         assert r.rotations[k, 0] == pytest.approx(th, abs=1e-6)
         # the spring pulls node 1 towards the raised node 2: a counter-clockwise rotation
         assert r.rotations[k, 0] > 0

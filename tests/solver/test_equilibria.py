@@ -165,15 +165,15 @@ def test_a3_moment_about_pivot_vanishes(a3):
         assert scale > 1.0  # individual moments are large ...
         assert abs(m.sum()) < 1e-8 * scale  # ... but balance
         # the rigid body keeps its shape and its distances to the pivot
-        np.testing.assert_allclose(np.linalg.norm(r, axis=1),
-                                   np.linalg.norm(net.X[body] - p, axis=1), rtol=1e-12)
+        np.testing.assert_allclose(
+            np.linalg.norm(r, axis=1), np.linalg.norm(net.X[body] - p, axis=1), rtol=1e-12
+        )
 
 
 def test_a1_paper_magnitudes():
     """Spec (model.md, "Conventions"): the paper's k_e = 15.03, k_r1 = 14.53, k_r2 = 22.10
     give about 15.3 N at 25 mm and 58.6 N at 50 mm in an independent reference model."""
-    res = simulate("A1", {"k_e": 15.03, "k_r1": 14.53, "k_r2": 22.10},
-                   np.linspace(2.5, 50.0, 20))
+    res = simulate("A1", {"k_e": 15.03, "k_r1": 14.53, "k_r2": 22.10}, np.linspace(2.5, 50.0, 20))
     f = dict(zip(np.round(res.displacement, 6), res.force))
     assert f[25.0] == pytest.approx(15.3, rel=0.01)
     assert f[50.0] == pytest.approx(58.6, rel=0.01)
@@ -198,8 +198,9 @@ def test_bilateral_fixed_clamp_equals_eliminated(a1_model):
     G = _selector(dofs, net.n_dof)
     clamp = Bilateral(lambda q: q[dofs] - net.q0[dofs], lambda q: G, name="left clamp")
     u = [10.0, 25.0]
-    ref = PathSolver(model, Reduction(net, [Fixed("left"), Prescribed("right")]),
-                     TIGHT).solve_path(u)
+    ref = PathSolver(model, Reduction(net, [Fixed("left"), Prescribed("right")]), TIGHT).solve_path(
+        u
+    )
     res = PathSolver(model, Reduction(net, [clamp, Prescribed("right")]), TIGHT).solve_path(u)
     np.testing.assert_allclose(res.positions, ref.positions, atol=1e-8)
     np.testing.assert_allclose(res.force, ref.force, rtol=1e-9)
@@ -219,8 +220,9 @@ def _tied_right_clamp(net):
             rows.append((2 * o + c, 2 * ref + c))
     n = net.n_dof
     G = sp.csr_matrix(
-        (np.tile([1.0, -1.0], len(rows)),
-         (np.repeat(np.arange(len(rows)), 2), np.ravel(rows))), shape=(len(rows), n))
+        (np.tile([1.0, -1.0], len(rows)), (np.repeat(np.arange(len(rows)), 2), np.ravel(rows))),
+        shape=(len(rows), n),
+    )
     g0 = G @ net.q0
     tie = Bilateral(lambda q: G @ q - g0, lambda q: G, name="right clamp ties")
     return [Fixed("left"), Prescribed([ref]), tie]
@@ -230,8 +232,9 @@ def test_bilateral_tied_clamp_same_solution(a1_model):
     """Driving one clamp node and tying the rest to it gives the same equilibria."""
     net, model = a1_model
     u = [10.0, 25.0]
-    ref = PathSolver(model, Reduction(net, [Fixed("left"), Prescribed("right")]),
-                     TIGHT).solve_path(u)
+    ref = PathSolver(model, Reduction(net, [Fixed("left"), Prescribed("right")]), TIGHT).solve_path(
+        u
+    )
     res = PathSolver(model, Reduction(net, _tied_right_clamp(net)), TIGHT).solve_path(u)
     np.testing.assert_allclose(res.positions, ref.positions, atol=1e-7)
     np.testing.assert_allclose(res.energy, ref.energy, rtol=1e-9)
@@ -241,8 +244,9 @@ def test_bilateral_tied_clamp_reports_clamp_force(a1_model):
     """The reported force is the whole clamp reaction = dE*/du, however the clamp is posed."""
     net, model = a1_model
     u = [10.0, 25.0]
-    ref = PathSolver(model, Reduction(net, [Fixed("left"), Prescribed("right")]),
-                     TIGHT).solve_path(u)
+    ref = PathSolver(model, Reduction(net, [Fixed("left"), Prescribed("right")]), TIGHT).solve_path(
+        u
+    )
     res = PathSolver(model, Reduction(net, _tied_right_clamp(net)), TIGHT).solve_path(u)
     np.testing.assert_allclose(res.force, ref.force, rtol=1e-7)
 
@@ -269,10 +273,11 @@ def test_bilateral_tied_clamp_sensitivities_match_eliminated(a1_model):
     model's (itself FD-checked in test_simulate.py): same physics, different algebra."""
     net, model = a1_model
     u = [10.0, 25.0]
-    ref = PathSolver(model, Reduction(net, [Fixed("left"), Prescribed("right")]),
-                     TIGHT).solve_path(u, sensitivities=True)
+    ref = PathSolver(model, Reduction(net, [Fixed("left"), Prescribed("right")]), TIGHT).solve_path(
+        u, sensitivities=True
+    )
     res = PathSolver(model, Reduction(net, _tied_right_clamp(net)), TIGHT).solve_path(
-        u, sensitivities=True)
+        u, sensitivities=True
+    )
     for p in ("k_e", "k_r1", "k_r2"):
-        np.testing.assert_allclose(res.force_sensitivity[p], ref.force_sensitivity[p],
-                                   rtol=1e-6)
+        np.testing.assert_allclose(res.force_sensitivity[p], ref.force_sensitivity[p], rtol=1e-6)

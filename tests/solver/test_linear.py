@@ -74,9 +74,7 @@ _NEEDS_CHOLMOD = [
 ]
 
 
-@pytest.mark.parametrize(
-    "method", ["splu", pytest.param("cholmod", marks=_NEEDS_CHOLMOD)]
-)
+@pytest.mark.parametrize("method", ["splu", pytest.param("cholmod", marks=_NEEDS_CHOLMOD)])
 def test_factorizer_indefinite_needs_pivoting(method):
     """Indefinite and well conditioned (eigenvalues ≈ 1.618, -0.618) but with a tiny
     leading diagonal pivot: only a pivoting factorisation solves it accurately."""

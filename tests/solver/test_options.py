@@ -40,11 +40,21 @@ def test_bad_values(kw, match):
 
 @pytest.mark.parametrize(
     "kw",
-    [{"rtol": 0.0, "atol": 0.0}, {"max_cuts": 0}, {"max_backtracks": 0},
-     {"predictor": "quadratic"}, {"predictor": "tangent"}, {"predictor": "secant"},
-     {"predictor": "none"}, {"on_failure": "return"}, {"linear_solver": "auto"},
-     {"linear_solver": "splu"}, {"linear_solver": "cholmod"}, {"stability": True},
-     {"line_search": False}],
+    [
+        {"rtol": 0.0, "atol": 0.0},
+        {"max_cuts": 0},
+        {"max_backtracks": 0},
+        {"predictor": "quadratic"},
+        {"predictor": "tangent"},
+        {"predictor": "secant"},
+        {"predictor": "none"},
+        {"on_failure": "return"},
+        {"linear_solver": "auto"},
+        {"linear_solver": "splu"},
+        {"linear_solver": "cholmod"},
+        {"stability": True},
+        {"line_search": False},
+    ],
 )
 def test_good_values(kw):
     o = NewtonOptions(**kw)

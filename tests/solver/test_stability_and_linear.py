@@ -27,11 +27,10 @@ from bipanto.solver.linear import cholmod_available
 def test_stability_monitor_matches_discrete_euler_buckling():
     L, k_e, k = 10.0, 100.0, 50.0
     net = chain(2, length=L)
-    exp = Experiment(
-        "column", net, (Fixed("first"), Prescribed("last", direction=(-1.0, 0.0)))
+    exp = Experiment("column", net, (Fixed("first"), Prescribed("last", direction=(-1.0, 0.0))))
+    model = bipanto.SpringModel(
+        net, {"k_e": k_e, "k_r": k}, family_parameters={"bar": "k_e", "bend": "k_r"}
     )
-    model = bipanto.SpringModel(net, {"k_e": k_e, "k_r": k},
-                                family_parameters={"bar": "k_e", "bend": "k_r"})
     u_cr = 4 * k / (L * k_e)  # from N = -2k/l with l ≈ L (first order)
     u = np.linspace(0.2, 2.0, 10) * u_cr
     res = bipanto.simulate(exp, model.params, u, NewtonOptions(stability=True), model=model)
@@ -62,8 +61,9 @@ def test_numpy_kernels_without_numba_give_the_same_curve():
         "print(json.dumps([compiled.AVAILABLE, r.force.tolist()]))"
     )
     env = dict(os.environ, BIPANTO_NUMBA="0")
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                         text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
     import json
 
     flag, force = json.loads(out.stdout.strip().splitlines()[-1])
@@ -77,8 +77,9 @@ def test_branch_jump_guard_cuts_steps_without_changing_the_path():
     while the equilibria reached are the same as with the default guard."""
     u = np.linspace(5.0, 30.0, 6)
     ref = bipanto.simulate("A1", bipanto.PAPER_PARAMS, u)
-    strict = bipanto.simulate("A1", bipanto.PAPER_PARAMS, u,
-                              NewtonOptions(max_correction=1e-9, max_cuts=3))
+    strict = bipanto.simulate(
+        "A1", bipanto.PAPER_PARAMS, u, NewtonOptions(max_correction=1e-9, max_cuts=3)
+    )
     assert ref.cuts.sum() == 0 and strict.cuts.sum() > 0
     np.testing.assert_allclose(strict.force, ref.force, rtol=1e-8)
     with pytest.raises(ValueError, match="max_correction"):
@@ -103,5 +104,6 @@ def test_large_indefinite_systems_use_checked_ldlt(monkeypatch):
     assert fac.fallbacks == 1 and fac._ldl_symbolic is not None
     np.testing.assert_allclose(x, np.linalg.solve(A.toarray(), b), rtol=1e-12)
     B = sp.csr_matrix(np.array([[1e-20, 1.0], [1.0, 1.0]]))
-    np.testing.assert_allclose(linear.Factorizer("cholmod")(B)(np.array([1.0, 2.0])), [1, 1],
-                               rtol=1e-10)
+    np.testing.assert_allclose(
+        linear.Factorizer("cholmod")(B)(np.array([1.0, 2.0])), [1, 1], rtol=1e-10
+    )

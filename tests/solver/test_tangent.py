@@ -43,7 +43,7 @@ def check_tangent(model, red, seed, lam_scale=1.0):
     rng = np.random.default_rng(seed)
     z = red.z0()
     z[: red.nf] += rng.uniform(-0.3, 0.3, red.nf)
-    z[red.nf:] += rng.uniform(-0.05, 0.05, red.nz - red.nf)
+    z[red.nf :] += rng.uniform(-0.05, 0.05, red.nz - red.nf)
     lam = lam_scale * rng.uniform(-1.0, 1.0, red.n_multipliers)
     s = solver._state(z, lam, U)
     A = solver.reduced_tangent(s).toarray()
@@ -67,8 +67,9 @@ def test_clamped(net):
 
 def test_rigid_body(net):
     p = net.X[net.vertex(0, 0)] + [-5.1, -4.35]
-    red = Reduction(net, [PivotedRigidBody("left", tuple(p)),
-                          Prescribed([net.vertex(2, 2)], (0.0, 1.0))])
+    red = Reduction(
+        net, [PivotedRigidBody("left", tuple(p)), Prescribed([net.vertex(2, 2)], (0.0, 1.0))]
+    )
     check_tangent(SpringModel(net, PAPER_PARAMS), red, seed=2)
 
 
@@ -127,8 +128,10 @@ def test_one_nonlinear_bilateral(net):
 def test_two_nonlinear_bilaterals(net):
     model = SpringModel(net, PAPER_PARAMS)
     a, b = (int(i) for i in net.nodes("centres")[[0, 3]])
-    conds = [circle(a, net.X[a] + [3.0, 4.0], 5.0, net.n_dof, "circle a"),
-             circle(b, net.X[b] + [-6.0, 8.0], 10.0, net.n_dof, "circle b")]
+    conds = [
+        circle(a, net.X[a] + [3.0, 4.0], 5.0, net.n_dof, "circle a"),
+        circle(b, net.X[b] + [-6.0, 8.0], 10.0, net.n_dof, "circle b"),
+    ]
     red = Reduction(net, [Fixed("left"), Prescribed("right"), *conds])
     check_tangent(model, red, seed=5, lam_scale=5.0)
 
@@ -143,8 +146,11 @@ def test_bilateral_circle_equals_pivoted_rigid_body():
     model = SpringModel(net, {"k_e": 4.0, "k_r": 3.0}, family_parameters=fam)
     opts = NewtonOptions(rtol=1e-12, atol=1e-12)
     u = [0.2, 0.8, 1.5]
-    rigid = PathSolver(model, Reduction(net, [PivotedRigidBody([0, 1], (0.0, 0.0)),
-                                              Prescribed([2], (0.0, 1.0))]), opts).solve_path(u)
+    rigid = PathSolver(
+        model,
+        Reduction(net, [PivotedRigidBody([0, 1], (0.0, 0.0)), Prescribed([2], (0.0, 1.0))]),
+        opts,
+    ).solve_path(u)
     cond = circle(1, (0.0, 0.0), L, net.n_dof, "hinge circle")
     red = Reduction(net, [Fixed([0]), Prescribed([2], (0.0, 1.0)), cond])
     bil = PathSolver(model, red, opts).solve_path(u)

@@ -46,22 +46,38 @@ def register(subparsers) -> dict:
     from ..physics import CANDIDATES
 
     p = subparsers.add_parser(
-        "diagnose", help="find what the baseline model misses in a data set",
+        "diagnose",
+        help="find what the baseline model misses in a data set",
         description="Fit the baseline, locate the mismatch, screen and refit candidate "
-                    "physics, accept only improvements beyond noise.")
+        "physics, accept only improvements beyond noise.",
+    )
     p.add_argument("dataset", type=Path, help="data set directory (one subdirectory per test)")
-    p.add_argument("--out", type=Path, default=Path("diagnosis-out"),
-                   help="output directory (default diagnosis-out)")
-    p.add_argument("--candidates", default=",".join(CANDIDATES),
-                   help=f"comma-separated candidate physics (default all: "
-                        f"{', '.join(CANDIDATES)})")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("diagnosis-out"),
+        help="output directory (default diagnosis-out)",
+    )
+    p.add_argument(
+        "--candidates",
+        default=",".join(CANDIDATES),
+        help=f"comma-separated candidate physics (default all: {', '.join(CANDIDATES)})",
+    )
     p.add_argument("--workers", type=_workers, default=1, help="worker processes (default 1)")
     p.add_argument("--dask", metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)")
-    p.add_argument("--method", choices=("least-squares", "nelder-mead"), default="least-squares",
-                   help="optimiser of the baseline fit (default least-squares; candidate "
-                        "refits use Levenberg–Marquardt on the dense records)")
-    p.add_argument("--alpha", type=_alpha, default=0.01,
-                   help="family-wise significance level (default 0.01, Bonferroni)")
+    p.add_argument(
+        "--method",
+        choices=("least-squares", "nelder-mead"),
+        default="least-squares",
+        help="optimiser of the baseline fit (default least-squares; candidate "
+        "refits use Levenberg–Marquardt on the dense records)",
+    )
+    p.add_argument(
+        "--alpha",
+        type=_alpha,
+        default=0.01,
+        help="family-wise significance level (default 0.01, Bonferroni)",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return {"diagnose": run}
@@ -77,8 +93,10 @@ def run(args: argparse.Namespace) -> int:
     names = _names(args.candidates)
     unknown = [n for n in names if n not in CANDIDATES]
     if unknown or not names:
-        raise CLIError(f"bipanto diagnose: unknown candidate(s) {', '.join(unknown) or '(none)'};"
-                       f" choose from {', '.join(CANDIDATES)}")
+        raise CLIError(
+            f"bipanto diagnose: unknown candidate(s) {', '.join(unknown) or '(none)'};"
+            f" choose from {', '.join(CANDIDATES)}"
+        )
     if args.out.exists() and not args.out.is_dir():
         raise CLIError(f"bipanto diagnose: --out {args.out} exists and is not a directory")
     try:
@@ -91,9 +109,17 @@ def run(args: argparse.Namespace) -> int:
             print(f"[diagnose] {line}", file=sys.stderr, flush=True)
 
     try:
-        d = diagnose(ds, candidates=names, method=args.method, workers=args.workers,
-                     dask=args.dask, alpha=args.alpha, out=args.out, progress=say,
-                     figures=not args.no_figures)
+        d = diagnose(
+            ds,
+            candidates=names,
+            method=args.method,
+            workers=args.workers,
+            dask=args.dask,
+            alpha=args.alpha,
+            out=args.out,
+            progress=say,
+            figures=not args.no_figures,
+        )
     except DiagnosisError as err:
         raise CLIError(f"bipanto diagnose: {err}") from None
     print(d.report())

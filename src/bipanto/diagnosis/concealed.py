@@ -94,8 +94,9 @@ class Concealment:
         bad = [n for n in self.experiments if n not in PRESETS]
         if bad:
             raise ConcealedError(f"unknown experiment preset(s) {bad}")
-        object.__setattr__(self, "settings", {**DEFAULT_SETTINGS[self.effect],
-                                              **dict(self.settings)})
+        object.__setattr__(
+            self, "settings", {**DEFAULT_SETTINGS[self.effect], **dict(self.settings)}
+        )
         object.__setattr__(self, "experiments", tuple(self.experiments))
 
     def to_dict(self) -> dict:
@@ -119,17 +120,22 @@ def generating_spec(c: Concealment) -> tuple[ModelSpec, dict[str, float]]:
         spec = SelfContactSpec(thickness=float(s["thickness"]), potential=str(s["potential"]))
         return spec, {**c.base, "k_c": float(s["k_c"])}
     if c.effect == "nonlinear_extension":
-        spec = NonlinearExtensionSpec(form=str(s["form"]), strain_scale=float(s["strain_scale"]),
-                                      c_e=(float(s["c_e"]), -math.inf, math.inf))
+        spec = NonlinearExtensionSpec(
+            form=str(s["form"]),
+            strain_scale=float(s["strain_scale"]),
+            c_e=(float(s["c_e"]), -math.inf, math.inf),
+        )
         return spec, {**c.base, "c_e": float(s["c_e"])}
     return BaseSpec(), dict(c.base)
 
 
 def _source(c: Concealment, k: int) -> str:
-    return (f"synthetic, not measured: scripts/make_concealed.py, seed {c.seed + k}; "
-            f"{c.samples} samples on a jittered grid to {c.u_max:g} mm with Gaussian force noise "
-            f"sigma={c.noise_N:g} N; vertices at u_max/4..u_max with sigma={c.shape_noise_mm:g} "
-            "mm. The generating model is concealed (for testing model diagnosis).")
+    return (
+        f"synthetic, not measured: scripts/make_concealed.py, seed {c.seed + k}; "
+        f"{c.samples} samples on a jittered grid to {c.u_max:g} mm with Gaussian force noise "
+        f"sigma={c.noise_N:g} N; vertices at u_max/4..u_max with sigma={c.shape_noise_mm:g} "
+        "mm. The generating model is concealed (for testing model diagnosis)."
+    )
 
 
 def make_dataset(c: Concealment) -> DataSet:
@@ -142,14 +148,39 @@ def make_dataset(c: Concealment) -> DataSet:
             rec = _clamp_recording(c, name, c.seed + k, shape_u)
         else:
             spec, params = generating_spec(c)
-            rec = synthesize(name, kind, rows, cols, params, c.u_max, eps_mm=EPS,
-                             reinforced=reinforced, n_samples=c.samples, noise_N=c.noise_N,
-                             shape_displacements=shape_u, shape_noise_mm=c.shape_noise_mm,
-                             seed=c.seed + k, spec=spec)
-        recs.append(Recording(rec.name, rec.kind, rec.rows, rec.columns, rec.eps_mm,
-                              rec.displacement, rec.force, rec.beta_deg, rec.reinforced,
-                              rec.pivot_mm, rec.load_vertex, rec.shapes,
-                              provenance={"source": _source(c, k), "synthetic": True}))
+            rec = synthesize(
+                name,
+                kind,
+                rows,
+                cols,
+                params,
+                c.u_max,
+                eps_mm=EPS,
+                reinforced=reinforced,
+                n_samples=c.samples,
+                noise_N=c.noise_N,
+                shape_displacements=shape_u,
+                shape_noise_mm=c.shape_noise_mm,
+                seed=c.seed + k,
+                spec=spec,
+            )
+        recs.append(
+            Recording(
+                rec.name,
+                rec.kind,
+                rec.rows,
+                rec.columns,
+                rec.eps_mm,
+                rec.displacement,
+                rec.force,
+                rec.beta_deg,
+                rec.reinforced,
+                rec.pivot_mm,
+                rec.load_vertex,
+                rec.shapes,
+                provenance={"source": _source(c, k), "synthetic": True},
+            )
+        )
     return DataSet(tuple(recs))
 
 
@@ -159,14 +190,12 @@ def clamp_offset(force: np.ndarray, k_clamp: float, beta: float, f_ref: float) -
     return f / (k_clamp * (1.0 + beta * np.abs(f) / f_ref))
 
 
-def _clamp_recording(c: Concealment, name: str, seed: int, shape_u: Sequence[float]
-                     ) -> Recording:
+def _clamp_recording(c: Concealment, name: str, seed: int, shape_u: Sequence[float]) -> Recording:
     """Baseline specimen path mapped to machine displacements ``u = v + δ(F(v))``."""
     kind, rows, cols, reinforced = PRESETS[name]
     rng = np.random.default_rng(seed)
     grid = jittered_grid(c.u_max, c.samples, 0.4, rng)
-    probe = Recording(name, kind, rows, cols, EPS, grid, np.zeros_like(grid),
-                      reinforced=reinforced)
+    probe = Recording(name, kind, rows, cols, EPS, grid, np.zeros_like(grid), reinforced=reinforced)
     exp = experiment_for(probe.build_args)
     s = c.settings
     v = np.linspace(0.0, c.u_max, 601)[1:]
@@ -191,7 +220,18 @@ def _clamp_recording(c: Concealment, name: str, seed: int, shape_u: Sequence[flo
         x = (1 - w) * X[kk][vid[i, j]] + w * X[kk + 1][vid[i, j]] - origin
         xy.append(x + rng.normal(0.0, c.shape_noise_mm, x.shape))
         rows_u.append(np.full(i.size, u))
-    shapes = Shapes(np.concatenate(rows_u), np.tile(i, len(shape_u)), np.tile(j, len(shape_u)),
-                    np.vstack(xy))
-    return Recording(name, kind, rows, cols, EPS, grid, force, reinforced=reinforced,
-                     shapes=shapes, provenance={"synthetic": True})
+    shapes = Shapes(
+        np.concatenate(rows_u), np.tile(i, len(shape_u)), np.tile(j, len(shape_u)), np.vstack(xy)
+    )
+    return Recording(
+        name,
+        kind,
+        rows,
+        cols,
+        EPS,
+        grid,
+        force,
+        reinforced=reinforced,
+        shapes=shapes,
+        provenance={"synthetic": True},
+    )

@@ -66,8 +66,7 @@ class ThicknessContactTerm(ContactTerm):
                 bad = pairs[cross]
                 nodes = np.concatenate([bars[bad[:, 0]], bars[bad[:, 1]]], axis=1)
                 dofs = (2 * nodes[:, :, None] + np.arange(2)).reshape(len(bad), 8)
-                return ElementValues(np.zeros(len(bad)), np.full((len(bad), 8), np.nan),
-                                     None, dofs)
+                return ElementValues(np.zeros(len(bad)), np.full((len(bad), 8), np.nan), None, dofs)
         pe = point_edge_pairs(bars, pairs, x, t)
         nodes = np.concatenate([pe[:, :1], bars[pe[:, 1]]], axis=1)
         dofs = (2 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6)

@@ -133,8 +133,9 @@ def run_dense(job: DenseJob) -> DenseSim:
     t0 = time.perf_counter()
     message = ""
     try:
-        res = job.spec.simulate(exp, dict(job.params), np.asarray(job.path, float),
-                                job.sensitivities, job.options)
+        res = job.spec.simulate(
+            exp, dict(job.params), np.asarray(job.path, float), job.sensitivities, job.options
+        )
     except ConvergenceError as err:
         res, message = err.result, str(err)
     p, n = job.path.size, 0 if res is None else res.n_steps
@@ -152,16 +153,22 @@ def run_dense(job: DenseJob) -> DenseSim:
         pos[ok] = res.positions[job.keep[ok], :nn]
         if job.flag:
             m = state_measures(exp.network, res.positions, job.contact)
-            flags = flag_states(exp.network, res, contact=job.contact, measures=m,
-                                gap_tol=job.contact.thickness if job.contact else 0.05)
+            flags = flag_states(
+                exp.network,
+                res,
+                contact=job.contact,
+                measures=m,
+                gap_tol=job.contact.thickness if job.contact else 0.05,
+            )
             gap, cross = np.full(p, np.nan), np.full(p, -1)
             gap[:n], cross[:n] = m.min_gap, m.n_crossing
     if res is not None and not res.complete:
         message = message or res.message
     if n < p and not message:
         message = f"{job.build_args[0]}: the solver stopped after {n} of {p} states"
-    return DenseSim(force, dforce, pos, n == p, message, flags, gap, cross,
-                    time.perf_counter() - t0)
+    return DenseSim(
+        force, dforce, pos, n == p, message, flags, gap, cross, time.perf_counter() - t0
+    )
 
 
 @dataclass
@@ -258,10 +265,18 @@ class DenseEval:
 
 
 def evaluate(
-    dataset: DataSet, spec: ModelSpec, params: Mapping[str, float], sigma: Mapping[str, float],
-    executor: Executor | None = None, *, names: Sequence[str] = (), steps: int = DENSE_STEPS,
-    flag: bool = False, contact: ContactSettings | None = None,
-    options: NewtonOptions | None = None, fd_step: float = 1e-5,
+    dataset: DataSet,
+    spec: ModelSpec,
+    params: Mapping[str, float],
+    sigma: Mapping[str, float],
+    executor: Executor | None = None,
+    *,
+    names: Sequence[str] = (),
+    steps: int = DENSE_STEPS,
+    flag: bool = False,
+    contact: ContactSettings | None = None,
+    options: NewtonOptions | None = None,
+    fd_step: float = 1e-5,
     keep: Mapping[str, Sequence[float]] | None = None,
 ) -> DenseEval:
     """Dense evaluation of ``spec`` at ``params`` with ``dF/dp`` for ``names``.
@@ -281,8 +296,7 @@ def evaluate(
         want = np.asarray((keep or {}).get(r.name, ()), float)
         kidx = np.unique(np.clip(np.searchsorted(path, want - 1e-9), 0, path.size - 1))
         paths[r.name] = path
-        return DenseJob(spec, r.build_args, params, path, bool(names), options, kidx, flag,
-                        contact)
+        return DenseJob(spec, r.build_args, params, path, bool(names), options, kidx, flag, contact)
 
     sims = ex.map(run_dense, [job(r, steps) for r in dataset])
     failed = [k for k, sim in enumerate(sims) if not sim.complete]
@@ -299,8 +313,16 @@ def evaluate(
         for nm in names:
             if nm not in sim.dforce:
                 h = fd_step * max(abs(params[nm]), 1e-3)
-                fd_jobs.append(DenseJob(spec, r.build_args, {**params, nm: params[nm] + h},
-                                        paths[r.name], False, options))
+                fd_jobs.append(
+                    DenseJob(
+                        spec,
+                        r.build_args,
+                        {**params, nm: params[nm] + h},
+                        paths[r.name],
+                        False,
+                        options,
+                    )
+                )
                 fd_keys.append((r.name, nm, h))
     if fd_jobs:
         by_name = {r.name: s for r, s in zip(dataset, sims)}
@@ -312,14 +334,32 @@ def evaluate(
         cols = [sim.force] + [sim.dforce[nm] for nm in names]
         Y = np.stack(cols, axis=1)
         if sim.complete and np.all(np.isfinite(Y)):
-            spline = CubicSpline(np.r_[0.0, path], np.vstack([np.zeros((1, Y.shape[1])), Y]),
-                                 axis=0)
+            spline = CubicSpline(
+                np.r_[0.0, path], np.vstack([np.zeros((1, Y.shape[1])), Y]), axis=0
+            )
             Z = spline(r.displacement)
         else:
             Z = np.full((r.displacement.size, Y.shape[1]), np.nan)
         out[r.name] = ExperimentDense(
-            r.name, r.displacement, r.force, Z[:, 0], float(sigma[r.name]), Z[:, 1:], path,
-            sim.force, sim.complete, sim.message, sim.flags, sim.min_gap, sim.n_crossing,
-            sim.positions)
-    return DenseEval(getattr(spec, "name", type(spec).__name__), params, list(names), out,
-                     time.perf_counter() - t0)
+            r.name,
+            r.displacement,
+            r.force,
+            Z[:, 0],
+            float(sigma[r.name]),
+            Z[:, 1:],
+            path,
+            sim.force,
+            sim.complete,
+            sim.message,
+            sim.flags,
+            sim.min_gap,
+            sim.n_crossing,
+            sim.positions,
+        )
+    return DenseEval(
+        getattr(spec, "name", type(spec).__name__),
+        params,
+        list(names),
+        out,
+        time.perf_counter() - t0,
+    )

@@ -53,8 +53,11 @@ SHORT_REFIT = 2
 
 def candidate_bounds(base: Mapping[str, float]) -> dict[str, tuple[float, float]]:
     """Bounds of the base stiffnesses in a candidate refit (see :data:`BASE_RANGE`)."""
-    return {k: (min(v, PAPER_PARAMS[k]) / BASE_RANGE, max(v, PAPER_PARAMS[k]) * BASE_RANGE)
-            for k, v in base.items() if k in BASE_PARAMETERS}
+    return {
+        k: (min(v, PAPER_PARAMS[k]) / BASE_RANGE, max(v, PAPER_PARAMS[k]) * BASE_RANGE)
+        for k, v in base.items()
+        if k in BASE_PARAMETERS
+    }
 
 
 def candidate_specs(candidates: Sequence[str | ModelSpec] | None) -> list[ModelSpec]:
@@ -65,7 +68,7 @@ def candidate_specs(candidates: Sequence[str | ModelSpec] | None) -> list[ModelS
     are used as given.
     """
     out: list[ModelSpec] = []
-    for c in (list(CANDIDATES) if candidates is None else list(candidates)):
+    for c in list(CANDIDATES) if candidates is None else list(candidates):
         if isinstance(c, str):
             if c not in CANDIDATES:
                 raise KeyError(f"unknown candidate {c!r}; known: {', '.join(CANDIDATES)}")
@@ -80,10 +83,19 @@ def candidate_specs(candidates: Sequence[str | ModelSpec] | None) -> list[ModelS
 
 
 def fit_model(
-    ds: DataSet, spec: ModelSpec, start: Mapping[str, float], sigma: Mapping[str, float],
-    executor: Executor, opts: dict, *, baseline: bool = False, flag: bool = False,
-    keep: dict | None = None, contact: ContactSettings | None = None,
-    bounds: dict | None = None, short: int | None = None,
+    ds: DataSet,
+    spec: ModelSpec,
+    start: Mapping[str, float],
+    sigma: Mapping[str, float],
+    executor: Executor,
+    opts: dict,
+    *,
+    baseline: bool = False,
+    flag: bool = False,
+    keep: dict | None = None,
+    contact: ContactSettings | None = None,
+    bounds: dict | None = None,
+    short: int | None = None,
 ) -> tuple[ModelFit, dense.DenseEval]:
     """Fit ``spec`` and summarise it on the dense records.
 
@@ -96,20 +108,46 @@ def fit_model(
     t0 = time.perf_counter()
     summary: dict = {}
     if baseline:
-        fr = fit(ds, opts["method"], dict(start), spec=spec, settings=opts["settings"],
-                 workers=opts["workers"], dask=opts["dask"],
-                 max_evaluations=opts["max_evaluations"], progress=opts["fit_progress"],
-                 bounds=bounds)
+        fr = fit(
+            ds,
+            opts["method"],
+            dict(start),
+            spec=spec,
+            settings=opts["settings"],
+            workers=opts["workers"],
+            dask=opts["dask"],
+            max_evaluations=opts["max_evaluations"],
+            progress=opts["fit_progress"],
+            bounds=bounds,
+        )
         start = fr.params
-        summary = {"params": dict(fr.params), "cost": fr.cost, "evaluations": fr.evaluations,
-                   "solves": fr.solves, "success": fr.success, "message": fr.message,
-                   "wall_s": fr.wall_s, "stderr": dict(fr.stderr), "method": fr.method}
+        summary = {
+            "params": dict(fr.params),
+            "cost": fr.cost,
+            "evaluations": fr.evaluations,
+            "solves": fr.solves,
+            "success": fr.success,
+            "message": fr.message,
+            "wall_s": fr.wall_s,
+            "stderr": dict(fr.stderr),
+            "method": fr.method,
+        }
     params = Parameters.for_spec(spec, start, bounds=bounds)
     varied = params.varying
 
     def ev(p: Mapping[str, float], final: bool = False) -> dense.DenseEval:
-        return dense.evaluate(ds, spec, p, sigma, executor, names=varied, steps=opts["steps"],
-                              flag=flag and final, contact=contact, keep=keep if final else None)
+        return dense.evaluate(
+            ds,
+            spec,
+            p,
+            sigma,
+            executor,
+            names=varied,
+            steps=opts["steps"],
+            flag=flag and final,
+            contact=contact,
+            keep=keep if final else None,
+        )
 
     if baseline:
         de, lm = levenberg_marquardt(ev, params, max_iterations=opts["polish"])
@@ -119,57 +157,86 @@ def fit_model(
         coarse = {**opts, "steps": max(opts["steps"] // 2, 20)}
 
         def ev_coarse(p: Mapping[str, float]) -> dense.DenseEval:
-            return dense.evaluate(ds, spec, p, sigma, executor, names=varied,
-                                  steps=coarse["steps"])
+            return dense.evaluate(ds, spec, p, sigma, executor, names=varied, steps=coarse["steps"])
 
         its = opts["iterations"] if short is None else short
-        dc, lm = levenberg_marquardt(ev_coarse, params, max_iterations=its,
-                                     max_evaluations=None if short is None else short + 1)
+        dc, lm = levenberg_marquardt(
+            ev_coarse,
+            params,
+            max_iterations=its,
+            max_evaluations=None if short is None else short + 1,
+        )
         de = ev(dc.params, final=True)
         if not de.ok:
-            raise RefitError(f"{spec.name}: the refitted model fails on the full path: "
-                             + "; ".join(f"{k}: {v}" for k, v in de.failures.items()))
+            raise RefitError(
+                f"{spec.name}: the refitted model fails on the full path: "
+                + "; ".join(f"{k}: {v}" for k, v in de.failures.items())
+            )
     if baseline:
         summary["polish"] = lm.summary()
     else:
         summary = lm.summary()
     st = model_stats(de, params, opts["tail"])
     kev = Evaluator(ds, spec, opts["settings"], executor).evaluate(de.params)
-    model = ModelFit("baseline" if baseline else getattr(spec, "name", "?"), dict(de.params),
-                     list(varied), kev.cost, dict(kev.costs), st, summary,
-                     time.perf_counter() - t0)
+    model = ModelFit(
+        "baseline" if baseline else getattr(spec, "name", "?"),
+        dict(de.params),
+        list(varied),
+        kev.cost,
+        dict(kev.costs),
+        st,
+        summary,
+        time.perf_counter() - t0,
+    )
     return model, de
 
 
-def refit_candidate(ds: DataSet, spec: ModelSpec, scr: Screening, base: ModelFit,
-           sigma: Mapping[str, float], executor: Executor, opts: dict, alpha: float,
-           m: int) -> tuple[CandidateResult, dense.DenseEval | None]:
+def refit_candidate(
+    ds: DataSet,
+    spec: ModelSpec,
+    scr: Screening,
+    base: ModelFit,
+    sigma: Mapping[str, float],
+    executor: Executor,
+    opts: dict,
+    alpha: float,
+    m: int,
+) -> tuple[CandidateResult, dense.DenseEval | None]:
     """One candidate refit and its dense evaluation; any failure is reported, not raised."""
     t0 = time.perf_counter()
     name = getattr(spec, "name", type(spec).__name__)
     try:
         bp = {k: base.params[k] for k in BASE_PARAMETERS}
-        default = start_parameters(spec, bp) if isinstance(spec, PhysicsSpec) else {
-            **bp, **{k: v[0] for k, v in spec.extra_defaults.items()}}
+        default = (
+            start_parameters(spec, bp)
+            if isinstance(spec, PhysicsSpec)
+            else {**bp, **{k: v[0] for k, v in spec.extra_defaults.items()}}
+        )
         start = dict(scr.start) if scr.start and not scr.failure else default
         bounds = candidate_bounds(bp)
         short = SHORT_REFIT if not scr.failure and not scr.direction_ok else None
         try:
-            model, de = fit_model(ds, spec, start, sigma, executor, opts, bounds=bounds,
-                                   short=short)
+            model, de = fit_model(
+                ds, spec, start, sigma, executor, opts, bounds=bounds, short=short
+            )
         except RefitError:
             if start == default:
                 raise
-            model, de = fit_model(ds, spec, default, sigma, executor, opts, bounds=bounds,
-                                   short=short)
+            model, de = fit_model(
+                ds, spec, default, sigma, executor, opts, bounds=bounds, short=short
+            )
             model.fit["note"] = "the screening start failed; refitted from the default start"
         if short is not None:
-            model.fit["note"] = (f"screening: the residual asks for the opposite direction; "
-                                 f"short refit ({short} steps)")
+            model.fit["note"] = (
+                f"screening: the residual asks for the opposite direction; "
+                f"short refit ({short} steps)"
+            )
         extras = [p for p in model.varied if p not in BASE_PARAMETERS]
         comp = compare(base.stats, model.stats, model.params, extras, alpha, m)
-        return CandidateResult(name, True, "", model, comp, comp.accepted, model.stats.bic,
-                               time.perf_counter() - t0), de
+        return CandidateResult(
+            name, True, "", model, comp, comp.accepted, model.stats.bic, time.perf_counter() - t0
+        ), de
     except Exception as err:
-        return CandidateResult(name, False, f"{type(err).__name__}: {err}",
-                               wall_s=time.perf_counter() - t0), None
+        return CandidateResult(
+            name, False, f"{type(err).__name__}: {err}", wall_s=time.perf_counter() - t0
+        ), None

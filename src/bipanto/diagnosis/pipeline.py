@@ -81,8 +81,9 @@ class _Stages:
             self.bar.close()
 
 
-def _locate(ds: DataSet, base: dense.DenseEval, alpha: float
-            ) -> tuple[list[Mismatch], list[Mismatch]]:
+def _locate(
+    ds: DataSet, base: dense.DenseEval, alpha: float
+) -> tuple[list[Mismatch], list[Mismatch]]:
     """Force mismatches per experiment and position mismatches where shapes exist."""
     found, pos = [], []
     for r in ds:
@@ -97,8 +98,9 @@ def _locate(ds: DataSet, base: dense.DenseEval, alpha: float
             origin = net.X[net.vertex(0, 0)]
             for k, u in enumerate(su):
                 m = r.shapes.displacement == u
-                nodes = [net.vertex(int(i), int(j)) for i, j in
-                         zip(r.shapes.row[m], r.shapes.col[m])]
+                nodes = [
+                    net.vertex(int(i), int(j)) for i, j in zip(r.shapes.row[m], r.shapes.col[m])
+                ]
                 meas[k, nodes] = r.shapes.xy[m] + origin
             sim = e.positions[np.searchsorted(kept, idx)]
             pos.append(position_residuals(net, meas, sim, su, r.name).record)
@@ -180,65 +182,122 @@ def diagnose(
         raise ValueError(f"alpha must lie in (0, 1), got {alpha}")
     settings = settings or CostSettings()
     contact = contact or ContactSettings(thickness=1.0)
-    opts = {"method": method, "settings": settings, "workers": workers, "dask": dask,
-            "max_evaluations": max_evaluations or MAX_EVALUATIONS, "fit_progress": progress is True,
-            "steps": steps, "polish": polish_steps, "tail": tail, "iterations": iterations}
+    opts = {
+        "method": method,
+        "settings": settings,
+        "workers": workers,
+        "dask": dask,
+        "max_evaluations": max_evaluations or MAX_EVALUATIONS,
+        "fit_progress": progress is True,
+        "steps": steps,
+        "polish": polish_steps,
+        "tail": tail,
+        "iterations": iterations,
+    }
     stages = _Stages(progress, 4 + len(specs))
     executor = make_executor(workers, dask)
     try:
         sigma = {r.name: dense.record_noise(r.displacement, r.force) for r in ds}
         stages.start("baseline fit")
-        keep = {r.name: r.shapes.displacement[r.shapes.displacement > 0] for r in ds
-                if r.shapes is not None}
+        keep = {
+            r.name: r.shapes.displacement[r.shapes.displacement > 0]
+            for r in ds
+            if r.shapes is not None
+        }
         try:
-            base, base_dense = fit_model(ds, BaseSpec(), dict(start or PAPER_START), sigma,
-                                          executor, opts, baseline=True, flag=True, keep=keep,
-                                          contact=contact)
+            base, base_dense = fit_model(
+                ds,
+                BaseSpec(),
+                dict(start or PAPER_START),
+                sigma,
+                executor,
+                opts,
+                baseline=True,
+                flag=True,
+                keep=keep,
+                contact=contact,
+            )
         except Exception as err:
             raise DiagnosisError(f"the baseline model cannot be fitted: {err}") from err
         stages.stop(f"K = {base.cost:.4g}, RMS/σ = {base.stats.rms_ratio:.3g}")
         stages.start("locate")
         mismatches, positions = _locate(ds, base_dense, alpha)
-        states = [StateRecord(f.experiment, f.kind, f.from_mm, f.to_mm, f.signal, f.value,
-                              f.threshold)
-                  for e in base_dense.experiments.values() for f in e.flags]
+        states = [
+            StateRecord(f.experiment, f.kind, f.from_mm, f.to_mm, f.signal, f.value, f.threshold)
+            for e in base_dense.experiments.values()
+            for f in e.flags
+        ]
         stages.stop(f"{len(mismatches)} mismatch findings")
         base_params = Parameters.for_spec(BaseSpec(), base.params)
         screening: list[Screening] = []
         stages.start("screening")
         for spec in specs:
             try:
-                screening.append(screen(ds, base_dense, base_params, spec, mismatches, executor,
-                                        sigma))
+                screening.append(
+                    screen(ds, base_dense, base_params, spec, mismatches, executor, sigma)
+                )
             except Exception as err:  # screening is advisory: the refit still runs
-                screening.append(Screening(getattr(spec, "name", "?"), "", math.nan, math.nan,
-                                           math.nan, failure=f"{type(err).__name__}: {err}"))
+                screening.append(
+                    Screening(
+                        getattr(spec, "name", "?"),
+                        "",
+                        math.nan,
+                        math.nan,
+                        math.nan,
+                        failure=f"{type(err).__name__}: {err}",
+                    )
+                )
         stages.stop(", ".join(f"{s.physics} S = {s.statistic:.3g}" for s in screening))
         results, dense_fits = [], {"baseline": base_dense}
         for spec, scr in zip(specs, screening):
             name = getattr(spec, "name", type(spec).__name__)
             stages.start(f"refit {name}")
-            r, dense_fits[name] = refit_candidate(ds, spec, scr, base, sigma, executor, opts, alpha,
-                                         len(specs))
+            r, dense_fits[name] = refit_candidate(
+                ds, spec, scr, base, sigma, executor, opts, alpha, len(specs)
+            )
             results.append(r)
-            stages.stop(f"RMS/σ = {r.model.stats.rms_ratio:.3g}, accepted = {r.accepted}"
-                        if r.ok else f"FAILED: {r.failure}")
+            stages.stop(
+                f"RMS/σ = {r.model.stats.rms_ratio:.3g}, accepted = {r.accepted}"
+                if r.ok
+                else f"FAILED: {r.failure}"
+            )
         ranked, ranking = rank(base, results)
         verdict = select(ranked, floor)
-        improved = ranked[[c.physics for c in ranked].index(verdict[0])].model if verdict \
-            else base
+        improved = ranked[[c.physics for c in ranked].index(verdict[0])].model if verdict else base
         curves = _curves(base_dense, dense_fits[improved.physics])
         diag = Diagnosis(
-            str(ds.path or ""), ds.names, sigma, base, mismatches, positions, states, screening,
-            ranked, ranking, verdict, improved, conclusion(base, ranked, verdict, mismatches,
-                                                           screening, sigma, alpha),
-            alpha, {"method": method, "workers": workers, "tail": tail, "steps": steps,
-                    "polish_steps": polish_steps, "iterations": iterations,
-                    "settings": settings.to_dict(),
-                    "candidates": [getattr(s, "name", "?") for s in specs],
-                    "contact_gap_mm": contact.thickness, "floor": floor,
-                    "max_evaluations": opts["max_evaluations"], "base_range": BASE_RANGE},
-            dict(stages.times), time.perf_counter() - t0, curves)
+            str(ds.path or ""),
+            ds.names,
+            sigma,
+            base,
+            mismatches,
+            positions,
+            states,
+            screening,
+            ranked,
+            ranking,
+            verdict,
+            improved,
+            conclusion(base, ranked, verdict, mismatches, screening, sigma, alpha),
+            alpha,
+            {
+                "method": method,
+                "workers": workers,
+                "tail": tail,
+                "steps": steps,
+                "polish_steps": polish_steps,
+                "iterations": iterations,
+                "settings": settings.to_dict(),
+                "candidates": [getattr(s, "name", "?") for s in specs],
+                "contact_gap_mm": contact.thickness,
+                "floor": floor,
+                "max_evaluations": opts["max_evaluations"],
+                "base_range": BASE_RANGE,
+            },
+            dict(stages.times),
+            time.perf_counter() - t0,
+            curves,
+        )
         if out is not None:
             stages.start("report")
             from .report import write_outputs
@@ -255,10 +314,15 @@ def diagnose(
     return diag
 
 
-def _curves(base: dense.DenseEval, improved: dense.DenseEval
-            ) -> dict[str, dict[str, list[float]]]:
+def _curves(base: dense.DenseEval, improved: dense.DenseEval) -> dict[str, dict[str, list[float]]]:
     """Measured, baseline and improved forces at the recorded samples."""
-    return {n: {"u": e.u.tolist(), "measured": e.measured.tolist(),
-                "baseline": e.simulated.tolist(),
-                "improved": improved.experiments[n].simulated.tolist(), "sigma": e.sigma}
-            for n, e in base.experiments.items()}
+    return {
+        n: {
+            "u": e.u.tolist(),
+            "measured": e.measured.tolist(),
+            "baseline": e.simulated.tolist(),
+            "improved": improved.experiments[n].simulated.tolist(),
+            "sigma": e.sigma,
+        }
+        for n, e in base.experiments.items()
+    }

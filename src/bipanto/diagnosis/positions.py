@@ -51,8 +51,12 @@ def cell_index(network: SpringNetwork) -> tuple[np.ndarray, np.ndarray]:
 
 
 def position_residuals(
-    network: SpringNetwork, measured: np.ndarray, simulated: np.ndarray,
-    displacement: np.ndarray | None = None, experiment: str = "", sigma: float | None = None,
+    network: SpringNetwork,
+    measured: np.ndarray,
+    simulated: np.ndarray,
+    displacement: np.ndarray | None = None,
+    experiment: str = "",
+    sigma: float | None = None,
     top: int = 3,
 ) -> PositionMismatch:
     """Where in the specimen measured and simulated node positions disagree.
@@ -102,8 +106,10 @@ def position_residuals(
         p = float(stats.chi2.sf(stat, 2 * int(valid.sum())))
     u = np.asarray(displacement, dtype=float) if displacement is not None else np.zeros(0)
     lo, hi = (float(np.nanmin(u)), float(np.nanmax(u))) if u.size else (np.nan, np.nan)
-    signal = (f"positions: largest RMS error {np.nanmax(node):.3g} mm at node {wn[0]}; "
-              f"rows {wr.tolist()} ({', '.join(f'{v:.3g}' for v in rows[wr])} mm), "
-              f"cols {wc.tolist()} ({', '.join(f'{v:.3g}' for v in cols[wc])} mm)")
+    signal = (
+        f"positions: largest RMS error {np.nanmax(node):.3g} mm at node {wn[0]}; "
+        f"rows {wr.tolist()} ({', '.join(f'{v:.3g}' for v in rows[wr])} mm), "
+        f"cols {wc.tolist()} ({', '.join(f'{v:.3g}' for v in cols[wc])} mm)"
+    )
     rec = Mismatch(experiment, lo, hi, signal, stat, p)
     return PositionMismatch(node, rows, cols, wr, wc, wn, rec)

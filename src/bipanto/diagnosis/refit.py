@@ -63,17 +63,29 @@ class LMResult:
 
     def summary(self) -> dict:
         """JSON-ready dictionary (as stored in ``ModelFit.fit``)."""
-        return {"method": "levenberg-marquardt (dense records)", "start": dict(self.start),
-                "evaluations": self.evaluations, "iterations": self.iterations,
-                "success": self.success, "message": self.message,
-                "chi2_history": list(self.history), "wall_s": self.wall_s}
+        return {
+            "method": "levenberg-marquardt (dense records)",
+            "start": dict(self.start),
+            "evaluations": self.evaluations,
+            "iterations": self.iterations,
+            "success": self.success,
+            "message": self.message,
+            "chi2_history": list(self.history),
+            "wall_s": self.wall_s,
+        }
 
 
 def levenberg_marquardt(
-    evaluate: Callable[[dict[str, float]], DenseEval], parameters: Parameters,
-    start: DenseEval | None = None, *, max_iterations: int = 12, max_step: float = 0.7,
+    evaluate: Callable[[dict[str, float]], DenseEval],
+    parameters: Parameters,
+    start: DenseEval | None = None,
+    *,
+    max_iterations: int = 12,
+    max_step: float = 0.7,
     extra_step: float = 0.5,
-    rtol: float = 1e-3, min_gain: float = 0.5, max_evaluations: int | None = None,
+    rtol: float = 1e-3,
+    min_gain: float = 0.5,
+    max_evaluations: int | None = None,
 ) -> tuple[DenseEval, LMResult]:
     """Minimise the dense ``χ²`` over ``parameters.varying`` from ``parameters.values``.
 
@@ -103,15 +115,17 @@ def levenberg_marquardt(
     ev = start if start is not None else evaluate(p0)
     n_ev = 0 if start is not None else 1
     if not ev.ok:
-        raise RefitError("the model cannot be evaluated at the start "
-                         + ", ".join(f"{k}={v:.4g}" for k, v in p0.items()) + ": "
-                         + "; ".join(f"{k}: {v}" for k, v in ev.failures.items()))
+        raise RefitError(
+            "the model cannot be evaluated at the start "
+            + ", ".join(f"{k}={v:.4g}" for k, v in p0.items())
+            + ": "
+            + "; ".join(f"{k}: {v}" for k, v in ev.failures.items())
+        )
     budget = max_evaluations or 3 * max_iterations
     lo, hi = parameters.internal_bounds()
     fixed = {k: v for k, v in p0.items() if k not in parameters.varying}
     lam, step_cap = 1e-3, 1.0
-    caps = np.array([max_step if n in BASE_PARAMETERS else extra_step
-                     for n in parameters.varying])
+    caps = np.array([max_step if n in BASE_PARAMETERS else extra_step for n in parameters.varying])
     hist, its, msg, ok = [ev.chi2], 0, "iteration limit reached", False
     while its < max_iterations:
         if n_ev >= budget:
@@ -143,8 +157,15 @@ def levenberg_marquardt(
     return ev, LMResult(p0, n_ev, its, ok, msg, hist, time.perf_counter() - t0)
 
 
-def _bounded_step(r: np.ndarray, J: np.ndarray, theta: np.ndarray, lo: np.ndarray,
-                  hi: np.ndarray, lam: float, caps: np.ndarray) -> np.ndarray:
+def _bounded_step(
+    r: np.ndarray,
+    J: np.ndarray,
+    theta: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    lam: float,
+    caps: np.ndarray,
+) -> np.ndarray:
     """A damped Gauss–Newton step in a box trust region.
 
     Minimises ``‖r + J s‖² + λ sᵀ D s`` (``D = diag JᵀJ``, Marquardt scaling)
@@ -153,8 +174,12 @@ def _bounded_step(r: np.ndarray, J: np.ndarray, theta: np.ndarray, lo: np.ndarra
     (e.g. a contact stiffness in the hard-contact regime) does not hold back
     the others.
     """
-    d = np.sqrt(np.maximum(np.einsum("ij,ij->j", J, J), 1e-12 * max(float(np.max(
-        np.einsum("ij,ij->j", J, J))), 1e-300)))
+    d = np.sqrt(
+        np.maximum(
+            np.einsum("ij,ij->j", J, J),
+            1e-12 * max(float(np.max(np.einsum("ij,ij->j", J, J))), 1e-300),
+        )
+    )
     A = np.vstack([J, math.sqrt(lam) * np.diag(d)])
     b = np.concatenate([-r, np.zeros(theta.size)])
     low = np.maximum(lo - theta, -caps)

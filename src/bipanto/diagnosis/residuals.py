@@ -147,6 +147,7 @@ def _changepoint(u: np.ndarray, e: np.ndarray, last: int) -> tuple[int, str, flo
     Step: ``e ≈ μ 1[i ≥ c]``; ramp: ``e ≈ a (u − u_c)₊``; both by reverse
     cumulative sums in O(n).
     """
+
     def tail(v: np.ndarray) -> np.ndarray:
         return np.cumsum(v[::-1])[::-1][: last + 1]
 
@@ -171,7 +172,7 @@ def _departure(e: np.ndarray, sigma: float, k: float, w: int, min_blocks: int) -
     nb = e.size // w
     if nb < min_blocks:
         return None
-    m = e[e.size - nb * w:].reshape(nb, w).mean(axis=1)  # blocks aligned to the end
+    m = e[e.size - nb * w :].reshape(nb, w).mean(axis=1)  # blocks aligned to the end
     out = np.abs(m) > k * sigma / np.sqrt(w)
     same = np.sign(m) == np.sign(m[-1])
     good = out & same
@@ -183,8 +184,12 @@ def _departure(e: np.ndarray, sigma: float, k: float, w: int, min_blocks: int) -
 
 
 def onset(
-    displacement: np.ndarray, residual: np.ndarray, sigma: float, k: float = 3.0,
-    blocks: tuple[int, ...] = (50, 25, 10, 5), min_blocks: int = 2,
+    displacement: np.ndarray,
+    residual: np.ndarray,
+    sigma: float,
+    k: float = 3.0,
+    blocks: tuple[int, ...] = (50, 25, 10, 5),
+    min_blocks: int = 2,
 ) -> tuple[float, str, float] | None:
     """Displacement from which the residual departs beyond ``k σ`` for good.
 
@@ -213,8 +218,12 @@ def onset(
 
 
 def scan(
-    experiment: str, displacement: np.ndarray, residual: np.ndarray, sigma: float,
-    n_windows: int = 4, n_blocks: int = 20,
+    experiment: str,
+    displacement: np.ndarray,
+    residual: np.ndarray,
+    sigma: float,
+    n_windows: int = 4,
+    n_blocks: int = 20,
 ) -> list[Mismatch]:
     """All tests on the whole series and block chi-square on ``n_windows`` windows."""
     u, e = _series(displacement, residual)
@@ -232,15 +241,28 @@ def scan(
             continue
         chi, dof, pc = block_chi2(part_e, sigma, max(1, n_blocks // n_windows))
         mean = float(part_e.mean())
-        out.append(Mismatch(experiment, float(part_u[0]), float(part_u[-1]),
-                            f"window chi-square ({dof} dof), mean residual {mean:+.3g} N",
-                            chi, pc))
+        out.append(
+            Mismatch(
+                experiment,
+                float(part_u[0]),
+                float(part_u[-1]),
+                f"window chi-square ({dof} dof), mean residual {mean:+.3g} N",
+                chi,
+                pc,
+            )
+        )
     return out
 
 
 def locate(
-    experiment: str, displacement: np.ndarray, residual: np.ndarray, sigma: float,
-    alpha: float = 0.01, n_windows: int = 4, n_blocks: int = 20, k: float = 3.0,
+    experiment: str,
+    displacement: np.ndarray,
+    residual: np.ndarray,
+    sigma: float,
+    alpha: float = 0.01,
+    n_windows: int = 4,
+    n_blocks: int = 20,
+    k: float = 3.0,
 ) -> list[Mismatch]:
     """Significant mismatches (Bonferroni over the :func:`scan` tests) and their onset.
 
@@ -255,9 +277,16 @@ def locate(
         if on is not None:
             u0, kind, dchi = on
             u, _ = _series(displacement, residual)
-            found.append(Mismatch(experiment, u0, float(u[-1]),
-                                  f"onset: residual leaves ±{k:g}σ for good ({kind} change "
-                                  f"point, Δχ²)", dchi, float(stats.chi2.sf(dchi, 2))))
+            found.append(
+                Mismatch(
+                    experiment,
+                    u0,
+                    float(u[-1]),
+                    f"onset: residual leaves ±{k:g}σ for good ({kind} change point, Δχ²)",
+                    dchi,
+                    float(stats.chi2.sf(dchi, 2)),
+                )
+            )
     return sorted(found, key=lambda m: (m.from_mm, m.p_value))
 
 

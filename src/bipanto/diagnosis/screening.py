@@ -102,8 +102,9 @@ def score(r: np.ndarray, J: np.ndarray, g: np.ndarray) -> tuple[float, float, fl
     return gr * gr / gg, -gr / gg, rho
 
 
-def contact_onset_gap(base: DenseEval, mismatches: Sequence[Mismatch]
-                      ) -> tuple[float | None, list[str]]:
+def contact_onset_gap(
+    base: DenseEval, mismatches: Sequence[Mismatch]
+) -> tuple[float | None, list[str]]:
     """Bar gap of the baseline where each experiment's residual sets in, and words.
 
     Returns the median gap (mm) over experiments with both an onset and a
@@ -123,8 +124,10 @@ def contact_onset_gap(base: DenseEval, mismatches: Sequence[Mismatch]
         gap = float(np.interp(u0, e.path[ok], e.min_gap[ok])) if ok.any() else math.inf
         if math.isfinite(gap):
             gaps.append(gap)
-        words.append(f"{name}: residual sets in at {u0:.3g} mm where the closest bars are "
-                     f"{gap:.3g} mm apart{xtxt}")
+        words.append(
+            f"{name}: residual sets in at {u0:.3g} mm where the closest bars are "
+            f"{gap:.3g} mm apart{xtxt}"
+        )
     return (float(np.median(gaps)) if gaps else None), words
 
 
@@ -138,8 +141,13 @@ def _clamp_signature(base: DenseEval) -> np.ndarray:
 
 
 def screen(
-    dataset: DataSet, base: DenseEval, parameters: Parameters, spec: ModelSpec,
-    mismatches: Sequence[Mismatch], executor: Executor, sigma: Mapping[str, float],
+    dataset: DataSet,
+    base: DenseEval,
+    parameters: Parameters,
+    spec: ModelSpec,
+    mismatches: Sequence[Mismatch],
+    executor: Executor,
+    sigma: Mapping[str, float],
     steps: int = SCREEN_STEPS,
 ) -> Screening:
     """Screening evidence of one candidate spec at the baseline fit ``base``."""
@@ -147,11 +155,13 @@ def screen(
     r, J = _jacobian(base, parameters)
     extras = [p for p in spec.parameters if p not in BASE_PARAMETERS]
     bp = {k: base.params[k] for k in BASE_PARAMETERS}
-    start = dict(start_parameters(spec, bp)) if isinstance(spec, PhysicsSpec) else {
-        **bp, **{k: v[0] for k, v in spec.extra_defaults.items()}}
+    start = (
+        dict(start_parameters(spec, bp))
+        if isinstance(spec, PhysicsSpec)
+        else {**bp, **{k: v[0] for k, v in spec.extra_defaults.items()}}
+    )
     evidence: list[str] = []
-    nested = [p for p in extras if NULLS.get(p, ("", 0))[0] == "linear" and p not in ("t_c",
-                                                                                       "k_c")]
+    nested = [p for p in extras if NULLS.get(p, ("", 0))[0] == "linear" and p not in ("t_c", "k_c")]
     implied: dict[str, float] = {}
     direction_ok = True
     if name == "clamp_compliance" or (extras == ["k_clamp"]):
@@ -168,8 +178,7 @@ def screen(
             evidence.append("the residual pattern has the sign of a negative compliance")
     elif len(nested) == 1 and len(extras) == 1:
         p = nested[0]
-        ev = evaluate(dataset, spec, {**start, p: 0.0}, sigma, executor, names=(p,),
-                      steps=steps)
+        ev = evaluate(dataset, spec, {**start, p: 0.0}, sigma, executor, names=(p,), steps=steps)
         _raise_failed(ev)
         g = np.concatenate([e.jacobian[:, 0] / e.sigma for e in ev.experiments.values()])
         sig = f"dF/d{p} at {p} = 0"
@@ -182,8 +191,12 @@ def screen(
             evidence += words
         ev = evaluate(dataset, spec, start, sigma, executor, steps=steps)
         _raise_failed(ev)
-        g = np.concatenate([(e.simulated - b.simulated) / e.sigma
-                            for e, b in zip(ev.experiments.values(), base.experiments.values())])
+        g = np.concatenate(
+            [
+                (e.simulated - b.simulated) / e.sigma
+                for e, b in zip(ev.experiments.values(), base.experiments.values())
+            ]
+        )
         sig = "F(candidate at its start) − F(baseline)"
         S, beta, rho = score(r, J, g)
         implied["effect_fraction"] = beta
@@ -191,11 +204,14 @@ def screen(
             direction_ok = False
             evidence.append("the residual asks for less force where contact would add force")
     p_value = float(stats.chi2.sf(S, 1))
-    return Screening(name, sig, float(S), p_value, float(rho), implied, start, evidence,
-                     direction_ok)
+    return Screening(
+        name, sig, float(S), p_value, float(rho), implied, start, evidence, direction_ok
+    )
 
 
 def _raise_failed(ev: DenseEval) -> None:
     if not ev.ok:
-        raise RuntimeError("; ".join(f"{k}: {v}" for k, v in ev.failures.items())
-                           or "the signature could not be computed")
+        raise RuntimeError(
+            "; ".join(f"{k}: {v}" for k, v in ev.failures.items())
+            or "the signature could not be computed"
+        )

@@ -33,8 +33,11 @@ from .dense import DenseEval
 
 #: extra parameter -> (transform to the scale with a finite null, null value)
 NULLS: dict[str, tuple[str, float]] = {
-    "c_e": ("linear", 0.0), "c_r": ("linear", 0.0), "k_clamp": ("inverse", 0.0),
-    "t_c": ("linear", 0.0), "k_c": ("linear", 0.0),
+    "c_e": ("linear", 0.0),
+    "c_r": ("linear", 0.0),
+    "k_clamp": ("inverse", 0.0),
+    "t_c": ("linear", 0.0),
+    "k_c": ("linear", 0.0),
 }
 
 
@@ -96,11 +99,25 @@ def model_stats(ev: DenseEval, parameters: Parameters, tail: float = 0.25) -> Mo
     """:class:`ModelStats` of a (polished) dense evaluation."""
     n, k = ev.n, len(parameters.varying)
     chi2 = ev.chi2
-    per = {name: {"chi2": e.chi2, "rms_N": e.rms, "sigma_N": e.sigma,
-                  "rms_ratio": e.rms / e.sigma, "n": int(e.u.size)}
-           for name, e in ev.experiments.items()}
-    out = ModelStats(chi2, n, k, chi2 + 2 * k, chi2 + k * math.log(n),
-                     math.sqrt(chi2 / n) if math.isfinite(chi2) else math.inf, per)
+    per = {
+        name: {
+            "chi2": e.chi2,
+            "rms_N": e.rms,
+            "sigma_N": e.sigma,
+            "rms_ratio": e.rms / e.sigma,
+            "n": int(e.u.size),
+        }
+        for name, e in ev.experiments.items()
+    }
+    out = ModelStats(
+        chi2,
+        n,
+        k,
+        chi2 + 2 * k,
+        chi2 + k * math.log(n),
+        math.sqrt(chi2 / n) if math.isfinite(chi2) else math.inf,
+        per,
+    )
     if not ev.ok:
         return out
     r, J = _jacobian(ev, parameters)
@@ -110,18 +127,22 @@ def model_stats(ev: DenseEval, parameters: Parameters, tail: float = 0.25) -> Mo
     except np.linalg.LinAlgError:
         cov = np.full((k, k), np.nan)
     se_theta = np.sqrt(np.clip(np.diag(cov), 0, None))
-    out.stderr = {nm: float(s * parameters[nm].derivative_factor(ev.params[nm]))
-                  for nm, s in zip(parameters.varying, se_theta)}
+    out.stderr = {
+        nm: float(s * parameters[nm].derivative_factor(ev.params[nm]))
+        for nm, s in zip(parameters.varying, se_theta)
+    }
     if tail > 0:
         train = np.concatenate([e.u <= (1 - tail) * e.u[-1] for e in ev.experiments.values()])
         if train.any() and (~train).any():
             out.holdout_tail = float(np.mean(_gn_predict(r, J, train) ** 2))
     names = list(ev.experiments)
     if len(names) > 1:
-        owner = np.concatenate([np.full(e.u.size, i) for i, e in
-                                enumerate(ev.experiments.values())])
-        out.holdout_experiments = {nm: float(np.mean(_gn_predict(r, J, owner != i) ** 2))
-                                   for i, nm in enumerate(names)}
+        owner = np.concatenate(
+            [np.full(e.u.size, i) for i, e in enumerate(ev.experiments.values())]
+        )
+        out.holdout_experiments = {
+            nm: float(np.mean(_gn_predict(r, J, owner != i) ** 2)) for i, nm in enumerate(names)
+        }
     return out
 
 
@@ -166,10 +187,11 @@ class Comparison:
     reasons: list[str]
 
 
-def null_z(params: Mapping[str, float], stderr: Mapping[str, float], extras: list[str]
-           ) -> tuple[str, float]:
+def null_z(
+    params: Mapping[str, float], stderr: Mapping[str, float], extras: list[str]
+) -> tuple[str, float]:
     """The tested extra parameter and its Wald z against the null value."""
-    for nm in sorted(extras, key=lambda x: (list(NULLS).index(x) if x in NULLS else 99)):
+    for nm in sorted(extras, key=lambda x: list(NULLS).index(x) if x in NULLS else 99):
         if nm not in stderr:
             continue
         kind, null = NULLS.get(nm, ("linear", 0.0))
@@ -181,8 +203,14 @@ def null_z(params: Mapping[str, float], stderr: Mapping[str, float], extras: lis
     return "", math.nan
 
 
-def compare(base: ModelStats, cand: ModelStats, params: Mapping[str, float],
-            extras: list[str], alpha: float, m: int) -> Comparison:
+def compare(
+    base: ModelStats,
+    cand: ModelStats,
+    params: Mapping[str, float],
+    extras: list[str],
+    alpha: float,
+    m: int,
+) -> Comparison:
     """Test a candidate against the baseline at level ``alpha/m`` (Bonferroni)."""
     level = alpha / max(m, 1)
     q = max(cand.k - base.k, 1)
@@ -190,8 +218,20 @@ def compare(base: ModelStats, cand: ModelStats, params: Mapping[str, float],
     dof = max(cand.n - cand.k, 1)
     reasons: list[str] = []
     if not (math.isfinite(d) and math.isfinite(cand.chi2)):
-        return Comparison(d, q, math.nan, math.nan, math.nan, "", math.nan, math.nan, math.nan,
-                          level, False, ["not evaluated"])
+        return Comparison(
+            d,
+            q,
+            math.nan,
+            math.nan,
+            math.nan,
+            "",
+            math.nan,
+            math.nan,
+            math.nan,
+            level,
+            False,
+            ["not evaluated"],
+        )
     F = (d / q) / (cand.chi2 / dof)
     fp = float(stats.f.sf(F, q, dof)) if F > 0 else 1.0
     lp = float(stats.chi2.sf(d, q)) if d > 0 else 1.0
@@ -201,8 +241,10 @@ def compare(base: ModelStats, cand: ModelStats, params: Mapping[str, float],
     if not fp < level:
         reasons.append(f"improvement not beyond noise (F = {F:.3g}, p = {fp:.2g} ≥ {level:.2g})")
     if not zp < level:
-        reasons.append(f"{name or 'extra parameter'} not significantly different from its null "
-                       f"value (z = {z:.3g})")
+        reasons.append(
+            f"{name or 'extra parameter'} not significantly different from its null "
+            f"value (z = {z:.3g})"
+        )
     if math.isfinite(gain) and gain <= 0:
         reasons.append("does not predict the held-out largest displacements better")
     return Comparison(d, q, float(F), fp, lp, name, z, zp, gain, level, not reasons, reasons)

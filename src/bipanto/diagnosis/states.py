@@ -87,7 +87,9 @@ def _fold(network: SpringNetwork, x: np.ndarray) -> np.ndarray:
 
 
 def state_measures(
-    network: SpringNetwork, positions: np.ndarray, contact: ContactSettings | None = None,
+    network: SpringNetwork,
+    positions: np.ndarray,
+    contact: ContactSettings | None = None,
     reach: float = 5.0,
 ) -> StateMeasures:
     """Crossings, minimum gap, largest strain and fold of each state.
@@ -112,8 +114,9 @@ def state_measures(
         out["min_gap"][s] = rep.min_gap
         out["max_strain"][s] = np.abs(bar_length(X[s][network.bars]) / network.l0 - 1.0).max()
         out["max_fold"][s] = _fold(network, X[s]).max() if len(network.hinges) else 0.0
-    return StateMeasures(out["n_crossing"].astype(np.int64), out["min_gap"],
-                         out["max_strain"], out["max_fold"])
+    return StateMeasures(
+        out["n_crossing"].astype(np.int64), out["min_gap"], out["max_strain"], out["max_fold"]
+    )
 
 
 def _span(u: np.ndarray, flag: np.ndarray) -> tuple[float, float, int] | None:
@@ -124,9 +127,15 @@ def _span(u: np.ndarray, flag: np.ndarray) -> tuple[float, float, int] | None:
 
 
 def flag_states(
-    network: SpringNetwork, result: PathResult, *, contact: ContactSettings | None = None,
-    gap_tol: float = 0.05, strain_limit: float = 0.15, angle_margin: float = 0.35,
-    reach: float = 5.0, measures: StateMeasures | None = None,
+    network: SpringNetwork,
+    result: PathResult,
+    *,
+    contact: ContactSettings | None = None,
+    gap_tol: float = 0.05,
+    strain_limit: float = 0.15,
+    angle_margin: float = 0.35,
+    reach: float = 5.0,
+    measures: StateMeasures | None = None,
 ) -> list[StateFlag]:
     """Unphysical states along a path, one flag per kind found.
 
@@ -164,30 +173,66 @@ def flag_states(
     span = _span(u, m.n_crossing > 0)
     if span:
         first = crossings(network, X[span[2]], contact, reach).pairs
-        flags.append(StateFlag(name, "crossing", span[0], span[1],
-                               f"bars pass through each other: up to {m.n_crossing.max()} "
-                               f"crossing pairs, first at u = {span[0]:.4g} mm",
-                               float(m.n_crossing.max()), 0.0, first))
+        flags.append(
+            StateFlag(
+                name,
+                "crossing",
+                span[0],
+                span[1],
+                f"bars pass through each other: up to {m.n_crossing.max()} "
+                f"crossing pairs, first at u = {span[0]:.4g} mm",
+                float(m.n_crossing.max()),
+                0.0,
+                first,
+            )
+        )
     near = (m.min_gap < gap_tol) & (m.n_crossing == 0)
     span = _span(u, near | (m.n_crossing > 0))
     if span and near.any():
         pair = crossings(network, X[span[2]], contact, reach).min_gap_pair
-        flags.append(StateFlag(name, "near_contact", span[0], span[1],
-                               f"centre-line gap {m.min_gap[near].min():.3g} mm < {gap_tol:g} mm",
-                               float(m.min_gap[near].min()), gap_tol, pair[None, :]))
+        flags.append(
+            StateFlag(
+                name,
+                "near_contact",
+                span[0],
+                span[1],
+                f"centre-line gap {m.min_gap[near].min():.3g} mm < {gap_tol:g} mm",
+                float(m.min_gap[near].min()),
+                gap_tol,
+                pair[None, :],
+            )
+        )
     span = _span(u, m.max_strain > strain_limit)
     if span:
         x = X[span[2]]
         bars = np.flatnonzero(np.abs(bar_length(x[network.bars]) / network.l0 - 1) > strain_limit)
-        flags.append(StateFlag(name, "strain", span[0], span[1],
-                               f"bar strain up to {m.max_strain.max():.3g} > {strain_limit:g}",
-                               float(m.max_strain.max()), strain_limit, bars))
+        flags.append(
+            StateFlag(
+                name,
+                "strain",
+                span[0],
+                span[1],
+                f"bar strain up to {m.max_strain.max():.3g} > {strain_limit:g}",
+                float(m.max_strain.max()),
+                strain_limit,
+                bars,
+            )
+        )
     limit = np.pi - angle_margin
     span = _span(u, m.max_fold > limit)
     if span:
         hinges = np.flatnonzero(_fold(network, X[span[2]]) > limit)
-        flags.append(StateFlag(name, "rotation", span[0], span[1],
-                               f"hinge turned to {m.max_fold.max():.3g} rad, within "
-                               f"{angle_margin:g} rad of folding back",
-                               float(m.max_fold.max()), limit, hinges))
+        flags.append(
+            StateFlag(
+                name,
+                "rotation",
+                span[0],
+                span[1],
+                f"hinge turned to {m.max_fold.max():.3g} rad, within "
+                f"{angle_margin:g} rad of folding back",
+                float(m.max_fold.max()),
+                limit,
+                hinges,
+            )
+        )
     return sorted(flags, key=lambda f: f.from_mm)

@@ -5,7 +5,15 @@ from .laws import Exponential, Law, Linear, Polynomial
 from .springs import ElementValues, SpringTerm, element_dofs
 
 __all__ = [
-    "ElementValues", "Exponential", "Law", "Linear", "Polynomial", "SpringTerm",
-    "bar_length", "bar_length_derivatives", "element_dofs", "turn_angle",
+    "ElementValues",
+    "Exponential",
+    "Law",
+    "Linear",
+    "Polynomial",
+    "SpringTerm",
+    "bar_length",
+    "bar_length_derivatives",
+    "element_dofs",
+    "turn_angle",
     "turn_angle_derivatives",
 ]

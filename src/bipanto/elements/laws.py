@@ -21,9 +21,7 @@ import numpy as np
 class Law(Protocol):
     """Energy of a scalar strain measure, vectorised over springs."""
 
-    def __call__(
-        self, s: np.ndarray, k: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def __call__(self, s: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return ``psi``, ``psi_s`` and ``psi_ss``, each shaped like ``s``."""
         ...
 

@@ -78,8 +78,7 @@ def extension(
     left, right = _clamp_sets(reinforced)
     conds = [Fixed(s) for s in left] + [Prescribed(s, (1.0, 0.0)) for s in right]
     desc = f"fixed {'+'.join(left)}, {'+'.join(right)} displaced by (u, 0)"
-    return Experiment(name, network, tuple(conds), "extension", desc,
-                      {"reinforced": reinforced})
+    return Experiment(name, network, tuple(conds), "extension", desc, {"reinforced": reinforced})
 
 
 def shear(network: SpringNetwork, reinforced: bool = False, name: str = "shear") -> Experiment:
@@ -126,11 +125,18 @@ def point_force(
     if node in set(body.tolist()):
         raise ValueError(f"load vertex {(i, j)} is on the rigid body")
     conds = (PivotedRigidBody(body, tuple(p)), Prescribed([node], (0.0, 1.0)))
-    desc = (f"left vertices on a rigid body rotating about ({p[0]:.4g}, {p[1]:.4g}) mm, "
-            f"vertex ({i}, {j}) displaced by (0, u)")
-    return Experiment(name, network, conds, "point", desc,
-                      {"pivot_mm": list(map(float, pivot)), "load_vertex": [i, j],
-                       "reinforced": reinforced})
+    desc = (
+        f"left vertices on a rigid body rotating about ({p[0]:.4g}, {p[1]:.4g}) mm, "
+        f"vertex ({i}, {j}) displaced by (0, u)"
+    )
+    return Experiment(
+        name,
+        network,
+        conds,
+        "point",
+        desc,
+        {"pivot_mm": list(map(float, pivot)), "load_vertex": [i, j], "reinforced": reinforced},
+    )
 
 
 def build(

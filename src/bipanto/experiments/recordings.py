@@ -108,9 +108,17 @@ class Recording:
     @property
     def build_args(self) -> tuple:
         """Hashable arguments of :func:`~bipanto.experiments.build` for this specimen."""
-        return (self.name, self.kind, int(self.rows), int(self.columns), float(self.eps_mm),
-                math.radians(self.beta_deg), bool(self.reinforced),
-                tuple(map(float, self.pivot_mm)), self.load_vertex)
+        return (
+            self.name,
+            self.kind,
+            int(self.rows),
+            int(self.columns),
+            float(self.eps_mm),
+            math.radians(self.beta_deg),
+            bool(self.reinforced),
+            tuple(map(float, self.pivot_mm)),
+            self.load_vertex,
+        )
 
     def experiment(self) -> Experiment:
         """The :class:`~bipanto.experiments.Experiment` this recording describes."""
@@ -136,8 +144,10 @@ class Recording:
         files["force.csv"] = ",".join(FORCE_COLUMNS) + "\n" + rows
         if self.shapes is not None:
             s = self.shapes
-            body = "".join(f"{u:.10g},{i},{j},{x:.10g},{y:.10g}\n" for u, i, j, (x, y)
-                           in zip(s.displacement, s.row, s.col, s.xy))
+            body = "".join(
+                f"{u:.10g},{i},{j},{x:.10g},{y:.10g}\n"
+                for u, i, j, (x, y) in zip(s.displacement, s.row, s.col, s.xy)
+            )
             files["shapes.csv"] = ",".join(SHAPE_COLUMNS) + "\n" + body
         for name, text in files.items():
             write_text(d / name, text)
@@ -197,11 +207,21 @@ def load_dataset(path: str | Path) -> DataSet:
     if not root.is_dir():
         what = "is not a directory" if root.exists() else "does not exist"
         raise RecordingError([Problem(str(root), f"data set directory {what}")])
-    dirs = sorted(d for d in root.iterdir() if d.is_dir() and not d.name.startswith((".", "_"))
-                  and ((d / "experiment.toml").exists() or (d / "force.csv").exists()))
+    dirs = sorted(
+        d
+        for d in root.iterdir()
+        if d.is_dir()
+        and not d.name.startswith((".", "_"))
+        and ((d / "experiment.toml").exists() or (d / "force.csv").exists())
+    )
     if not dirs:
-        raise RecordingError([Problem(str(root), "no recordings (subdirectories with "
-                                                 "experiment.toml and force.csv)")])
+        raise RecordingError(
+            [
+                Problem(
+                    str(root), "no recordings (subdirectories with experiment.toml and force.csv)"
+                )
+            ]
+        )
     problems: list[Problem] = []
     recs: list[Recording] = []
     for d in dirs:
@@ -212,8 +232,13 @@ def load_dataset(path: str | Path) -> DataSet:
     seen: dict[str, Path] = {}
     for r in recs:
         if r.name in seen:
-            problems.append(Problem(str(r.path / "experiment.toml"),
-                                    f"name {r.name!r} is also used by {seen[r.name]}", key="name"))
+            problems.append(
+                Problem(
+                    str(r.path / "experiment.toml"),
+                    f"name {r.name!r} is also used by {seen[r.name]}",
+                    key="name",
+                )
+            )
         seen.setdefault(r.name, r.path)
     if problems:
         raise RecordingError(problems)
@@ -243,8 +268,9 @@ def load_recording(path: str | Path) -> Recording:
         rec.experiment()
     except ValueError as err:
         key = "test.load_vertex" if "load vertex" in str(err) else "specimen"
-        raise RecordingError([Problem(str(d / "experiment.toml"),
-                                      f"the specimen cannot be built: {err}", key=key)]) from None
+        raise RecordingError(
+            [Problem(str(d / "experiment.toml"), f"the specimen cannot be built: {err}", key=key)]
+        ) from None
     return rec
 
 
@@ -274,9 +300,16 @@ def _toml_text(r: Recording) -> str:
         test["pivot_mm"] = list(r.pivot_mm)
         if r.load_vertex is not None:
             test["load_vertex"] = list(r.load_vertex)
-    tables = {"specimen": {"rows": r.rows, "columns": r.columns, "eps_mm": float(r.eps_mm),
-                           "beta_deg": float(r.beta_deg)}, "test": test,
-              "provenance": dict(r.provenance)}
+    tables = {
+        "specimen": {
+            "rows": r.rows,
+            "columns": r.columns,
+            "eps_mm": float(r.eps_mm),
+            "beta_deg": float(r.beta_deg),
+        },
+        "test": test,
+        "provenance": dict(r.provenance),
+    }
     out = [f"name = {val(r.name)}"]
     for name, tbl in tables.items():
         out.append(f"\n[{name}]")

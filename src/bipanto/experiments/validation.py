@@ -55,8 +55,13 @@ class RecordingError(ValueError):
         self.problems = list(problems)
         head = str(self.problems[0])
         more = len(self.problems) - 1
-        text = head if not more else head + f" (and {more} more problem(s))\n" + "\n".join(
-            str(p) for p in self.problems[1:])
+        text = (
+            head
+            if not more
+            else head
+            + f" (and {more} more problem(s))\n"
+            + "\n".join(str(p) for p in self.problems[1:])
+        )
         super().__init__(text)
 
     def one_line(self) -> str:
@@ -64,8 +69,9 @@ class RecordingError(ValueError):
         return "; ".join(str(p) for p in self.problems)
 
 
-def _get(tbl: dict, key: str, kinds: tuple, P: list, fname: str, required: bool,
-         default: Any = None) -> Any:
+def _get(
+    tbl: dict, key: str, kinds: tuple, P: list, fname: str, required: bool, default: Any = None
+) -> Any:
     node: Any = tbl
     for part in key.split("."):
         if not isinstance(node, dict) or part not in node:
@@ -74,10 +80,17 @@ def _get(tbl: dict, key: str, kinds: tuple, P: list, fname: str, required: bool,
             return default
         node = node[part]
     if not isinstance(node, kinds) or (isinstance(node, bool) and bool not in kinds):
-        what = {int: "an integer", float: "a number", str: "a string", bool: "true or false",
-                list: "an array", dict: "a table"}
-        names = " or ".join(dict.fromkeys(what[k] for k in kinds if k is not int
-                                          or float not in kinds))
+        what = {
+            int: "an integer",
+            float: "a number",
+            str: "a string",
+            bool: "true or false",
+            list: "an array",
+            dict: "a table",
+        }
+        names = " or ".join(
+            dict.fromkeys(what[k] for k in kinds if k is not int or float not in kinds)
+        )
         P.append(Problem(fname, f"must be {names}, got {node!r}", key=key))
         return default
     return node
@@ -110,56 +123,96 @@ def read_toml(path: Path, P: list[Problem]) -> dict[str, Any] | None:
         "reinforced": _get(t, "test.reinforced", (bool,), P, fn, False, False),
         "provenance": _get(t, "provenance", (dict,), P, fn, False, {}),
     }
-    checks = [("name", "must not be empty", out["name"] is not None and not out["name"].strip()),
-              ("specimen.rows", "must be >= 1", out["rows"] is not None and out["rows"] < 1),
-              ("specimen.columns", "must be >= 1",
-               out["columns"] is not None and out["columns"] < 1),
-              ("specimen.eps_mm", "must be a positive finite length (mm)",
-               out["eps_mm"] is not None and not (math.isfinite(out["eps_mm"])
-                                                  and out["eps_mm"] > 0)),
-              ("specimen.beta_deg", "must lie strictly between 0 and 90 degrees",
-               not 0.0 < out["beta_deg"] < 90.0)]
+    checks = [
+        ("name", "must not be empty", out["name"] is not None and not out["name"].strip()),
+        ("specimen.rows", "must be >= 1", out["rows"] is not None and out["rows"] < 1),
+        ("specimen.columns", "must be >= 1", out["columns"] is not None and out["columns"] < 1),
+        (
+            "specimen.eps_mm",
+            "must be a positive finite length (mm)",
+            out["eps_mm"] is not None and not (math.isfinite(out["eps_mm"]) and out["eps_mm"] > 0),
+        ),
+        (
+            "specimen.beta_deg",
+            "must lie strictly between 0 and 90 degrees",
+            not 0.0 < out["beta_deg"] < 90.0,
+        ),
+    ]
     for key, msg, bad in checks:
         if bad:
             P.append(Problem(fn, msg, key=key))
     r, c, e = out["rows"], out["columns"], out["eps_mm"]
     if r is not None and c is not None and r >= 1 and c >= 1 and r * c > MAX_CELLS:
         key = "specimen.rows" if r >= c else "specimen.columns"
-        P.append(Problem(fn, f"rows x columns = {r} x {c} = {r * c:.3g} cells exceeds the "
-                             f"limit of {MAX_CELLS:.0e} cells (a real specimen has far fewer)",
-                         key=key))
+        P.append(
+            Problem(
+                fn,
+                f"rows x columns = {r} x {c} = {r * c:.3g} cells exceeds the "
+                f"limit of {MAX_CELLS:.0e} cells (a real specimen has far fewer)",
+                key=key,
+            )
+        )
     lo, hi = EPS_RANGE_MM
     if e is not None and math.isfinite(e) and 0 < e < lo:
-        P.append(Problem(fn, f"{e:g} mm is implausibly small for a half cell diagonal: it "
-                             f"looks like metres ({e:g} m = {e * 1000:g} mm); give ε in mm",
-                         key="specimen.eps_mm"))
+        P.append(
+            Problem(
+                fn,
+                f"{e:g} mm is implausibly small for a half cell diagonal: it "
+                f"looks like metres ({e:g} m = {e * 1000:g} mm); give ε in mm",
+                key="specimen.eps_mm",
+            )
+        )
     elif e is not None and math.isfinite(e) and e > hi:
-        P.append(Problem(fn, f"{e:g} mm is implausibly large for a half cell diagonal: it "
-                             f"looks like micrometres ({e:g} µm = {e / 1000:g} mm); give ε in mm",
-                         key="specimen.eps_mm"))
+        P.append(
+            Problem(
+                fn,
+                f"{e:g} mm is implausibly large for a half cell diagonal: it "
+                f"looks like micrometres ({e:g} µm = {e / 1000:g} mm); give ε in mm",
+                key="specimen.eps_mm",
+            )
+        )
     if out["kind"] is not None and out["kind"] not in KINDS:
-        P.append(Problem(fn, f"unknown test kind {out['kind']!r}; expected one of "
-                             f"{', '.join(KINDS)}", key="test.kind"))
+        P.append(
+            Problem(
+                fn,
+                f"unknown test kind {out['kind']!r}; expected one of {', '.join(KINDS)}",
+                key="test.kind",
+            )
+        )
     piv = _get(t, "test.pivot_mm", (list,), P, fn, False, list(PAPER_PIVOT))
-    if len(piv) != 2 or not all(isinstance(v, num) and not isinstance(v, bool)
-                                and math.isfinite(v) for v in piv):
+    if len(piv) != 2 or not all(
+        isinstance(v, num) and not isinstance(v, bool) and math.isfinite(v) for v in piv
+    ):
         P.append(Problem(fn, f"must be two finite numbers (mm), got {piv!r}", key="test.pivot_mm"))
         piv = list(PAPER_PIVOT)
     out["pivot_mm"] = (float(piv[0]), float(piv[1]))
     lv = _get(t, "test.load_vertex", (list,), P, fn, False, None)
     if lv is not None:
         if len(lv) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in lv):
-            P.append(Problem(fn, f"must be two integers [row, col], got {lv!r}",
-                             key="test.load_vertex"))
+            P.append(
+                Problem(fn, f"must be two integers [row, col], got {lv!r}", key="test.load_vertex")
+            )
             lv = None
-        elif (out["rows"] is not None and out["columns"] is not None
-              and not (0 <= lv[0] <= out["rows"] and 0 <= lv[1] <= out["columns"])):
-            P.append(Problem(fn, f"vertex {lv} is outside the {out['rows']}x{out['columns']}-cell "
-                                 "specimen", key="test.load_vertex"))
+        elif (
+            out["rows"] is not None
+            and out["columns"] is not None
+            and not (0 <= lv[0] <= out["rows"] and 0 <= lv[1] <= out["columns"])
+        ):
+            P.append(
+                Problem(
+                    fn,
+                    f"vertex {lv} is outside the {out['rows']}x{out['columns']}-cell specimen",
+                    key="test.load_vertex",
+                )
+            )
         lv = tuple(lv) if lv is not None else None
     out["load_vertex"] = lv
-    known = {"name": None, "specimen": {"rows", "columns", "eps_mm", "beta_deg"},
-             "test": {"kind", "reinforced", "pivot_mm", "load_vertex"}, "provenance": None}
+    known = {
+        "name": None,
+        "specimen": {"rows", "columns", "eps_mm", "beta_deg"},
+        "test": {"kind", "reinforced", "pivot_mm", "load_vertex"},
+        "provenance": None,
+    }
     extra = {k: v for k, v in t.items() if k not in known}
     for tbl in ("specimen", "test"):
         if isinstance(t.get(tbl), dict):
@@ -187,8 +240,9 @@ def _misspelled(t: dict, known: dict, P: list[Problem], n0: int) -> None:
         unknown = [u for u in node if u not in (allowed or ())]
         close = difflib.get_close_matches(name, unknown, n=1, cutoff=0.75)
         if close:
-            P[k] = replace(p, message=f"required key is missing (found {close[0]!r}: "
-                                      f"misspelled {name!r}?)")
+            P[k] = replace(
+                p, message=f"required key is missing (found {close[0]!r}: misspelled {name!r}?)"
+            )
 
 
 def read_table(path: Path, columns: tuple[str, ...], P: list[Problem]):
@@ -217,12 +271,22 @@ def read_table(path: Path, columns: tuple[str, ...], P: list[Problem]):
     extra = [h for h in header if h not in columns]
     dup = sorted({h for h in header if header.count(h) > 1})
     if missing or extra or dup:
-        msg = "; ".join(m for m in (
-            f"missing column(s) {', '.join(missing)}" if missing else "",
-            f"extra column(s) {', '.join(extra)}" if extra else "",
-            f"duplicate column(s) {', '.join(dup)}" if dup else "") if m)
-        P.append(Problem(fn, f"bad header ({msg}); expected {','.join(columns)}"
-                             + _header_hint(header, missing), line=hline))
+        msg = "; ".join(
+            m
+            for m in (
+                f"missing column(s) {', '.join(missing)}" if missing else "",
+                f"extra column(s) {', '.join(extra)}" if extra else "",
+                f"duplicate column(s) {', '.join(dup)}" if dup else "",
+            )
+            if m
+        )
+        P.append(
+            Problem(
+                fn,
+                f"bad header ({msg}); expected {','.join(columns)}" + _header_hint(header, missing),
+                line=hline,
+            )
+        )
         return None
     order = [header.index(c) for c in columns]
     data, n0 = [], len(P)
@@ -280,8 +344,10 @@ def _header_hint(header: list[str], missing: list[str]) -> str:
         for h in header:
             hs, _, hu = h.rpartition("_")
             if hs.lower() == stem.lower() and hu != unit:
-                hints.append(f"{h} is in {hu or 'no unit'}, the format needs {want} "
-                             f"(convert the values to {unit})")
+                hints.append(
+                    f"{h} is in {hu or 'no unit'}, the format needs {want} "
+                    f"(convert the values to {unit})"
+                )
     return f" ({'; '.join(hints)})" if hints else ""
 
 
@@ -294,17 +360,27 @@ def read_force(path: Path, P: list[Problem]):
     fn, u = str(path), a[:, 0]
     n0 = len(P)
     if u[0] < 0:
-        P.append(Problem(fn, f"displacement {u[0]:g} mm is negative (records start at 0)",
-                         line=int(lines[0])))
+        P.append(
+            Problem(
+                fn, f"displacement {u[0]:g} mm is negative (records start at 0)", line=int(lines[0])
+            )
+        )
     for k in np.flatnonzero(np.diff(u) <= 0)[:10]:
         what = "duplicate displacement" if u[k + 1] == u[k] else "decreasing displacement"
-        P.append(Problem(fn, f"{what} {u[k + 1]:g} mm after {u[k]:g} mm on line {lines[k]} "
-                             "(displacements must increase strictly)", line=int(lines[k + 1])))
+        P.append(
+            Problem(
+                fn,
+                f"{what} {u[k + 1]:g} mm after {u[k]:g} mm on line {lines[k]} "
+                "(displacements must increase strictly)",
+                line=int(lines[k + 1]),
+            )
+        )
     if len(P) == n0 and (u.size < 2 or u[-1] <= 0):
         P.append(Problem(fn, "need at least two samples reaching a displacement > 0"))
     if len(P) == n0 and not np.any(a[:, 1] != 0):
-        P.append(Problem(fn, "column force_N is zero on every line (nothing to fit)",
-                         line=int(lines[0])))
+        P.append(
+            Problem(fn, "column force_N is zero on every line (nothing to fit)", line=int(lines[0]))
+        )
     return (u, a[:, 1]) if len(P) == n0 else (None, None)
 
 
@@ -320,14 +396,30 @@ def read_shapes(path: Path, meta: dict, u_max: float, P: list[Problem]) -> tuple
         if not (float(i).is_integer() and float(j).is_integer()):
             P.append(Problem(fn, f"row/col must be integers, got {i:g}, {j:g}", line=int(ln)))
         elif not (0 <= i <= meta["rows"] and 0 <= j <= meta["columns"]):
-            P.append(Problem(fn, f"vertex ({i:g}, {j:g}) is outside the {meta['rows']}x"
-                                 f"{meta['columns']}-cell specimen", line=int(ln)))
+            P.append(
+                Problem(
+                    fn,
+                    f"vertex ({i:g}, {j:g}) is outside the {meta['rows']}x"
+                    f"{meta['columns']}-cell specimen",
+                    line=int(ln),
+                )
+            )
         if not 0 <= u <= u_max * (1 + 1e-12):
-            P.append(Problem(fn, f"displacement {u:g} mm is outside the force record "
-                                 f"[0, {u_max:g}] mm", line=int(ln)))
+            P.append(
+                Problem(
+                    fn,
+                    f"displacement {u:g} mm is outside the force record [0, {u_max:g}] mm",
+                    line=int(ln),
+                )
+            )
         if (u, i, j) in seen:
-            P.append(Problem(fn, f"vertex ({i:g}, {j:g}) at {u:g} mm repeats line "
-                                 f"{seen[(u, i, j)]}", line=int(ln)))
+            P.append(
+                Problem(
+                    fn,
+                    f"vertex ({i:g}, {j:g}) at {u:g} mm repeats line {seen[(u, i, j)]}",
+                    line=int(ln),
+                )
+            )
         seen.setdefault((u, i, j), int(ln))
     if len(P) > n0:
         return None

@@ -50,21 +50,27 @@ def _clean(obj):
 
 
 def _floats(v) -> np.ndarray:
-    return np.array([[float(x) for x in row] for row in v] if v and isinstance(v[0], list)
-                    else [float(x) for x in v], float)
+    return np.array(
+        [[float(x) for x in row] for row in v]
+        if v and isinstance(v[0], list)
+        else [float(x) for x in v],
+        float,
+    )
 
 
 def evaluation_to_record(ev: Evaluation) -> dict:
     """JSON-ready record of an evaluation."""
-    return _clean({
-        "params": {k: float(v) for k, v in ev.params.items()},
-        "residuals": ev.residuals,
-        "jacobian": ev.jacobian,
-        "jac_names": list(ev.jac_names),
-        "failed": ev.failed,
-        "solves": ev.solves,
-        "wall_s": ev.wall_s,
-    })
+    return _clean(
+        {
+            "params": {k: float(v) for k, v in ev.params.items()},
+            "residuals": ev.residuals,
+            "jacobian": ev.jacobian,
+            "jac_names": list(ev.jac_names),
+            "failed": ev.failed,
+            "solves": ev.solves,
+            "wall_s": ev.wall_s,
+        }
+    )
 
 
 def evaluation_from_record(rec: Mapping) -> Evaluation:
@@ -74,8 +80,9 @@ def evaluation_from_record(rec: Mapping) -> Evaluation:
     return Evaluation(
         params={k: float(v) for k, v in rec["params"].items()},
         residuals={k: _floats(v) for k, v in rec["residuals"].items()},
-        jacobian=None if jac is None else {
-            k: _floats(v).reshape(-1, len(names)) for k, v in jac.items()},
+        jacobian=None
+        if jac is None
+        else {k: _floats(v).reshape(-1, len(names)) for k, v in jac.items()},
         jac_names=names,
         failed=dict(rec.get("failed", {})),
         solves=int(rec.get("solves", 0)),
@@ -92,15 +99,17 @@ def _body(path: Path, fingerprint: dict, what: str) -> list[str]:
     except json.JSONDecodeError:
         head = {}
     if not isinstance(head, dict) or head.get("format") != FORMAT:
-        raise CheckpointMismatch(f"{path}, line 1: not a bipanto checkpoint "
-                                 f"(delete it or restart the {what})")
+        raise CheckpointMismatch(
+            f"{path}, line 1: not a bipanto checkpoint (delete it or restart the {what})"
+        )
     if head.get("fingerprint") != fingerprint:
         old, new = head.get("fingerprint", {}), fingerprint
         diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
         raise CheckpointMismatch(
             f"{path}: the checkpoint belongs to a different {what} (differs in "
             f"{', '.join(diff)}); rerun the original command, use another output "
-            "directory, or restart")
+            "directory, or restart"
+        )
     return text[1:]
 
 
@@ -120,8 +129,9 @@ class Checkpoint:
         Ignore (and overwrite) an existing checkpoint.
     """
 
-    def __init__(self, path: str | Path, fingerprint: Mapping, names: Sequence[str],
-                 restart: bool = False) -> None:
+    def __init__(
+        self, path: str | Path, fingerprint: Mapping, names: Sequence[str], restart: bool = False
+    ) -> None:
         self.path = Path(path)
         self.names = tuple(names)
         self.fingerprint = json.loads(json.dumps(_clean(dict(fingerprint))))
@@ -150,8 +160,9 @@ class Checkpoint:
     def __len__(self) -> int:
         return len(self._cache)
 
-    def lookup(self, params: Mapping[str, float], jac_names: Sequence[str] = ()
-               ) -> Evaluation | None:
+    def lookup(
+        self, params: Mapping[str, float], jac_names: Sequence[str] = ()
+    ) -> Evaluation | None:
         """The cached evaluation at exactly ``params`` with at least ``jac_names`` derivatives."""
         ev = self._cache.get(params_key(params, self.names))
         if ev is None or not set(jac_names) <= set(ev.jac_names):
@@ -185,8 +196,9 @@ class ResultCheckpoint:
         Name of the sweep in messages (``"multi-start sweep"`` ...).
     """
 
-    def __init__(self, path: str | Path, fingerprint: Mapping, restart: bool = False,
-                 what: str = "sweep") -> None:
+    def __init__(
+        self, path: str | Path, fingerprint: Mapping, restart: bool = False, what: str = "sweep"
+    ) -> None:
         self.path = Path(path)
         self.fingerprint = json.loads(json.dumps(_clean(dict(fingerprint))))
         self._lines = [json.dumps({"format": FORMAT, "fingerprint": self.fingerprint})]

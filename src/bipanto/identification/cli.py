@@ -36,8 +36,9 @@ def _numbers(text: str, names: tuple[str, ...], flag: str) -> dict[str, float]:
                 raise CLIError(f"bipanto: {flag}: more values than parameters ({', '.join(names)})")
             name = names[k]
         if name not in names:
-            raise CLIError(f"bipanto: {flag}: unknown parameter {name!r} (known: "
-                           f"{', '.join(names)})")
+            raise CLIError(
+                f"bipanto: {flag}: unknown parameter {name!r} (known: {', '.join(names)})"
+            )
         try:
             v = float(val)
         except ValueError:
@@ -51,13 +52,19 @@ def _numbers(text: str, names: tuple[str, ...], flag: str) -> dict[str, float]:
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("dataset", type=Path, help="data set directory (one subdirectory per test)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    p.add_argument("--dask", metavar="local|ADDRESS",
-                   help="run on Dask: 'local' starts a LocalCluster of --workers processes "
-                        "(closed after), anything else is a scheduler address (tcp://host:port)")
-    p.add_argument("--shape-weight", type=float, default=0.0,
-                   help="weight of the full-field (shapes.csv) term (default 0: forces only)")
-    p.add_argument("--restart", action="store_true",
-                   help="ignore an existing checkpoint in --out")
+    p.add_argument(
+        "--dask",
+        metavar="local|ADDRESS",
+        help="run on Dask: 'local' starts a LocalCluster of --workers processes "
+        "(closed after), anything else is a scheduler address (tcp://host:port)",
+    )
+    p.add_argument(
+        "--shape-weight",
+        type=float,
+        default=0.0,
+        help="weight of the full-field (shapes.csv) term (default 0: forces only)",
+    )
+    p.add_argument("--restart", action="store_true", help="ignore an existing checkpoint in --out")
     p.add_argument("--svg", action="store_true", help="also write SVG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -66,20 +73,35 @@ def register(subparsers) -> dict:
     """Add ``fit`` and ``loss-surface``; returns ``{name: handler}``."""
     f = subparsers.add_parser("fit", help="identify k_e, k_r1, k_r2 from a data set")
     _common(f)
-    f.add_argument("--method", choices=("nelder-mead", "least-squares"),
-                   default="least-squares", help="optimiser (paper: nelder-mead)")
-    f.add_argument("--start", default="20,10,50",
-                   help="start values k_e,k_r1,k_r2 or name=value,... (default: paper 20,10,50)")
+    f.add_argument(
+        "--method",
+        choices=("nelder-mead", "least-squares"),
+        default="least-squares",
+        help="optimiser (paper: nelder-mead)",
+    )
+    f.add_argument(
+        "--start",
+        default="20,10,50",
+        help="start values k_e,k_r1,k_r2 or name=value,... (default: paper 20,10,50)",
+    )
     f.add_argument("--fix", default="", help="parameters held at the start, e.g. k_r2")
-    f.add_argument("--train", default="",
-                   help="fit these experiments only (e.g. A1,B1); predict the others")
-    f.add_argument("--max-evaluations", type=int, default=None,
-                   help="evaluation budget (exit code 1 when reached before convergence)")
+    f.add_argument(
+        "--train", default="", help="fit these experiments only (e.g. A1,B1); predict the others"
+    )
+    f.add_argument(
+        "--max-evaluations",
+        type=int,
+        default=None,
+        help="evaluation budget (exit code 1 when reached before convergence)",
+    )
     f.add_argument("--out", type=Path, default=Path("fit-out"), help="output directory")
     s = subparsers.add_parser("loss-surface", help="cost on a ±span grid (paper Fig. 9)")
     _common(s)
-    s.add_argument("--params", default="15.03,14.53,22.10",
-                   help="grid centre k_e,k_r1,k_r2 (default: the paper's optimum)")
+    s.add_argument(
+        "--params",
+        default="15.03,14.53,22.10",
+        help="grid centre k_e,k_r1,k_r2 (default: the paper's optimum)",
+    )
     s.add_argument("--span", type=float, default=0.3, help="relative half width (default 0.3)")
     s.add_argument("--n", type=int, default=9, help="points per axis (default 9)")
     s.add_argument("--pair", default="k_r1,k_r2", help="surface parameters (default k_r1,k_r2)")
@@ -143,8 +165,11 @@ def _guarded(cmd: str, out: Path, checkpoint: str, body) -> int:
         print(f"bipanto {cmd}: {err}".replace("\n", " "), file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"bipanto {cmd}: interrupted; finished evaluations are saved in "
-              f"{out / checkpoint}; rerun the same command to resume", file=sys.stderr)
+        print(
+            f"bipanto {cmd}: interrupted; finished evaluations are saved in "
+            f"{out / checkpoint}; rerun the same command to resume",
+            file=sys.stderr,
+        )
         return 130
     finally:
         signal.signal(signal.SIGTERM, old)
@@ -162,8 +187,10 @@ def _run_fit(args: argparse.Namespace) -> int:
     if train:
         unknown = [n for n in train if n not in ds.names]
         if unknown:
-            raise CLIError(f"bipanto fit: --train: unknown experiment(s) {', '.join(unknown)} "
-                           f"(data set has {', '.join(ds.names)})")
+            raise CLIError(
+                f"bipanto fit: --train: unknown experiment(s) {', '.join(unknown)} "
+                f"(data set has {', '.join(ds.names)})"
+            )
     fixed = _names(args.fix)
     if args.max_evaluations is not None and args.max_evaluations < 1:
         raise CLIError("bipanto fit: --max-evaluations must be >= 1")
@@ -172,10 +199,21 @@ def _run_fit(args: argparse.Namespace) -> int:
     def body() -> int:
         make_out(args.out, "fit")
         try:
-            res = fit(ds, args.method, start, spec=spec, settings=settings, train=train,
-                      fixed=fixed, workers=args.workers, dask=args.dask,
-                      checkpoint=args.out / CHECKPOINT, restart=args.restart,
-                      max_evaluations=args.max_evaluations, progress=show)
+            res = fit(
+                ds,
+                args.method,
+                start,
+                spec=spec,
+                settings=settings,
+                train=train,
+                fixed=fixed,
+                workers=args.workers,
+                dask=args.dask,
+                checkpoint=args.out / CHECKPOINT,
+                restart=args.restart,
+                max_evaluations=args.max_evaluations,
+                progress=show,
+            )
         except ValueError as err:
             raise CLIError(f"bipanto fit: {err}") from None
         res.save(args.out / "fit.json")
@@ -185,14 +223,20 @@ def _run_fit(args: argparse.Namespace) -> int:
         test = []
         if res.test:
             test = list(res.test["per_experiment"])
-            sims.update({n: (e.u_mm, e.simulated_N) for n, e in
-                         res.test["per_experiment"].items()})
+            sims.update({n: (e.u_mm, e.simulated_N) for n, e in res.test["per_experiment"].items()})
             costs.update({n: e.cost for n, e in res.test["per_experiment"].items()})
         measured = {r.name: (r.displacement, r.force) for r in ds}
         pv = ", ".join(f"{k}={v:.4g}" for k, v in res.params.items())
         files = ["fit.json"]
-        files += plot_fit_curves(measured, sims, args.out / "fit_curves.png",
-                                 f"{args.method}: {pv}, K={res.cost:.4g}", costs, test, fmts)
+        files += plot_fit_curves(
+            measured,
+            sims,
+            args.out / "fit_curves.png",
+            f"{args.method}: {pv}, K={res.cost:.4g}",
+            costs,
+            test,
+            fmts,
+        )
         files += plot_history(res.history, args.out / "history.png", f"{args.method}", fmts)
         _share(args.out, files)
         print(res.report())
@@ -230,8 +274,12 @@ def _run_surface(args: argparse.Namespace) -> int:
 
     def body() -> int:
         make_out(args.out, "loss-surface")
-        cp = Checkpoint(args.out / SURFACE_CHECKPOINT, problem_fingerprint(ds, spec, settings),
-                        spec.parameters, args.restart)
+        cp = Checkpoint(
+            args.out / SURFACE_CHECKPOINT,
+            problem_fingerprint(ds, spec, settings),
+            spec.parameters,
+            args.restart,
+        )
         bar = None
         if show:
             from tqdm.auto import tqdm
@@ -239,10 +287,17 @@ def _run_surface(args: argparse.Namespace) -> int:
             bar = tqdm(total=args.n * args.n + args.n, desc="loss surface", unit="point")
         executor = make_executor(args.workers, args.dask)
         try:
-            ev = Evaluator(ds, spec, settings, executor, cp,
-                           (lambda e: bar.update(1)) if bar is not None else None)
-            surf = loss_surface(ev, center, args.span, args.n, pair, args.line,
-                                batch=max(2 * args.workers, 4))
+            ev = Evaluator(
+                ds,
+                spec,
+                settings,
+                executor,
+                cp,
+                (lambda e: bar.update(1)) if bar is not None else None,
+            )
+            surf = loss_surface(
+                ev, center, args.span, args.n, pair, args.line, batch=max(2 * args.workers, 4)
+            )
         finally:
             executor.close()
             if bar is not None:
@@ -250,18 +305,26 @@ def _run_surface(args: argparse.Namespace) -> int:
         surf.to_json(args.out / "loss_surface.json")
         surf.to_csv(args.out / "loss_surface.csv")
         files = ["loss_surface.json", "loss_surface.csv"]
-        files += plot_loss_surface(surf, args.out / "loss_surface.png",
-                                   (".svg",) if args.svg else ())
+        files += plot_loss_surface(
+            surf, args.out / "loss_surface.png", (".svg",) if args.svg else ()
+        )
         _share(args.out, files)
-        finite = [(k, i, j) for i, row in enumerate(surf.cost) for j, k in enumerate(row)
-                  if math.isfinite(k)]
+        finite = [
+            (k, i, j)
+            for i, row in enumerate(surf.cost)
+            for j, k in enumerate(row)
+            if math.isfinite(k)
+        ]
         k, i, j = min(finite) if finite else (math.inf, 0, 0)
-        nbad = (args.n * args.n + args.n) - len(finite) - sum(
-            math.isfinite(v) for v in surf.line_cost)
-        print(f"loss surface over {pair[0]} x {pair[1]} (±{args.span:.0%}, {args.n}x{args.n}) "
-              f"around {center}: min K = {k:.5g} at {pair[0]}={surf.x[i]:.4g}, "
-              f"{pair[1]}={surf.y[j]:.4g}; {ev.evaluations} evaluations ({ev.replayed} "
-              f"replayed){f', {nbad} failed' if nbad else ''}")
+        nbad = (
+            (args.n * args.n + args.n) - len(finite) - sum(math.isfinite(v) for v in surf.line_cost)
+        )
+        print(
+            f"loss surface over {pair[0]} x {pair[1]} (±{args.span:.0%}, {args.n}x{args.n}) "
+            f"around {center}: min K = {k:.5g} at {pair[0]}={surf.x[i]:.4g}, "
+            f"{pair[1]}={surf.y[j]:.4g}; {ev.evaluations} evaluations ({ev.replayed} "
+            f"replayed){f', {nbad} failed' if nbad else ''}"
+        )
         print(f"wrote {', '.join(str(args.out / Path(f).name) for f in files)}")
         return 0
 

@@ -38,11 +38,19 @@ def _int(name: str, low: int):
 def _fit_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--n", type=_int("--n", 1), default=None, help="number of fits")
     p.add_argument("--seed", type=_int("--seed", 0), default=0, help="random seed (default 0)")
-    p.add_argument("--method", choices=("nelder-mead", "least-squares"),
-                   default="least-squares", help="optimiser of every fit")
+    p.add_argument(
+        "--method",
+        choices=("nelder-mead", "least-squares"),
+        default="least-squares",
+        help="optimiser of every fit",
+    )
     p.add_argument("--fix", default="", help="parameters held fixed, e.g. k_r2")
-    p.add_argument("--max-evaluations", type=_int("--max-evaluations", 1), default=None,
-                   help="evaluation budget of each fit")
+    p.add_argument(
+        "--max-evaluations",
+        type=_int("--max-evaluations", 1),
+        default=None,
+        help="evaluation budget of each fit",
+    )
 
 
 def register(subparsers) -> dict:
@@ -50,20 +58,36 @@ def register(subparsers) -> dict:
     m = subparsers.add_parser("multistart", help="fits from random starts (local minima)")
     _common(m)
     _fit_options(m)
-    m.add_argument("--center", default="20,10,50",
-                   help="centre of the start box k_e,k_r1,k_r2 (default: paper start 20,10,50)")
-    m.add_argument("--box", type=float, default=4.0,
-                   help="starts drawn log-uniformly in [centre/box, centre*box] (default 4)")
+    m.add_argument(
+        "--center",
+        default="20,10,50",
+        help="centre of the start box k_e,k_r1,k_r2 (default: paper start 20,10,50)",
+    )
+    m.add_argument(
+        "--box",
+        type=float,
+        default=4.0,
+        help="starts drawn log-uniformly in [centre/box, centre*box] (default 4)",
+    )
     m.add_argument("--out", type=Path, default=Path("multistart-out"), help="output directory")
     b = subparsers.add_parser("bootstrap", help="parametric noise bootstrap of a fit")
     _common(b)
     _fit_options(b)
-    b.add_argument("--params", default="",
-                   help="fitted k_e,k_r1,k_r2 to resample (default: fit the data set first)")
-    b.add_argument("--start", default="20,10,50",
-                   help="start of the first fit when --params is not given (default 20,10,50)")
-    b.add_argument("--noise", default="estimated",
-                   help="'estimated' (each record's noise) or a standard deviation in N")
+    b.add_argument(
+        "--params",
+        default="",
+        help="fitted k_e,k_r1,k_r2 to resample (default: fit the data set first)",
+    )
+    b.add_argument(
+        "--start",
+        default="20,10,50",
+        help="start of the first fit when --params is not given (default 20,10,50)",
+    )
+    b.add_argument(
+        "--noise",
+        default="estimated",
+        help="'estimated' (each record's noise) or a standard deviation in N",
+    )
     b.add_argument("--out", type=Path, default=Path("bootstrap-out"), help="output directory")
     return {"multistart": _run_multistart, "bootstrap": _run_bootstrap}
 
@@ -72,8 +96,10 @@ def _fixed(args, names: tuple[str, ...], cmd: str) -> list[str]:
     fixed = _names(args.fix)
     bad = [n for n in fixed if n not in names]
     if bad:
-        raise CLIError(f"bipanto {cmd}: --fix: unknown parameter(s) {', '.join(bad)} "
-                       f"(known: {', '.join(names)})")
+        raise CLIError(
+            f"bipanto {cmd}: --fix: unknown parameter(s) {', '.join(bad)} "
+            f"(known: {', '.join(names)})"
+        )
     return fixed
 
 
@@ -103,11 +129,23 @@ def _run_multistart(args: argparse.Namespace) -> int:
     def body() -> int:
         make_out(args.out, "multistart")
         try:
-            res = multistart(ds, n, args.seed, center=center, box=args.box, method=args.method,
-                             spec=spec, settings=settings, fixed=fixed,
-                             max_evaluations=args.max_evaluations, workers=args.workers,
-                             dask=args.dask, checkpoint=args.out / MULTISTART_CHECKPOINT,
-                             restart=args.restart, progress=show)
+            res = multistart(
+                ds,
+                n,
+                args.seed,
+                center=center,
+                box=args.box,
+                method=args.method,
+                spec=spec,
+                settings=settings,
+                fixed=fixed,
+                max_evaluations=args.max_evaluations,
+                workers=args.workers,
+                dask=args.dask,
+                checkpoint=args.out / MULTISTART_CHECKPOINT,
+                restart=args.restart,
+                progress=show,
+            )
         except ValueError as err:
             raise CLIError(f"bipanto multistart: {err}") from None
         files = _write(args, res, "multistart", plot_multistart)
@@ -126,8 +164,10 @@ def _noise(text: str) -> str | float:
     except ValueError:
         v = math.nan
     if not (math.isfinite(v) and v >= 0):
-        raise CLIError(f"bipanto bootstrap: --noise must be 'estimated' or a standard deviation "
-                       f">= 0 in N, got {text!r}")
+        raise CLIError(
+            f"bipanto bootstrap: --noise must be 'estimated' or a standard deviation "
+            f">= 0 in N, got {text!r}"
+        )
     return v
 
 
@@ -148,8 +188,10 @@ def _run_bootstrap(args: argparse.Namespace) -> int:
     start = _numbers(args.start, spec.parameters, "--start")
     fixed = _fixed(args, spec.parameters, "bootstrap")
     if args.shape_weight:
-        raise CLIError("bipanto bootstrap: the bootstrap resamples force records only; "
-                       "--shape-weight must be 0")
+        raise CLIError(
+            "bipanto bootstrap: the bootstrap resamples force records only; "
+            "--shape-weight must be 0"
+        )
     ds, settings = _prepare(args, "bootstrap")
     show = not args.quiet and sys.stderr.isatty()
 
@@ -159,19 +201,39 @@ def _run_bootstrap(args: argparse.Namespace) -> int:
         ex = make_executor(args.workers, args.dask)  # one pool or cluster for both stages
         try:
             if centre is None:
-                first = fit(ds, args.method, start, spec=spec, settings=settings, fixed=fixed,
-                            executor=ex, checkpoint=args.out / FIT_CHECKPOINT,
-                            restart=args.restart, max_evaluations=args.max_evaluations,
-                            progress=show)
+                first = fit(
+                    ds,
+                    args.method,
+                    start,
+                    spec=spec,
+                    settings=settings,
+                    fixed=fixed,
+                    executor=ex,
+                    checkpoint=args.out / FIT_CHECKPOINT,
+                    restart=args.restart,
+                    max_evaluations=args.max_evaluations,
+                    progress=show,
+                )
                 first.save(args.out / "fit.json")
                 _share(args.out, ["fit.json"])
                 print(first.report())
                 centre = first.params
-            res = bootstrap(ds, centre, n, args.seed, noise=noise, method=args.method,
-                            spec=spec, settings=settings, fixed=fixed,
-                            max_evaluations=args.max_evaluations, executor=ex,
-                            checkpoint=args.out / BOOTSTRAP_CHECKPOINT, restart=args.restart,
-                            progress=show)
+            res = bootstrap(
+                ds,
+                centre,
+                n,
+                args.seed,
+                noise=noise,
+                method=args.method,
+                spec=spec,
+                settings=settings,
+                fixed=fixed,
+                max_evaluations=args.max_evaluations,
+                executor=ex,
+                checkpoint=args.out / BOOTSTRAP_CHECKPOINT,
+                restart=args.restart,
+                progress=show,
+            )
         except ValueError as err:
             raise CLIError(f"bipanto bootstrap: {err}") from None
         finally:

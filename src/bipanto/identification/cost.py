@@ -67,19 +67,25 @@ class CostSettings:
     def __post_init__(self) -> None:
         if not (isinstance(self.n_points, int) and self.n_points >= 1):
             raise ValueError(
-                f"CostSettings.n_points must be an integer >= 1, got {self.n_points!r}")
+                f"CostSettings.n_points must be an integer >= 1, got {self.n_points!r}"
+            )
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
             raise ValueError(
-                f"CostSettings.substeps must be an integer >= 1, got {self.substeps!r}")
-        ws = self.shape_weight.values() if isinstance(self.shape_weight, Mapping) else [
-            self.shape_weight]
+                f"CostSettings.substeps must be an integer >= 1, got {self.substeps!r}"
+            )
+        ws = (
+            self.shape_weight.values()
+            if isinstance(self.shape_weight, Mapping)
+            else [self.shape_weight]
+        )
         if not all(isinstance(w, (int, float)) and math.isfinite(w) and w >= 0 for w in ws):
             raise ValueError(f"CostSettings.shape_weight must be >= 0, got {self.shape_weight!r}")
         if not (math.isfinite(self.fd_step) and 0 < self.fd_step < 0.1):
             raise ValueError(f"CostSettings.fd_step must lie in (0, 0.1), got {self.fd_step!r}")
         if self.fd_scheme not in ("forward", "central"):
-            raise ValueError(f"CostSettings.fd_scheme must be 'forward' or 'central', "
-                             f"got {self.fd_scheme!r}")
+            raise ValueError(
+                f"CostSettings.fd_scheme must be 'forward' or 'central', got {self.fd_scheme!r}"
+            )
 
     def weight(self, name: str) -> float:
         """Full-field weight of experiment ``name``."""
@@ -89,11 +95,19 @@ class CostSettings:
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready description (enters checkpoint fingerprints)."""
-        sw = dict(self.shape_weight) if isinstance(self.shape_weight, Mapping) else float(
-            self.shape_weight)
-        return {"n_points": self.n_points, "shape_weight": sw, "substeps": self.substeps,
-                "options": repr(self.options), "fd_step": self.fd_step,
-                "fd_scheme": self.fd_scheme}
+        sw = (
+            dict(self.shape_weight)
+            if isinstance(self.shape_weight, Mapping)
+            else float(self.shape_weight)
+        )
+        return {
+            "n_points": self.n_points,
+            "shape_weight": sw,
+            "substeps": self.substeps,
+            "options": repr(self.options),
+            "fd_step": self.fd_step,
+            "fd_scheme": self.fd_scheme,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,8 +187,9 @@ def make_target(rec: Recording, settings: CostSettings | None = None) -> Target:
         sh = rec.shapes
         keep = sh.displacement > 0
         net = rec.experiment().network
-        nodes = np.array([net.vertex(int(i), int(j)) for i, j in zip(sh.row[keep], sh.col[keep])],
-                         dtype=int)
+        nodes = np.array(
+            [net.vertex(int(i), int(j)) for i, j in zip(sh.row[keep], sh.col[keep])], dtype=int
+        )
         xy, su = sh.xy[keep], sh.displacement[keep]
         origin = net.X[net.vertex(0, 0)].astype(float)
         base = np.union1d(u, su)
@@ -188,8 +203,22 @@ def make_target(rec: Recording, settings: CostSettings | None = None) -> Target:
     def locate(v: np.ndarray) -> np.ndarray:
         return base_index[np.clip(np.searchsorted(base, v - 1e-9 * u_max), 0, base.size - 1)]
 
-    return Target(rec.name, rec.build_args, u, measured, f_max, interp_var, path, locate(u),
-                  nodes, locate(su), xy, origin, weight, u_max)
+    return Target(
+        rec.name,
+        rec.build_args,
+        u,
+        measured,
+        f_max,
+        interp_var,
+        path,
+        locate(u),
+        nodes,
+        locate(su),
+        xy,
+        origin,
+        weight,
+        u_max,
+    )
 
 
 def experiment_residuals(t: Target, force: np.ndarray, shape_xy: np.ndarray | None) -> np.ndarray:
@@ -206,7 +235,9 @@ def experiment_residuals(t: Target, force: np.ndarray, shape_xy: np.ndarray | No
 
 
 def experiment_jacobian(
-    t: Target, dforce: Mapping[str, np.ndarray], dshape: Mapping[str, np.ndarray],
+    t: Target,
+    dforce: Mapping[str, np.ndarray],
+    dshape: Mapping[str, np.ndarray],
     names: list[str] | tuple[str, ...],
 ) -> np.ndarray:
     """``∂δ_i/∂p`` for the parameters ``names``, ``(n_residuals, len(names))``.
@@ -225,8 +256,9 @@ def experiment_jacobian(
 
 def experiment_cost(delta: np.ndarray) -> float:
     """``K_i = ½‖δ_i‖``: the cost of one experiment alone (eq. 20 with N = 1)."""
-    return 0.5 * float(np.sqrt(np.sum(np.square(delta)))) if np.all(np.isfinite(delta)) \
-        else math.inf
+    return (
+        0.5 * float(np.sqrt(np.sum(np.square(delta)))) if np.all(np.isfinite(delta)) else math.inf
+    )
 
 
 def total_cost(deltas: list[np.ndarray]) -> float:
@@ -234,8 +266,7 @@ def total_cost(deltas: list[np.ndarray]) -> float:
     if not deltas:
         raise ValueError("the cost needs at least one experiment")
     ks = [experiment_cost(d) for d in deltas]
-    return math.sqrt(sum(k * k for k in ks) / len(ks)) if all(map(math.isfinite, ks)) \
-        else math.inf
+    return math.sqrt(sum(k * k for k in ks) / len(ks)) if all(map(math.isfinite, ks)) else math.inf
 
 
 def residual_vector(deltas: list[np.ndarray]) -> np.ndarray:

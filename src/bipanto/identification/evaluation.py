@@ -71,8 +71,7 @@ class Evaluation:
         names = list(experiments) if experiments is not None else self.names
         return residual_vector([self.residuals[n] for n in names])
 
-    def matrix(self, params: Sequence[str], experiments: Sequence[str] | None = None
-               ) -> np.ndarray:
+    def matrix(self, params: Sequence[str], experiments: Sequence[str] | None = None) -> np.ndarray:
         """``∂r/∂p`` for the parameters ``params``, ``(len(r), len(params))``."""
         if self.jacobian is None:
             raise ValueError("this evaluation has no Jacobian")

@@ -49,8 +49,11 @@ class Evaluator:
     """
 
     def __init__(
-        self, dataset: DataSet, spec: ModelSpec | None = None,
-        settings: CostSettings | None = None, executor: Executor | None = None,
+        self,
+        dataset: DataSet,
+        spec: ModelSpec | None = None,
+        settings: CostSettings | None = None,
+        executor: Executor | None = None,
         checkpoint: Checkpoint | None = None,
         on_evaluation: Callable[[Evaluation], None] | None = None,
     ) -> None:
@@ -76,13 +79,23 @@ class Evaluator:
     def _check(self, params: Mapping[str, float]) -> dict[str, float]:
         missing = [n for n in self.names if n not in params]
         if missing:
-            raise ValueError(f"parameters missing: {', '.join(missing)} (model "
-                             f"{self.spec.name!r} needs {', '.join(self.names)})")
+            raise ValueError(
+                f"parameters missing: {', '.join(missing)} (model "
+                f"{self.spec.name!r} needs {', '.join(self.names)})"
+            )
         return {n: float(params[n]) for n in self.names}
 
     def _task(self, t: Target, params: dict[str, float], sens: bool) -> Task:
-        return Task(self.spec, t.build_args, params, t.path, sens, self.settings.options,
-                    t.shape_nodes, t.shape_index)
+        return Task(
+            self.spec,
+            t.build_args,
+            params,
+            t.path,
+            sens,
+            self.settings.options,
+            t.shape_nodes,
+            t.shape_index,
+        )
 
     def evaluate(self, params: Mapping[str, float], jacobian: Sequence[str] = ()) -> Evaluation:
         """One evaluation; ``jacobian`` names the parameters to differentiate by."""
@@ -108,7 +121,7 @@ class Evaluator:
         t0 = time.perf_counter()
         sims = self._run([(plist[k], t, bool(jac)) for k in todo for t in self.targets])
         nt = len(self.targets)
-        base = {k: sims[i * nt:(i + 1) * nt] for i, k in enumerate(todo)}
+        base = {k: sims[i * nt : (i + 1) * nt] for i, k in enumerate(todo)}
         fd = self._finite_differences({k: plist[k] for k in todo}, base, jac)
         wall = (time.perf_counter() - t0) / max(len(todo), 1)
         for k in todo:
@@ -127,8 +140,12 @@ class Evaluator:
         self.solves += len(jobs)
         return self.executor.map(run_task, [self._task(t, p, s) for p, t, s in jobs])
 
-    def _finite_differences(self, plist: dict[int, dict[str, float]],
-                            base: dict[int, list[Simulated]], jac: tuple[str, ...]):
+    def _finite_differences(
+        self,
+        plist: dict[int, dict[str, float]],
+        base: dict[int, list[Simulated]],
+        jac: tuple[str, ...],
+    ):
         """``{k: {(experiment, param): (dF (p,), dxy (s, 2))}}`` for derivatives not analytic."""
         s = self.settings
         jobs, keys = [], []
@@ -158,8 +175,14 @@ class Evaluator:
             i += ns
         return out
 
-    def _assemble(self, params: dict[str, float], sims: list[Simulated], fd: dict,
-                  jac: tuple[str, ...], wall: float) -> Evaluation:
+    def _assemble(
+        self,
+        params: dict[str, float],
+        sims: list[Simulated],
+        fd: dict,
+        jac: tuple[str, ...],
+        wall: float,
+    ) -> Evaluation:
         residuals, jacobian, failed = {}, {}, {}
         for t, sim in zip(self.targets, sims):
             residuals[t.name] = experiment_residuals(t, sim.force, sim.shape_xy)
@@ -167,15 +190,18 @@ class Evaluator:
                 failed[t.name] = sim.message
             if jac:
                 dF = {n: fd[(t.name, n)][0] if (t.name, n) in fd else sim.dforce[n] for n in jac}
-                dX = {n: fd[(t.name, n)][1] if (t.name, n) in fd else sim.dshape.get(
-                    n, np.zeros((t.shape_nodes.size, 2))) for n in jac}
+                dX = {
+                    n: fd[(t.name, n)][1]
+                    if (t.name, n) in fd
+                    else sim.dshape.get(n, np.zeros((t.shape_nodes.size, 2)))
+                    for n in jac
+                }
                 jacobian[t.name] = experiment_jacobian(t, dF, dX, jac)
-        nsolve = len(sims) + sum(1 for (e, _n) in fd) * (2 if self.settings.fd_scheme ==
-                                                         "central" else 1)
-        return Evaluation(params, residuals, jacobian if jac else None, jac, failed,
-                          nsolve, wall)
+        nsolve = len(sims) + sum(1 for (e, _n) in fd) * (
+            2 if self.settings.fd_scheme == "central" else 1
+        )
+        return Evaluation(params, residuals, jacobian if jac else None, jac, failed, nsolve, wall)
 
     def subset(self, names: Sequence[str]) -> Evaluator:
         """An evaluator on some experiments, sharing spec, settings and executor."""
-        return Evaluator(self.dataset.subset(list(names)), self.spec, self.settings,
-                         self.executor)
+        return Evaluator(self.dataset.subset(list(names)), self.spec, self.settings, self.executor)

@@ -23,8 +23,10 @@ class WorkerError(RuntimeError):
 
 
 def _worker_died(err: BaseException, where: str) -> WorkerError:
-    return WorkerError(f"a worker of the {where} died while running a task ({type(err).__name__}: "
-                       f"{err}); finished work is kept in the checkpoint, rerun to resume")
+    return WorkerError(
+        f"a worker of the {where} died while running a task ({type(err).__name__}: "
+        f"{err}); finished work is kept in the checkpoint, rerun to resume"
+    )
 
 
 class Executor(Protocol):
@@ -52,8 +54,9 @@ class SerialExecutor:
     def map(self, fn: Callable[[Any], Any], tasks: Sequence[Any]) -> list[Any]:
         return [fn(t) for t in tasks]
 
-    def as_completed(self, fn: Callable[[Any], Any], tasks: Sequence[Any]
-                     ) -> Iterator[tuple[int, Any]]:
+    def as_completed(
+        self, fn: Callable[[Any], Any], tasks: Sequence[Any]
+    ) -> Iterator[tuple[int, Any]]:
         """``(index, fn(task))`` one task after another."""
         for i, t in enumerate(tasks):
             yield i, fn(t)
@@ -96,8 +99,9 @@ class ProcessExecutor:
                 f.cancel()
             raise
 
-    def as_completed(self, fn: Callable[[Any], Any], tasks: Sequence[Any]
-                     ) -> Iterator[tuple[int, Any]]:
+    def as_completed(
+        self, fn: Callable[[Any], Any], tasks: Sequence[Any]
+    ) -> Iterator[tuple[int, Any]]:
         """``(index, result)`` in completion order; unfinished tasks are cancelled on exit."""
         futures = self._submit(fn, tasks)
         index = {f: i for i, f in enumerate(futures)}
@@ -140,7 +144,8 @@ class DaskExecutor:
             raise ImportError(
                 "a Dask scheduler address was given but dask.distributed is not installed; "
                 "install it with `pip install 'bipanto[dask]'` (or `pip install "
-                "'dask[distributed]'`)") from None
+                "'dask[distributed]'`)"
+            ) from None
         self.address = address
         self.description = f"dask scheduler {address}"
         self.local = False
@@ -158,8 +163,9 @@ class DaskExecutor:
         except KilledWorker as err:
             raise _worker_died(err, self.description) from None
 
-    def as_completed(self, fn: Callable[[Any], Any], tasks: Sequence[Any]
-                     ) -> Iterator[tuple[int, Any]]:
+    def as_completed(
+        self, fn: Callable[[Any], Any], tasks: Sequence[Any]
+    ) -> Iterator[tuple[int, Any]]:
         """``(index, result)`` in completion order; unfinished tasks are cancelled on exit."""
         from distributed import KilledWorker, as_completed
 
@@ -192,17 +198,23 @@ class LocalDaskExecutor(DaskExecutor):
         except ImportError:
             raise ImportError(
                 "--dask local needs dask.distributed; install it with `pip install "
-                "'bipanto[dask]'` (or `pip install 'dask[distributed]'`)") from None
+                "'bipanto[dask]'` (or `pip install 'dask[distributed]'`)"
+            ) from None
         self.workers = workers
         self.address = "local"
         self.description = f"dask LocalCluster ({workers} workers)"
         self.local = True
         # no dashboard; the scheduler's small HTTP server on a free localhost port
         # (not 8787, which may be taken: distributed would warn on stderr)
-        self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                     host="127.0.0.1", dashboard_address=None,
-                                     scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                                     silence_logs=logging.CRITICAL)
+        self._cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+            silence_logs=logging.CRITICAL,
+        )
         try:
             self._client = Client(self._cluster, set_as_default=False)
         except BaseException:
@@ -238,8 +250,9 @@ def make_executor(workers: int = 1, dask: str | None = None) -> Executor:
     return ProcessExecutor(workers)
 
 
-def completed(executor: Executor, fn: Callable[[Any], Any], tasks: Sequence[Any]
-              ) -> Iterator[tuple[int, Any]]:
+def completed(
+    executor: Executor, fn: Callable[[Any], Any], tasks: Sequence[Any]
+) -> Iterator[tuple[int, Any]]:
     """``(index, result)`` pairs as tasks finish (any executor; order is not guaranteed).
 
     Executors without ``as_completed`` (user-supplied ones) fall back to ``map``.

@@ -30,6 +30,10 @@ def problem_fingerprint(dataset: DataSet, spec: ModelSpec, settings: CostSetting
     The optimiser, its start and tolerances are not part of it: a cached
     evaluation is valid for any of them (keys are exact parameter values).
     """
-    return {"data": dataset_digest(dataset), "experiments": dataset.names,
-            "spec": f"{spec.name}: {spec!r}", "parameters": list(spec.parameters),
-            "settings": settings.to_dict()}
+    return {
+        "data": dataset_digest(dataset),
+        "experiments": dataset.names,
+        "spec": f"{spec.name}: {spec!r}",
+        "parameters": list(spec.parameters),
+        "settings": settings.to_dict(),
+    }

@@ -108,8 +108,10 @@ def fit(
     fit_names = list(train) if train else dataset.names
     unknown = [n for n in fit_names if n not in dataset.names]
     if unknown or len(set(fit_names)) != len(fit_names):
-        raise ValueError(f"train: unknown or repeated experiment(s) in {fit_names} "
-                         f"(data set has {', '.join(dataset.names)})")
+        raise ValueError(
+            f"train: unknown or repeated experiment(s) in {fit_names} "
+            f"(data set has {', '.join(dataset.names)})"
+        )
     test_names = [n for n in dataset.names if n not in fit_names]
     fit_set = dataset.subset(fit_names)
     tol = {**TOLERANCES[method], **dict(tolerances or {})}
@@ -121,8 +123,14 @@ def fit(
         bar = tqdm(desc=f"fit ({method})", unit="eval", leave=False)
 
     def hook(ev: Evaluation) -> None:
-        history.append({"params": dict(ev.params), "cost": ev.cost, "replayed": ev.replayed,
-                        "wall_s": ev.wall_s})
+        history.append(
+            {
+                "params": dict(ev.params),
+                "cost": ev.cost,
+                "replayed": ev.replayed,
+                "wall_s": ev.wall_s,
+            }
+        )
         if bar is not None:
             best = min(h["cost"] for h in history)
             bar.set_postfix(K=f"{ev.cost:.5g}", best=f"{best:.5g}", refresh=False)
@@ -133,8 +141,9 @@ def fit(
     try:
         cp = None
         if checkpoint is not None:
-            cp = Checkpoint(checkpoint, problem_fingerprint(fit_set, spec, settings),
-                            spec.parameters, restart)
+            cp = Checkpoint(
+                checkpoint, problem_fingerprint(fit_set, spec, settings), spec.parameters, restart
+            )
         ev = Evaluator(fit_set, spec, settings, executor, cp, hook)
         if method == "nelder-mead":
             theta, success, message = _nelder_mead(ev, params, tol, max_evaluations)
@@ -146,9 +155,13 @@ def fit(
         if test_names:
             tev = Evaluator(dataset.subset(test_names), spec, settings, executor)
             pred = tev.evaluate(best)
-            test = {"experiments": test_names, "cost": pred.cost,
-                    "per_experiment": {t.name: ExperimentFit.from_evaluation(pred, t)
-                                       for t in tev.targets}}
+            test = {
+                "experiments": test_names,
+                "cost": pred.cost,
+                "per_experiment": {
+                    t.name: ExperimentFit.from_evaluation(pred, t) for t in tev.targets
+                },
+            }
     finally:
         if own:
             executor.close()
@@ -157,19 +170,35 @@ def fit(
     noise = {r.name: estimate_noise(r.displacement, r.force) for r in fit_set}
     unc = uncertainty(final, ev.targets, noise, varying)
     return FitResult(
-        method=method, params=best, start=params.values, varied=varying, cost=final.cost,
+        method=method,
+        params=best,
+        start=params.values,
+        varied=varying,
+        cost=final.cost,
         per_experiment={t.name: ExperimentFit.from_evaluation(final, t) for t in ev.targets},
-        evaluations=ev.evaluations, solves=ev.solves, replayed=ev.replayed,
-        wall_s=time.perf_counter() - t0, success=bool(success), message=str(message),
-        history=history, stderr=unc.stderr, stderr_residual=unc.stderr_residual,
-        correlation=unc.correlation, noise_N=unc.noise_N, residual_ratio=unc.residual_ratio,
-        test=test, dataset=str(dataset.path or ""), spec=spec.name,
-        settings=settings.to_dict(), workers=executor.description,
+        evaluations=ev.evaluations,
+        solves=ev.solves,
+        replayed=ev.replayed,
+        wall_s=time.perf_counter() - t0,
+        success=bool(success),
+        message=str(message),
+        history=history,
+        stderr=unc.stderr,
+        stderr_residual=unc.stderr_residual,
+        correlation=unc.correlation,
+        noise_N=unc.noise_N,
+        residual_ratio=unc.residual_ratio,
+        test=test,
+        dataset=str(dataset.path or ""),
+        spec=spec.name,
+        settings=settings.to_dict(),
+        workers=executor.description,
     )
 
 
-def _nelder_mead(ev: Evaluator, params: Parameters, tol: Mapping[str, float],
-                 max_evaluations: int | None):
+def _nelder_mead(
+    ev: Evaluator, params: Parameters, tol: Mapping[str, float], max_evaluations: int | None
+):
     """Minimise K with scipy's Nelder–Mead in optimiser coordinates."""
     memo = _Memo(ev, params, ())
 
@@ -181,14 +210,18 @@ def _nelder_mead(ev: Evaluator, params: Parameters, tol: Mapping[str, float],
         raise FitError(_start_failure(memo(theta0), params))
     lo, hi = params.internal_bounds()
     bounds = list(zip(lo, hi)) if np.any(np.isfinite(lo)) or np.any(np.isfinite(hi)) else None
-    opts = {"xatol": tol["xatol"], "fatol": tol["fatol"],
-            "maxfev": max_evaluations or 400 * theta0.size}
+    opts = {
+        "xatol": tol["xatol"],
+        "fatol": tol["fatol"],
+        "maxfev": max_evaluations or 400 * theta0.size,
+    }
     res = so.minimize(cost, theta0, method="Nelder-Mead", bounds=bounds, options=opts)
     return res.x, res.success, res.message
 
 
-def _least_squares(ev: Evaluator, params: Parameters, tol: Mapping[str, float],
-                   max_evaluations: int | None):
+def _least_squares(
+    ev: Evaluator, params: Parameters, tol: Mapping[str, float], max_evaluations: int | None
+):
     """Minimise ‖r‖² with scipy's TRF and the exact Jacobian in optimiser coordinates."""
     varying = params.varying
     evaluate = _Memo(ev, params, varying)
@@ -204,9 +237,18 @@ def _least_squares(ev: Evaluator, params: Parameters, tol: Mapping[str, float],
     if not evaluate(theta0).ok:
         raise FitError(_start_failure(evaluate(theta0), params))
     lo, hi = params.internal_bounds()
-    res = so.least_squares(fun, theta0, jac=jac, bounds=(lo, hi), method="trf", x_scale=1.0,
-                           ftol=tol["ftol"], xtol=tol["xtol"], gtol=tol["gtol"],
-                           max_nfev=max_evaluations)
+    res = so.least_squares(
+        fun,
+        theta0,
+        jac=jac,
+        bounds=(lo, hi),
+        method="trf",
+        x_scale=1.0,
+        ftol=tol["ftol"],
+        xtol=tol["xtol"],
+        gtol=tol["gtol"],
+        max_nfev=max_evaluations,
+    )
     return res.x, res.status > 0, res.message
 
 

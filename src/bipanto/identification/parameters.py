@@ -52,12 +52,15 @@ class Parameter:
         if not math.isfinite(self.value):
             raise ValueError(f"parameter {self.name}: value must be finite, got {self.value}")
         if not self.min <= self.value <= self.max:
-            raise ValueError(f"parameter {self.name}: value {self.value:g} is outside its bounds "
-                             f"[{self.min:g}, {self.max:g}]")
+            raise ValueError(
+                f"parameter {self.name}: value {self.value:g} is outside its bounds "
+                f"[{self.min:g}, {self.max:g}]"
+            )
         log = self.min >= 0 if self.log is None else bool(self.log)
         if log and self.value <= 0:
             raise ValueError(
-                f"parameter {self.name}: log space needs value > 0, got {self.value:g}")
+                f"parameter {self.name}: log space needs value > 0, got {self.value:g}"
+            )
         if log and self.min < 0:
             raise ValueError(f"parameter {self.name}: log space needs min >= 0, got {self.min:g}")
         object.__setattr__(self, "log", log)
@@ -90,8 +93,14 @@ class Parameter:
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready fields."""
-        return {"name": self.name, "value": self.value, "min": self.min, "max": self.max,
-                "vary": self.vary, "log": self.log}
+        return {
+            "name": self.name,
+            "value": self.value,
+            "min": self.min,
+            "max": self.max,
+            "vary": self.vary,
+            "log": self.log,
+        }
 
 
 class Parameters(Mapping[str, Parameter]):
@@ -108,7 +117,9 @@ class Parameters(Mapping[str, Parameter]):
 
     @classmethod
     def for_spec(
-        cls, spec: ModelSpec, start: Mapping[str, float] | None = None,
+        cls,
+        spec: ModelSpec,
+        start: Mapping[str, float] | None = None,
         fixed: tuple[str, ...] | list[str] = (),
         bounds: Mapping[str, tuple[float, float]] | None = None,
     ) -> Parameters:
@@ -135,8 +146,10 @@ class Parameters(Mapping[str, Parameter]):
         for what, keys in (("start", start), ("bounds", bounds), ("fixed", fixed)):
             unknown = [k for k in keys if k not in names]
             if unknown:
-                raise ValueError(f"{what}: unknown parameter(s) {', '.join(unknown)} for model "
-                                 f"{spec.name!r} (knows {', '.join(names)})")
+                raise ValueError(
+                    f"{what}: unknown parameter(s) {', '.join(unknown)} for model "
+                    f"{spec.name!r} (knows {', '.join(names)})"
+                )
         extras = spec.extra_defaults
         out = []
         for n in names:
@@ -158,8 +171,13 @@ class Parameters(Mapping[str, Parameter]):
         return len(self._p)
 
     def __repr__(self) -> str:
-        return "Parameters(" + ", ".join(
-            f"{p.name}={p.value:.6g}{'' if p.vary else ' (fixed)'}" for p in self._p.values()) + ")"
+        return (
+            "Parameters("
+            + ", ".join(
+                f"{p.name}={p.value:.6g}{'' if p.vary else ' (fixed)'}" for p in self._p.values()
+            )
+            + ")"
+        )
 
     @property
     def varying(self) -> list[str]:

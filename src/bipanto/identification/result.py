@@ -50,10 +50,17 @@ class ExperimentFit:
         sim = t.measured + d[:n] * t.f_max
         rms = None
         if d.size > n:
-            rms = float(math.sqrt(float((d[n:] ** 2).mean()) * 2) * t.length
-                        / math.sqrt(t.weight))
-        return cls(ev.costs[t.name], t.u.tolist(), t.measured.tolist(), sim.tolist(),
-                   d[:n].tolist(), t.f_max, rms, ev.failed.get(t.name, ""))
+            rms = float(math.sqrt(float((d[n:] ** 2).mean()) * 2) * t.length / math.sqrt(t.weight))
+        return cls(
+            ev.costs[t.name],
+            t.u.tolist(),
+            t.measured.tolist(),
+            sim.tolist(),
+            d[:n].tolist(),
+            t.f_max,
+            rms,
+            ev.failed.get(t.name, ""),
+        )
 
 
 @dataclass
@@ -131,8 +138,9 @@ class FitResult:
         """Inverse of :meth:`to_dict`."""
         known = {f.name for f in fields(cls)}
         kw = {k: _num(v) for k, v in d.items() if k in known}
-        kw["per_experiment"] = {k: ExperimentFit(**_num(v)) for k, v in
-                                kw["per_experiment"].items()}
+        kw["per_experiment"] = {
+            k: ExperimentFit(**_num(v)) for k, v in kw["per_experiment"].items()
+        }
         if kw.get("test"):
             t = kw["test"]
             t["per_experiment"] = {k: ExperimentFit(**v) for k, v in t["per_experiment"].items()}
@@ -153,34 +161,46 @@ class FitResult:
 
     def report(self) -> str:
         """Human-readable summary."""
-        lines = [f"fit ({self.method}, model {self.spec}) of {', '.join(self.per_experiment)}:"
-                 f" K = {self.cost:.6g}"]
+        lines = [
+            f"fit ({self.method}, model {self.spec}) of {', '.join(self.per_experiment)}:"
+            f" K = {self.cost:.6g}"
+        ]
         for n, v in self.params.items():
             se = self.stderr.get(n)
             tag = "" if n in self.varied else " (fixed)"
             err = f" ± {se:.3g}" if se is not None and math.isfinite(se) else ""
-            lines.append(f"  {n:6s} = {v:.6g}{err}  (start {self.start.get(n, math.nan):.4g})"
-                         f"{tag}")
+            lines.append(f"  {n:6s} = {v:.6g}{err}  (start {self.start.get(n, math.nan):.4g}){tag}")
         if self.residual_ratio > 2 and self.stderr_residual:
-            lines.append("  misfit exceeds the record noise (model error): residual-based "
-                         "stderr " + ", ".join(f"{k} ± {v:.3g}" for k, v in
-                                               self.stderr_residual.items()))
+            lines.append(
+                "  misfit exceeds the record noise (model error): residual-based "
+                "stderr " + ", ".join(f"{k} ± {v:.3g}" for k, v in self.stderr_residual.items())
+            )
         for n, e in self.per_experiment.items():
             extra = f", shape RMS {e.shape_rms_mm:.3g} mm" if e.shape_rms_mm is not None else ""
-            lines.append(f"  {n}: K_i = {e.cost:.4g}, f_max = {e.f_max_N:.4g} N{extra}"
-                         + (f"  FAILED: {e.failed}" if e.failed else ""))
+            lines.append(
+                f"  {n}: K_i = {e.cost:.4g}, f_max = {e.f_max_N:.4g} N{extra}"
+                + (f"  FAILED: {e.failed}" if e.failed else "")
+            )
         if self.test:
-            lines.append(f"  test prediction on {', '.join(self.test['experiments'])}: "
-                         f"K = {self.test['cost']:.4g}")
+            lines.append(
+                f"  test prediction on {', '.join(self.test['experiments'])}: "
+                f"K = {self.test['cost']:.4g}"
+            )
         if len(self.varied) > 1 and self.correlation:
-            i, j = max(((i, j) for i in range(len(self.varied)) for j in range(i)),
-                       key=lambda ij: abs(_f(self.correlation[ij[0]][ij[1]])))
-            lines.append(f"  largest correlation {self.varied[i]}–{self.varied[j]}: "
-                         f"{_f(self.correlation[i][j]):+.3f}; residual/noise ratio "
-                         f"{self.residual_ratio:.3g}")
-        lines.append(f"  {self.evaluations} evaluations ({self.replayed} replayed), "
-                     f"{self.solves} path solves, {self.wall_s:.1f} s on {self.workers}; "
-                     f"{'converged' if self.success else 'NOT converged'}: {self.message}")
+            i, j = max(
+                ((i, j) for i in range(len(self.varied)) for j in range(i)),
+                key=lambda ij: abs(_f(self.correlation[ij[0]][ij[1]])),
+            )
+            lines.append(
+                f"  largest correlation {self.varied[i]}–{self.varied[j]}: "
+                f"{_f(self.correlation[i][j]):+.3f}; residual/noise ratio "
+                f"{self.residual_ratio:.3g}"
+            )
+        lines.append(
+            f"  {self.evaluations} evaluations ({self.replayed} replayed), "
+            f"{self.solves} path solves, {self.wall_s:.1f} s on {self.workers}; "
+            f"{'converged' if self.success else 'NOT converged'}: {self.message}"
+        )
         return "\n".join(lines)
 
 

@@ -29,7 +29,10 @@ from .parameters import Parameters
 
 
 def run_tasks(
-    keys: Sequence[str], tasks: Sequence[Any], fn: Callable[[Any], dict], executor: Executor,
+    keys: Sequence[str],
+    tasks: Sequence[Any],
+    fn: Callable[[Any], dict],
+    executor: Executor,
     checkpoint: ResultCheckpoint | None = None,
     on_result: Callable[[int, dict, bool], None] | None = None,
 ) -> tuple[list[dict], int]:
@@ -128,10 +131,17 @@ def run_fit_task(task: FitTask) -> dict:
     """
     t0 = time.perf_counter()
     try:
-        res = fit(task.dataset, task.method, parameters=task.parameters, spec=task.spec,
-                  settings=task.settings, max_evaluations=task.max_evaluations,
-                  tolerances=task.tolerances, checkpoint=task.checkpoint,
-                  restart=task.restart)
+        res = fit(
+            task.dataset,
+            task.method,
+            parameters=task.parameters,
+            spec=task.spec,
+            settings=task.settings,
+            max_evaluations=task.max_evaluations,
+            tolerances=task.tolerances,
+            checkpoint=task.checkpoint,
+            restart=task.restart,
+        )
     except FitError as err:
         return {"fit": None, "error": str(err), "wall_s": time.perf_counter() - t0}
     return {"fit": res.to_dict(), "error": "", "wall_s": time.perf_counter() - t0}
@@ -145,14 +155,29 @@ def task_checkpoint(directory: Path | None, name: str, executor: Executor) -> st
     return str(directory / f"{name}.jsonl")
 
 
-def sweep_fingerprint(kind: str, problem: Mapping, method: str, parameters: Parameters,
-                      max_evaluations: int | None, tolerances: Mapping | None,
-                      **extra: Any) -> dict:
+def sweep_fingerprint(
+    kind: str,
+    problem: Mapping,
+    method: str,
+    parameters: Parameters,
+    max_evaluations: int | None,
+    tolerances: Mapping | None,
+    **extra: Any,
+) -> dict:
     """What determines every task result of a sweep (checkpoint validity)."""
-    limits = [{"name": p.name, "min": p.min, "max": p.max, "vary": p.vary, "log": p.log}
-              for p in (parameters[n] for n in parameters)]
-    return {"sweep": kind, **dict(problem), "method": method, "limits": limits,
-            "max_evaluations": max_evaluations, "tolerances": dict(tolerances or {}), **extra}
+    limits = [
+        {"name": p.name, "min": p.min, "max": p.max, "vary": p.vary, "log": p.log}
+        for p in (parameters[n] for n in parameters)
+    ]
+    return {
+        "sweep": kind,
+        **dict(problem),
+        "method": method,
+        "limits": limits,
+        "max_evaluations": max_evaluations,
+        "tolerances": dict(tolerances or {}),
+        **extra,
+    }
 
 
 def finite(v: Any) -> bool:

@@ -90,13 +90,18 @@ def _evaluate_batched(ev: Evaluator, plist: list[dict], batch: int):
     """Evaluations in batches (each batch is checkpointed before the next starts)."""
     out = []
     for k in range(0, len(plist), batch):
-        out += ev.evaluate_many(plist[k:k + batch])
+        out += ev.evaluate_many(plist[k : k + batch])
     return out
 
 
 def loss_surface(
-    ev: Evaluator, center: Mapping[str, float], span: float = 0.3, n: int = 9,
-    pair: tuple[str, str] = ("k_r1", "k_r2"), line: str = "k_e", batch: int = 4,
+    ev: Evaluator,
+    center: Mapping[str, float],
+    span: float = 0.3,
+    n: int = 9,
+    pair: tuple[str, str] = ("k_r1", "k_r2"),
+    line: str = "k_e",
+    batch: int = 4,
 ) -> LossSurface:
     """``K`` over ``pair`` (others at ``center``) and over ``line`` (paper Fig. 9).
 
@@ -113,12 +118,23 @@ def loss_surface(
     pts = [{**center, pair[0]: a, pair[1]: b} for a in xs for b in ys]
     pts += [{**center, line: v} for v in ls]
     evs = _evaluate_batched(ev, pts, batch)
-    grid, curve = evs[: n * n], evs[n * n:]
-    per = {name: [[grid[i * n + j].costs[name] for j in range(n)] for i in range(n)]
-           for name in ev.experiments}
-    return LossSurface(center, span, tuple(pair), xs.tolist(), ys.tolist(),
-                       [[grid[i * n + j].cost for j in range(n)] for i in range(n)], line,
-                       ls.tolist(), [e.cost for e in curve], per)
+    grid, curve = evs[: n * n], evs[n * n :]
+    per = {
+        name: [[grid[i * n + j].costs[name] for j in range(n)] for i in range(n)]
+        for name in ev.experiments
+    }
+    return LossSurface(
+        center,
+        span,
+        tuple(pair),
+        xs.tolist(),
+        ys.tolist(),
+        [[grid[i * n + j].cost for j in range(n)] for i in range(n)],
+        line,
+        ls.tolist(),
+        [e.cost for e in curve],
+        per,
+    )
 
 
 @dataclass
@@ -146,8 +162,12 @@ class Profile:
 
 
 def profiles(
-    ev: Evaluator, center: Mapping[str, float], span: float = 0.3, n: int = 9,
-    names: Sequence[str] | None = None, optimise: bool = False,
+    ev: Evaluator,
+    center: Mapping[str, float],
+    span: float = 0.3,
+    n: int = 9,
+    names: Sequence[str] | None = None,
+    optimise: bool = False,
 ) -> dict[str, Profile]:
     """Cost profiles of each parameter (slices, or re-optimised by least squares)."""
     names = list(names or ev.names)
@@ -160,29 +180,40 @@ def profiles(
             continue
         costs, others = [], []
         for v in vals:
-            r = fit(ev.dataset, "least-squares", {**center, name: v}, spec=ev.spec,
-                    settings=ev.settings, fixed=(name,))
+            r = fit(
+                ev.dataset,
+                "least-squares",
+                {**center, name: v},
+                spec=ev.spec,
+                settings=ev.settings,
+                fixed=(name,),
+            )
             costs.append(r.cost)
             others.append({k: x for k, x in r.params.items() if k != name})
         out[name] = Profile(name, vals.tolist(), costs, True, others)
     return out
 
 
-def train_test(dataset: DataSet, train: Sequence[str], method: str = "least-squares",
-               **kwargs) -> FitResult:
+def train_test(
+    dataset: DataSet, train: Sequence[str], method: str = "least-squares", **kwargs
+) -> FitResult:
     """Fit on ``train`` and predict the other experiments (``FitResult.test``)."""
     unknown = [n for n in train if n not in dataset.names]
     if unknown:
-        raise ValueError(f"train: unknown experiment(s) {', '.join(unknown)} "
-                         f"(data set has {', '.join(dataset.names)})")
+        raise ValueError(
+            f"train: unknown experiment(s) {', '.join(unknown)} "
+            f"(data set has {', '.join(dataset.names)})"
+        )
     if set(train) == set(dataset.names):
         raise ValueError("train uses every experiment; nothing is left to predict")
     return fit(dataset, method, train=list(train), **kwargs)
 
 
-def leave_one_out(dataset: DataSet, method: str = "least-squares", **kwargs
-                  ) -> dict[str, FitResult]:
+def leave_one_out(
+    dataset: DataSet, method: str = "least-squares", **kwargs
+) -> dict[str, FitResult]:
     """For each experiment: fit on the others and predict it."""
-    return {n: train_test(dataset, [m for m in dataset.names if m != n], method, **kwargs)
-            for n in dataset.names}
-
+    return {
+        n: train_test(dataset, [m for m in dataset.names if m != n], method, **kwargs)
+        for n in dataset.names
+    }

@@ -65,8 +65,9 @@ class Uncertainty:
     residual_ratio: float
 
 
-def uncertainty(ev: Evaluation, targets: Sequence[Target], noise: dict[str, float],
-                names: Sequence[str]) -> Uncertainty:
+def uncertainty(
+    ev: Evaluation, targets: Sequence[Target], noise: dict[str, float], names: Sequence[str]
+) -> Uncertainty:
     """Standard errors at the evaluation ``ev`` (which must carry the Jacobian)."""
     names = list(names)
     nan = {n: math.nan for n in names}
@@ -81,7 +82,7 @@ def uncertainty(ev: Evaluation, targets: Sequence[Target], noise: dict[str, floa
         var.append(noise[t.name] ** 2 * t.interp_var / t.f_max**2 * scale)
         ns = t.n_residuals - t.u.size
         if ns:  # shape terms: their own residual scatter
-            rs = ev.residuals[t.name][t.u.size:]
+            rs = ev.residuals[t.name][t.u.size :]
             var.append(np.full(ns, float(np.mean(rs**2)) * scale))
     var = np.concatenate(var)
     m, p = J.shape
@@ -97,5 +98,11 @@ def uncertainty(ev: Evaluation, targets: Sequence[Target], noise: dict[str, floa
         corr = cov / np.outer(se, se)
     expected = float(np.sum(var)) * (m - p) / m
     ratio = math.sqrt(float(r @ r) / expected) if expected > 0 else math.inf
-    return Uncertainty(names, dict(zip(names, se.tolist())), dict(zip(names, se_r.tolist())),
-                       corr.tolist(), noise, ratio)
+    return Uncertainty(
+        names,
+        dict(zip(names, se.tolist())),
+        dict(zip(names, se_r.tolist())),
+        corr.tolist(),
+        noise,
+        ratio,
+    )

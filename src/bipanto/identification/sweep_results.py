@@ -33,8 +33,9 @@ RUN_STATISTICS = ("solves", "replayed", "wall_s", "workers")
 def fit_record(fit: FitResult) -> dict:
     """``fit.to_dict()`` without run statistics (solves, replays, wall times, workers)."""
     d = {k: v for k, v in fit.to_dict().items() if k not in RUN_STATISTICS}
-    d["history"] = [{k: v for k, v in h.items() if k not in ("replayed", "wall_s")}
-                    for h in d["history"]]
+    d["history"] = [
+        {k: v for k, v in h.items() if k not in ("replayed", "wall_s")} for h in d["history"]
+    ]
     return d
 
 
@@ -110,25 +111,53 @@ class MultiStartResult:
         """One JSON-ready summary per start."""
         out = []
         for k, (s, f, e, w) in enumerate(zip(self.starts, self.fits, self.errors, self.wall)):
-            row = {"index": k, "start": s, "params": None, "cost": math.inf, "success": False,
-                   "message": e, "evaluations": 0, "stderr": {}, "wall_s": w, "error": e}
+            row = {
+                "index": k,
+                "start": s,
+                "params": None,
+                "cost": math.inf,
+                "success": False,
+                "message": e,
+                "evaluations": 0,
+                "stderr": {},
+                "wall_s": w,
+                "error": e,
+            }
             if f is not None:
-                row.update(params=f.params, cost=f.cost, success=f.success, message=f.message,
-                           evaluations=f.evaluations, stderr=f.stderr)
+                row.update(
+                    params=f.params,
+                    cost=f.cost,
+                    success=f.success,
+                    message=f.message,
+                    evaluations=f.evaluations,
+                    stderr=f.stderr,
+                )
             out.append(row)
         return out
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (non-finite numbers as strings)."""
         best = self.best_fit
-        d = {"format": MULTISTART_FORMAT, "method": self.method, "seed": self.seed,
-             "n_starts": self.n_starts, "box": self.box, "center": self.center,
-             "varied": self.varied, "best": self.best,
-             "best_params": best.params if best else None,
-             "best_cost": best.cost if best else math.inf, "minima": self.minima,
-             "starts": self.rows(), "best_fit": fit_record(best) if best else None,
-             "dataset": self.dataset, "spec": self.spec, "settings": self.settings,
-             "executor": self.executor, "wall_s": self.wall_s}
+        d = {
+            "format": MULTISTART_FORMAT,
+            "method": self.method,
+            "seed": self.seed,
+            "n_starts": self.n_starts,
+            "box": self.box,
+            "center": self.center,
+            "varied": self.varied,
+            "best": self.best,
+            "best_params": best.params if best else None,
+            "best_cost": best.cost if best else math.inf,
+            "minima": self.minima,
+            "starts": self.rows(),
+            "best_fit": fit_record(best) if best else None,
+            "dataset": self.dataset,
+            "spec": self.spec,
+            "settings": self.settings,
+            "executor": self.executor,
+            "wall_s": self.wall_s,
+        }
         return _clean(d)
 
     def save(self, path: str | os.PathLike) -> None:
@@ -140,27 +169,49 @@ class MultiStartResult:
         names = list(self.center)
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow(["index", *[f"start_{n}" for n in names], *names, "K", "success",
-                    "evaluations", "minimum"])
+        w.writerow(
+            [
+                "index",
+                *[f"start_{n}" for n in names],
+                *names,
+                "K",
+                "success",
+                "evaluations",
+                "minimum",
+            ]
+        )
         where = {k: m for m, mi in enumerate(self.minima) for k in mi["starts"]}
         for r in self.rows():
             end = r["params"] or {}
-            w.writerow([r["index"], *[_g(r["start"][n]) for n in names],
-                        *[_g(end.get(n, math.nan)) for n in names], _g(r["cost"]),
-                        int(bool(r["success"])), r["evaluations"], where.get(r["index"], "")])
+            w.writerow(
+                [
+                    r["index"],
+                    *[_g(r["start"][n]) for n in names],
+                    *[_g(end.get(n, math.nan)) for n in names],
+                    _g(r["cost"]),
+                    int(bool(r["success"])),
+                    r["evaluations"],
+                    where.get(r["index"], ""),
+                ]
+            )
         write_text(path, buf.getvalue())
 
     def report(self) -> str:
         """Human-readable summary."""
         ok = sum(1 for f in self.fits if f is not None and f.success)
-        lines = [f"multi-start ({self.method}, {self.n_starts} starts, seed {self.seed}, box "
-                 f"×/÷{self.box:g} around " + ", ".join(f"{k}={v:.4g}" for k, v in
-                                                        self.center.items()) + f"): "
-                 f"{ok} converged, {sum(1 for e in self.errors if e)} could not start"]
+        lines = [
+            f"multi-start ({self.method}, {self.n_starts} starts, seed {self.seed}, box "
+            f"×/÷{self.box:g} around "
+            + ", ".join(f"{k}={v:.4g}" for k, v in self.center.items())
+            + f"): "
+            f"{ok} converged, {sum(1 for e in self.errors if e)} could not start"
+        ]
         for m, mi in enumerate(self.minima):
             pv = ", ".join(f"{k}={v:.5g}" for k, v in mi["params"].items() if k in self.varied)
-            lines.append(f"  minimum {m}: K = {mi['cost']:.6g} at {pv}  (reached from "
-                         f"{len(mi['starts'])} start(s))")
+            lines.append(
+                f"  minimum {m}: K = {mi['cost']:.6g} at {pv}  (reached from "
+                f"{len(mi['starts'])} start(s))"
+            )
         if self.best is not None:
             lines.append(f"  best: start {self.best}, K = {self.fits[self.best].cost:.6g}")
         lines.append(f"  {self.wall_s:.1f} s on {self.executor}")
@@ -238,22 +289,53 @@ class BootstrapResult:
     @property
     def used(self) -> list[int]:
         """Replicates entering the statistics (refit ran and its cost is finite)."""
-        return [b for b, (s, k) in enumerate(zip(self.samples, self.costs))
-                if s is not None and isinstance(k, (int, float)) and math.isfinite(k)]
+        return [
+            b
+            for b, (s, k) in enumerate(zip(self.samples, self.costs))
+            if s is not None and isinstance(k, (int, float)) and math.isfinite(k)
+        ]
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (non-finite numbers as strings)."""
-        reps = [{"index": b, "params": s, "cost": k, "success": ok, "evaluations": ne,
-                 "error": e, "wall_s": w} for b, (s, k, ok, ne, e, w) in enumerate(
-                     zip(self.samples, self.costs, self.success, self.evaluations, self.errors,
-                         self.wall))]
-        d = {"format": BOOTSTRAP_FORMAT, "method": self.method, "seed": self.seed, "n": self.n,
-             "noise": self.noise, "noise_N": self.noise_N, "params": self.params,
-             "varied": self.varied, "used": len(self.used), "mean": self.mean, "std": self.std,
-             "percentiles": self.percentiles, "correlation": self.correlation,
-             "stderr_jacobian": self.stderr, "ratio_std_to_stderr": self.ratio,
-             "replicates": reps, "dataset": self.dataset, "spec": self.spec,
-             "settings": self.settings, "executor": self.executor, "wall_s": self.wall_s}
+        reps = [
+            {
+                "index": b,
+                "params": s,
+                "cost": k,
+                "success": ok,
+                "evaluations": ne,
+                "error": e,
+                "wall_s": w,
+            }
+            for b, (s, k, ok, ne, e, w) in enumerate(
+                zip(
+                    self.samples, self.costs, self.success, self.evaluations, self.errors, self.wall
+                )
+            )
+        ]
+        d = {
+            "format": BOOTSTRAP_FORMAT,
+            "method": self.method,
+            "seed": self.seed,
+            "n": self.n,
+            "noise": self.noise,
+            "noise_N": self.noise_N,
+            "params": self.params,
+            "varied": self.varied,
+            "used": len(self.used),
+            "mean": self.mean,
+            "std": self.std,
+            "percentiles": self.percentiles,
+            "correlation": self.correlation,
+            "stderr_jacobian": self.stderr,
+            "ratio_std_to_stderr": self.ratio,
+            "replicates": reps,
+            "dataset": self.dataset,
+            "spec": self.spec,
+            "settings": self.settings,
+            "executor": self.executor,
+            "wall_s": self.wall_s,
+        }
         return _clean(d)
 
     def save(self, path: str | os.PathLike) -> None:
@@ -265,22 +347,34 @@ class BootstrapResult:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(["replicate", *self.varied, "K", "success", "evaluations"])
-        for b, (s, k, ok, ne) in enumerate(zip(self.samples, self.costs, self.success,
-                                               self.evaluations)):
-            w.writerow([b, *[_g((s or {}).get(n, math.nan)) for n in self.varied], _g(k),
-                        int(bool(ok)), ne])
+        for b, (s, k, ok, ne) in enumerate(
+            zip(self.samples, self.costs, self.success, self.evaluations)
+        ):
+            w.writerow(
+                [
+                    b,
+                    *[_g((s or {}).get(n, math.nan)) for n in self.varied],
+                    _g(k),
+                    int(bool(ok)),
+                    ne,
+                ]
+            )
         write_text(path, buf.getvalue())
 
     def report(self) -> str:
         """Human-readable summary: spread of the refits against the Jacobian errors."""
         sig = ", ".join(f"{k} {v:.3g}" for k, v in self.noise_N.items())
-        lines = [f"bootstrap ({self.method}, {self.n} replicates, seed {self.seed}, noise "
-                 f"{self.noise}: σ = {sig} N): {len(self.used)} refits used"]
+        lines = [
+            f"bootstrap ({self.method}, {self.n} replicates, seed {self.seed}, noise "
+            f"{self.noise}: σ = {sig} N): {len(self.used)} refits used"
+        ]
         for n in self.varied:
             lo, hi = self.percentiles["2.5"][n], self.percentiles["97.5"][n]
-            lines.append(f"  {n:6s} = {self.params[n]:.6g}: bootstrap mean {self.mean[n]:.6g}, "
-                         f"std {self.std[n]:.3g} (Jacobian stderr {self.stderr[n]:.3g}, ratio "
-                         f"{self.ratio[n]:.3g}); 95 % interval [{lo:.5g}, {hi:.5g}]")
+            lines.append(
+                f"  {n:6s} = {self.params[n]:.6g}: bootstrap mean {self.mean[n]:.6g}, "
+                f"std {self.std[n]:.3g} (Jacobian stderr {self.stderr[n]:.3g}, ratio "
+                f"{self.ratio[n]:.3g}); 95 % interval [{lo:.5g}, {hi:.5g}]"
+            )
         bad = [b for b, e in enumerate(self.errors) if e]
         if bad:
             lines.append(f"  {len(bad)} replicate(s) could not be refitted: {bad}")

@@ -44,8 +44,15 @@ from .sweep_results import BootstrapResult, MultiStartResult
 class _Run:
     """Executor, checkpoint and progress bar of one sweep (a context manager)."""
 
-    def __init__(self, desc: str, total: int, workers: int, dask: str | None,
-                 executor: Executor | None, progress: bool) -> None:
+    def __init__(
+        self,
+        desc: str,
+        total: int,
+        workers: int,
+        dask: str | None,
+        executor: Executor | None,
+        progress: bool,
+    ) -> None:
         self.own = executor is None
         self.executor = make_executor(workers, dask) if self.own else executor
         self.bar = None
@@ -76,13 +83,25 @@ def _checkpoints(checkpoint: str | Path | None, fingerprint: dict, restart: bool
 
 
 def multistart(
-    dataset: DataSet, n_starts: int, seed: int = 0, *, center: Mapping[str, float] | None = None,
-    box: float = 4.0, method: str = "least-squares", spec: ModelSpec | None = None,
-    settings: CostSettings | None = None, fixed: Sequence[str] = (),
-    bounds: Mapping[str, tuple[float, float]] | None = None, max_evaluations: int | None = None,
-    tolerances: Mapping[str, float] | None = None, workers: int = 1, dask: str | None = None,
-    executor: Executor | None = None, checkpoint: str | Path | None = None,
-    restart: bool = False, progress: bool = False,
+    dataset: DataSet,
+    n_starts: int,
+    seed: int = 0,
+    *,
+    center: Mapping[str, float] | None = None,
+    box: float = 4.0,
+    method: str = "least-squares",
+    spec: ModelSpec | None = None,
+    settings: CostSettings | None = None,
+    fixed: Sequence[str] = (),
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    max_evaluations: int | None = None,
+    tolerances: Mapping[str, float] | None = None,
+    workers: int = 1,
+    dask: str | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | Path | None = None,
+    restart: bool = False,
+    progress: bool = False,
 ) -> MultiStartResult:
     """Fit from ``n_starts`` random starts in a box around ``center``.
 
@@ -124,23 +143,53 @@ def multistart(
     settings = settings or CostSettings()
     base = Parameters.for_spec(spec, center, tuple(fixed), bounds)
     starts = draw_starts(base, n_starts, seed, box)
-    fp = sweep_fingerprint("multistart", problem_fingerprint(dataset, spec, settings), method,
-                           base, max_evaluations, tolerances)
+    fp = sweep_fingerprint(
+        "multistart",
+        problem_fingerprint(dataset, spec, settings),
+        method,
+        base,
+        max_evaluations,
+        tolerances,
+    )
     cp, cpdir = _checkpoints(checkpoint, fp, restart, "multi-start sweep")
     keys = ["start " + ",".join(params_key(s, spec.parameters)) for s in starts]
     with _Run("multi-start", n_starts, workers, dask, executor, progress) as run:
-        tasks = [FitTask(dataset, method, base.with_values(s), spec, settings, max_evaluations,
-                         tolerances, _task_cp(cpdir, f"start_{k:03d}", run.executor), restart)
-                 for k, s in enumerate(starts)]
+        tasks = [
+            FitTask(
+                dataset,
+                method,
+                base.with_values(s),
+                spec,
+                settings,
+                max_evaluations,
+                tolerances,
+                _task_cp(cpdir, f"start_{k:03d}", run.executor),
+                restart,
+            )
+            for k, s in enumerate(starts)
+        ]
         recs, _ = run_tasks(keys, tasks, run_fit_task, run.executor, cp, run.tick)
         where = run.executor.description
     fits = [FitResult.from_dict(r["fit"]) if r["fit"] else None for r in recs]
     costs = [(f.cost, k) for k, f in enumerate(fits) if f is not None and math.isfinite(f.cost)]
     return MultiStartResult(
-        method, seed, float(box), base.values, base.varying, starts, fits,
-        [r["error"] for r in recs], [float(r["wall_s"]) for r in recs],
-        min(costs)[1] if costs else None, distinct_minima(fits, base.varying),
-        str(dataset.path or ""), spec.name, settings.to_dict(), where, time.perf_counter() - t0)
+        method,
+        seed,
+        float(box),
+        base.values,
+        base.varying,
+        starts,
+        fits,
+        [r["error"] for r in recs],
+        [float(r["wall_s"]) for r in recs],
+        min(costs)[1] if costs else None,
+        distinct_minima(fits, base.varying),
+        str(dataset.path or ""),
+        spec.name,
+        settings.to_dict(),
+        where,
+        time.perf_counter() - t0,
+    )
 
 
 def _bootstrap_task(job: tuple) -> dict:
@@ -149,22 +198,45 @@ def _bootstrap_task(job: tuple) -> dict:
     rec = run_fit_task(replace(task, dataset=replicate(dataset, curves, noise_N, seed, b)))
     f = rec["fit"]
     if f is None:
-        return {"params": None, "cost": math.inf, "success": False, "evaluations": 0,
-                "error": rec["error"], "wall_s": rec["wall_s"]}
-    return {"params": {n: f["params"][n] for n in f["varied"]}, "cost": f["cost"],
-            "success": f["success"], "evaluations": f["evaluations"], "error": "",
-            "wall_s": rec["wall_s"]}
+        return {
+            "params": None,
+            "cost": math.inf,
+            "success": False,
+            "evaluations": 0,
+            "error": rec["error"],
+            "wall_s": rec["wall_s"],
+        }
+    return {
+        "params": {n: f["params"][n] for n in f["varied"]},
+        "cost": f["cost"],
+        "success": f["success"],
+        "evaluations": f["evaluations"],
+        "error": "",
+        "wall_s": rec["wall_s"],
+    }
 
 
 def bootstrap(
-    dataset: DataSet, params: Mapping[str, float], n: int, seed: int = 0, *,
-    noise: str | float = "estimated", start: Mapping[str, float] | None = None,
-    method: str = "least-squares", spec: ModelSpec | None = None,
-    settings: CostSettings | None = None, fixed: Sequence[str] = (),
-    bounds: Mapping[str, tuple[float, float]] | None = None, max_evaluations: int | None = None,
-    tolerances: Mapping[str, float] | None = None, workers: int = 1, dask: str | None = None,
-    executor: Executor | None = None, checkpoint: str | Path | None = None,
-    restart: bool = False, progress: bool = False,
+    dataset: DataSet,
+    params: Mapping[str, float],
+    n: int,
+    seed: int = 0,
+    *,
+    noise: str | float = "estimated",
+    start: Mapping[str, float] | None = None,
+    method: str = "least-squares",
+    spec: ModelSpec | None = None,
+    settings: CostSettings | None = None,
+    fixed: Sequence[str] = (),
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    max_evaluations: int | None = None,
+    tolerances: Mapping[str, float] | None = None,
+    workers: int = 1,
+    dask: str | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | Path | None = None,
+    restart: bool = False,
+    progress: bool = False,
 ) -> BootstrapResult:
     """Parametric bootstrap: refit model curves plus resampled noise ``n`` times.
 
@@ -214,19 +286,47 @@ def bootstrap(
     mode, sig = noise_levels(dataset, noise)
     p0 = Parameters.for_spec(spec, {**centre, **dict(start or {})}, tuple(fixed), bounds)
     varied = p0.varying
-    fp = sweep_fingerprint("bootstrap", problem_fingerprint(dataset, spec, settings), method, p0,
-                           max_evaluations, tolerances, params=centre, start=p0.values,
-                           noise_N=sig, seed=seed)
+    fp = sweep_fingerprint(
+        "bootstrap",
+        problem_fingerprint(dataset, spec, settings),
+        method,
+        p0,
+        max_evaluations,
+        tolerances,
+        params=centre,
+        start=p0.values,
+        noise_N=sig,
+        seed=seed,
+    )
     cp, cpdir = _checkpoints(checkpoint, fp, restart, "bootstrap")
     with _Run("bootstrap", n, workers, dask, executor, progress) as run:
         curves = model_curves(dataset, centre, spec, settings, run.executor)
         jev = Evaluator(dataset, spec, settings, run.executor)
         unc = uncertainty(jev.evaluate(centre, varied), jev.targets, sig, varied)
-        jobs = [(dataset, curves, sig, seed, b, FitTask(
-            dataset, method, p0, spec, settings, max_evaluations, tolerances,
-            _task_cp(cpdir, f"replicate_{b:04d}", run.executor), restart)) for b in range(n)]
-        recs, _ = run_tasks([f"replicate {b}" for b in range(n)], jobs, _bootstrap_task,
-                            run.executor, cp, run.tick)
+        jobs = [
+            (
+                dataset,
+                curves,
+                sig,
+                seed,
+                b,
+                FitTask(
+                    dataset,
+                    method,
+                    p0,
+                    spec,
+                    settings,
+                    max_evaluations,
+                    tolerances,
+                    _task_cp(cpdir, f"replicate_{b:04d}", run.executor),
+                    restart,
+                ),
+            )
+            for b in range(n)
+        ]
+        recs, _ = run_tasks(
+            [f"replicate {b}" for b in range(n)], jobs, _bootstrap_task, run.executor, cp, run.tick
+        )
         where = run.executor.description
     samples = [r["params"] for r in recs]
     costs = [float(r["cost"]) for r in recs]
@@ -234,8 +334,28 @@ def bootstrap(
     mean, std, pct, corr = statistics(used, varied)
     ratio = {k: std[k] / unc.stderr[k] if unc.stderr[k] > 0 else math.nan for k in varied}
     return BootstrapResult(
-        method, seed, n, mode, sig, centre, varied, samples, costs,
-        [bool(r["success"]) for r in recs], [int(r["evaluations"]) for r in recs],
-        [r["error"] for r in recs], [float(r["wall_s"]) for r in recs], mean, std, pct, corr,
-        unc.stderr, ratio, str(dataset.path or ""), spec.name, settings.to_dict(), where,
-        time.perf_counter() - t0)
+        method,
+        seed,
+        n,
+        mode,
+        sig,
+        centre,
+        varied,
+        samples,
+        costs,
+        [bool(r["success"]) for r in recs],
+        [int(r["evaluations"]) for r in recs],
+        [r["error"] for r in recs],
+        [float(r["wall_s"]) for r in recs],
+        mean,
+        std,
+        pct,
+        corr,
+        unc.stderr,
+        ratio,
+        str(dataset.path or ""),
+        spec.name,
+        settings.to_dict(),
+        where,
+        time.perf_counter() - t0,
+    )

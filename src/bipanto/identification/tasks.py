@@ -99,8 +99,9 @@ def run_task(task: Task) -> Simulated:
     t0 = time.perf_counter()
     message = ""
     try:
-        res = task.spec.simulate(exp, dict(task.params), np.asarray(task.path, float),
-                                 task.sensitivities, task.options)
+        res = task.spec.simulate(
+            exp, dict(task.params), np.asarray(task.path, float), task.sensitivities, task.options
+        )
     except ConvergenceError as err:
         res, message = err.result, str(err)
     p, s = task.path.size, task.shape_nodes.size

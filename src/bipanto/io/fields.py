@@ -177,8 +177,11 @@ def spring_fields(
     codes = family_codes(network)
     fam_b = np.array([codes[f] for f in network.bar_family], dtype=np.int32)
     fam_h = np.array([codes[f] for f in network.hinge_family], dtype=np.int32)
-    layer = (np.full(m, -1, np.int32) if network.bar_layer is None
-             else network.bar_layer.astype(np.int32))
+    layer = (
+        np.full(m, -1, np.int32)
+        if network.bar_layer is None
+        else network.bar_layer.astype(np.int32)
+    )
     length = bar_length(x[network.bars]) if m else np.zeros(0)
     stretch = length / network.l0
     rot = turn_angle(x[network.hinges]) - network.phi0 if r else np.zeros(0)

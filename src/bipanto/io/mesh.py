@@ -79,8 +79,10 @@ def format_of(path: str | os.PathLike, fmt: str | None = None) -> str:
 def field_data(network: SpringNetwork, params: Mapping[str, float] | None = None) -> dict:
     """Legend of the ``family`` codes and the stiffnesses, as meshio field data."""
     bar_fams = set(network.bar_family.tolist())
-    out = {f"family_{name}": np.array([code, 1 if name in bar_fams else 0], dtype=np.int32)
-           for name, code in family_codes(network).items()}
+    out = {
+        f"family_{name}": np.array([code, 1 if name in bar_fams else 0], dtype=np.int32)
+        for name, code in family_codes(network).items()
+    }
     for name, value in (params or {}).items():
         if isinstance(value, (int, float, np.floating, np.integer)):
             out[f"param_{name}"] = np.array([float(value)])
@@ -176,8 +178,10 @@ def _vtu_field_data_xml(field_data: Mapping[str, np.ndarray]) -> str:
             vtype, text = "Int64", " ".join(str(int(v)) for v in a)
         else:
             vtype, text = "Float64", " ".join(repr(float(v)) for v in a)
-        rows.append(f'<DataArray type="{vtype}" Name={quoteattr(str(name))} '
-                    f'NumberOfTuples="{a.size}" format="ascii">{text}</DataArray>')
+        rows.append(
+            f'<DataArray type="{vtype}" Name={quoteattr(str(name))} '
+            f'NumberOfTuples="{a.size}" format="ascii">{text}</DataArray>'
+        )
     return "<FieldData>\n" + "\n".join(rows) + "\n</FieldData>\n"
 
 
@@ -247,8 +251,18 @@ def write_state(
         return [write_vtu(path, mesh)]
     x = as_positions(network, positions)
     gaps = None if gap is None else np.asarray(gap, float)[None]
-    return write_series(path, network, [displacement], x[None], fmt=name, hinges=hinges,
-                        params=params, model=model, gap=gaps, include_reference=False)
+    return write_series(
+        path,
+        network,
+        [displacement],
+        x[None],
+        fmt=name,
+        hinges=hinges,
+        params=params,
+        model=model,
+        gap=gaps,
+        include_reference=False,
+    )
 
 
 def write_series(
@@ -333,10 +347,14 @@ def _write_pvd_series(path, network, u, x, gaps, **kw) -> list[Path]:
         g = None if gaps is None else gaps[k]
         f = parent / f"{path.stem}_{k:0{width}d}.vtu"
         written.append(write_vtu(f, to_meshio(network, x[k], gap=g, **kw)))
-        entries.append(f'    <DataSet timestep="{float(u[k])!r}" part="0" '
-                       f'file={quoteattr(f.name)}/>')
-    text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
-            + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n")
+        entries.append(
+            f'    <DataSet timestep="{float(u[k])!r}" part="0" file={quoteattr(f.name)}/>'
+        )
+    text = (
+        '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+        + "\n".join(entries)
+        + "\n  </Collection>\n</VTKFile>\n"
+    )
     write_text(path, text)
     make_readable(path)
     return [*written, path]
@@ -360,9 +378,18 @@ def write_path(
     """
     if result.n_steps == 0:
         raise MeshExportError("the result holds no equilibrium to export")
-    return write_series(path, network, result.displacement, result.positions, fmt=fmt,
-                        hinges=hinges, params=result.params or None, model=model, gap=gap,
-                        include_reference=include_reference)
+    return write_series(
+        path,
+        network,
+        result.displacement,
+        result.positions,
+        fmt=fmt,
+        hinges=hinges,
+        params=result.params or None,
+        model=model,
+        gap=gap,
+        include_reference=include_reference,
+    )
 
 
 def export_result(

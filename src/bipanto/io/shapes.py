@@ -64,8 +64,9 @@ class TrackedPoints:
 
     def node_ids(self, network) -> np.ndarray:
         """Node id of every tracked vertex in ``network`` (via ``network.vertex``)."""
-        return np.array([network.vertex(int(i), int(j)) for i, j in zip(self.rows, self.cols)],
-                        dtype=np.int64)
+        return np.array(
+            [network.vertex(int(i), int(j)) for i, j in zip(self.rows, self.cols)], dtype=np.int64
+        )
 
     def position(self, row: int, col: int) -> np.ndarray:
         """Measured position of vertex ``(row, col)``, mm."""
@@ -105,8 +106,9 @@ def read_shapes(path: str | os.PathLike) -> dict[float, TrackedPoints]:
     out = {}
     for u in np.unique(data[:, 0]):
         blk = data[data[:, 0] == u]
-        out[float(u)] = TrackedPoints(float(u), blk[:, 1].astype(np.int64),
-                                      blk[:, 2].astype(np.int64), blk[:, 3:5].copy())
+        out[float(u)] = TrackedPoints(
+            float(u), blk[:, 1].astype(np.int64), blk[:, 2].astype(np.int64), blk[:, 3:5].copy()
+        )
     return out
 
 

@@ -109,11 +109,13 @@ def hinge_path(path: str | os.PathLike) -> Path:
 def _information(domain, network: SpringNetwork, params: Mapping[str, float] | None) -> None:
     legend = ";".join(f"{code}={name}" for name, code in family_codes(network).items())
     ET.SubElement(domain, "Information", Name="family_legend", Value=legend)
-    ET.SubElement(domain, "Information", Name="time",
-                  Value="imposed displacement u, mm")
+    ET.SubElement(domain, "Information", Name="time", Value="imposed displacement u, mm")
     if params:
-        text = ";".join(f"{k}={float(v):.12g}" for k, v in params.items()
-                        if isinstance(v, (int, float, np.floating, np.integer)))
+        text = ";".join(
+            f"{k}={float(v):.12g}"
+            for k, v in params.items()
+            if isinstance(v, (int, float, np.floating, np.integer))
+        )
         ET.SubElement(domain, "Information", Name="params", Value=text)
 
 
@@ -163,15 +165,23 @@ def write_xdmf_series(
     writer_cls = _writer_class()
     u = np.asarray(displacements, dtype=float).reshape(-1)
     states = [
-        spring_fields(network, positions[k], params=params, model=model,
-                      gap=None if gap is None else gap[k])
+        spring_fields(
+            network, positions[k], params=params, model=model, gap=None if gap is None else gap[k]
+        )
         for k in range(len(u))
     ]
     # (file stem, cell type, connectivity, 0 = bar / 1 = hinge values, fields left out)
     parts = [(target.stem, "line", network.bars, 0, HINGE_FIELDS)]
     if hinges and len(network.hinges):
-        parts.append((target.stem + HINGE_SUFFIX, "vertex", network.hinges[:, 1:2], 1,
-                      (*BAR_FIELDS, "layer")))
+        parts.append(
+            (
+                target.stem + HINGE_SUFFIX,
+                "vertex",
+                network.hinges[:, 1:2],
+                1,
+                (*BAR_FIELDS, "layer"),
+            )
+        )
     points = pad3(network.X)
     tmpdir = Path(tempfile.mkdtemp(prefix=f".{target.stem}.", suffix=".tmp", dir=parent))
     try:
@@ -183,8 +193,11 @@ def write_xdmf_series(
                     w.write_data(
                         float(u[k]),
                         point_data={"displacement": pad3(positions[k] - network.X)},
-                        cell_data={name: [vals[which]] for name, vals in states[k].items()
-                                   if name not in skip},
+                        cell_data={
+                            name: [vals[which]]
+                            for name, vals in states[k].items()
+                            if name not in skip
+                        },
                     )
             _normalise(tmpdir / f"{stem}.xdmf")
         written = []

@@ -35,14 +35,18 @@ def pantographic(rows: int, cols: int, spacing: float = 1.0) -> SpringNetwork:
     ids = np.arange((rows + 1) * (cols + 1)).reshape(rows + 1, cols + 1)
     s = spacing / np.sqrt(2.0)
     X = np.stack([(a + b).ravel() * s, (b - a).ravel() * s], axis=1)
-    bars = np.concatenate([
-        np.stack([ids[:, :-1].ravel(), ids[:, 1:].ravel()], 1),
-        np.stack([ids[:-1, :].ravel(), ids[1:, :].ravel()], 1),
-    ])
-    bends = np.concatenate([
-        np.stack([ids[:, :-2].ravel(), ids[:, 1:-1].ravel(), ids[:, 2:].ravel()], 1),
-        np.stack([ids[:-2, :].ravel(), ids[1:-1, :].ravel(), ids[2:, :].ravel()], 1),
-    ])
+    bars = np.concatenate(
+        [
+            np.stack([ids[:, :-1].ravel(), ids[:, 1:].ravel()], 1),
+            np.stack([ids[:-1, :].ravel(), ids[1:, :].ravel()], 1),
+        ]
+    )
+    bends = np.concatenate(
+        [
+            np.stack([ids[:, :-2].ravel(), ids[:, 1:-1].ravel(), ids[:, 2:].ravel()], 1),
+            np.stack([ids[:-2, :].ravel(), ids[1:-1, :].ravel(), ids[2:, :].ravel()], 1),
+        ]
+    )
     # pivot spring at every node with a neighbour along both fibres:
     # (previous node along fibre 2, node, next node along fibre 1), a right-angle turn
     ii, jj = np.meshgrid(np.arange(1, rows + 1), np.arange(0, cols), indexing="ij")
@@ -52,8 +56,13 @@ def pantographic(rows: int, cols: int, spacing: float = 1.0) -> SpringNetwork:
     # fibre family per bar: 0 along (1, 1) (first block of bars), 1 along (1, -1)
     layer = np.r_[np.zeros((rows + 1) * cols, int), np.ones(rows * (cols + 1), int)]
     return SpringNetwork(
-        X=X, bars=bars, hinges=hinges, bar_family=np.full(len(bars), "bar"),
-        hinge_family=fam, vertex_ids=ids, bar_layer=layer,
+        X=X,
+        bars=bars,
+        hinges=hinges,
+        bar_family=np.full(len(bars), "bar"),
+        hinge_family=fam,
+        vertex_ids=ids,
+        bar_layer=layer,
         node_sets={"left": ids[:, 0], "right": ids[:, -1], "all": ids.ravel()},
         meta={"generator": "pantographic", "rows": rows, "cols": cols, "spacing": spacing},
     )
@@ -72,7 +81,10 @@ def chain(n: int, length: float = 1.0, angle: float = 0.0) -> SpringNetwork:
     bars = np.stack([np.arange(n), np.arange(1, n + 1)], 1)
     hinges = np.stack([np.arange(n - 1), np.arange(1, n), np.arange(2, n + 1)], 1)
     return SpringNetwork(
-        X=X, bars=bars, hinges=hinges, bar_family=np.full(n, "bar"),
+        X=X,
+        bars=bars,
+        hinges=hinges,
+        bar_family=np.full(n, "bar"),
         hinge_family=np.full(len(hinges), "bend"),
         node_sets={"first": [0], "last": [n], "all": np.arange(n + 1)},
         meta={"generator": "chain", "n": n, "length": length},

@@ -157,16 +157,27 @@ def compliant_clamp(experiment: Experiment, parameter: str = "k_clamp") -> Clamp
         driven_nodes.append(ids)
     body, machine = n, n + 1
     xc = net.X[np.concatenate(driven_nodes)].mean(axis=0)
-    aug = replace(net, X=np.vstack([net.X, xc, xc]),
-                  node_sets={**net.node_sets, "clamp_body": np.array([body]),
-                             "machine": np.array([machine])},
-                  meta={**net.meta, "compliant_clamp": True})
+    aug = replace(
+        net,
+        X=np.vstack([net.X, xc, xc]),
+        node_sets={**net.node_sets, "clamp_body": np.array([body]), "machine": np.array([machine])},
+        meta={**net.meta, "compliant_clamp": True},
+    )
     tie = _Tie(np.concatenate(dofs), np.concatenate(dirs), aug.q0, 2 * body, aug.n_dof)
-    conds = (*others, Fixed([body], (1,)), Fixed([machine], (1,)),
-             Prescribed([machine], (1.0, 0.0), (0,)),
-             Bilateral(tie.g, tie.g_q, name="rigid compliant clamp"))
-    exp = Experiment(experiment.name, aug, conds, experiment.kind,
-                     f"{experiment.description}; driven clamp through a series spring "
-                     f"{parameter}", {**experiment.settings, "compliant_clamp": parameter})
+    conds = (
+        *others,
+        Fixed([body], (1,)),
+        Fixed([machine], (1,)),
+        Prescribed([machine], (1.0, 0.0), (0,)),
+        Bilateral(tie.g, tie.g_q, name="rigid compliant clamp"),
+    )
+    exp = Experiment(
+        experiment.name,
+        aug,
+        conds,
+        experiment.kind,
+        f"{experiment.description}; driven clamp through a series spring {parameter}",
+        {**experiment.settings, "compliant_clamp": parameter},
+    )
     spring = MachineSpring(machine, body, float(xc[0]), float(xc[0]), 1.0, parameter)
     return ClampSetup(exp, spring, n, body)

@@ -79,9 +79,11 @@ class ContactSettings:
     def __post_init__(self) -> None:
         if not (np.isfinite(self.thickness) and self.thickness > 0):
             raise ContactSettingsError(f"thickness must be > 0 mm, got {self.thickness!r}")
-        for name, value, allowed in (("touch", self.touch, TOUCH_RULES),
-                                     ("exclude", self.exclude, EXCLUDE_RULES),
-                                     ("potential", self.potential, POTENTIALS)):
+        for name, value, allowed in (
+            ("touch", self.touch, TOUCH_RULES),
+            ("exclude", self.exclude, EXCLUDE_RULES),
+            ("potential", self.potential, POTENTIALS),
+        ):
             if value not in allowed:
                 raise ContactSettingsError(f"{name} must be one of {allowed}, got {value!r}")
         if self.layers is not None:
@@ -97,7 +99,8 @@ def _bar_layers(network: SpringNetwork, settings: ContactSettings) -> np.ndarray
     if settings.layers is not None:
         if layer.max(initial=0) >= len(settings.layers):
             raise ContactSettingsError(
-                f"layers maps {len(settings.layers)} classes, bar_layer has {layer.max() + 1}")
+                f"layers maps {len(settings.layers)} classes, bar_layer has {layer.max() + 1}"
+            )
         layer = np.asarray(settings.layers, dtype=np.int64)[layer]
     return layer
 
@@ -105,8 +108,9 @@ def _bar_layers(network: SpringNetwork, settings: ContactSettings) -> np.ndarray
 def _adjacent_keys(bars: np.ndarray, n_nodes: int) -> np.ndarray:
     """Sorted keys ``i·m + j`` (i < j) of bar pairs within two bars of each other."""
     m = len(bars)
-    B = sp.csr_matrix((np.ones(2 * m), (np.repeat(np.arange(m), 2), bars.ravel())),
-                      shape=(m, n_nodes))
+    B = sp.csr_matrix(
+        (np.ones(2 * m), (np.repeat(np.arange(m), 2), bars.ravel())), shape=(m, n_nodes)
+    )
     S = (B @ B.T).tocsr()
     S2 = (S @ S).tocoo()
     keep = S2.row < S2.col
@@ -125,16 +129,23 @@ class PairRule:
     @classmethod
     def build(cls, network: SpringNetwork, settings: ContactSettings) -> PairRule:
         """Touch rule of ``network`` under ``settings``."""
-        adj = _adjacent_keys(network.bars, network.n_nodes) if settings.exclude == "adjacent" \
+        adj = (
+            _adjacent_keys(network.bars, network.n_nodes)
+            if settings.exclude == "adjacent"
             else None
+        )
         return cls(network.bars, _bar_layers(network, settings), settings.touch, adj)
 
     def allowed(self, pairs: np.ndarray) -> np.ndarray:
         """Boolean ``(k,)``: may the bar pairs ``(k, 2)`` (``i < j``) touch?"""
         b = self.bars
         i, j = pairs[:, 0], pairs[:, 1]
-        share = ((b[i, 0] == b[j, 0]) | (b[i, 0] == b[j, 1])
-                 | (b[i, 1] == b[j, 0]) | (b[i, 1] == b[j, 1]))
+        share = (
+            (b[i, 0] == b[j, 0])
+            | (b[i, 0] == b[j, 1])
+            | (b[i, 1] == b[j, 0])
+            | (b[i, 1] == b[j, 1])
+        )
         ok = ~share
         if self.adjacent is not None and len(self.adjacent):
             key = i * len(b) + j
@@ -197,8 +208,12 @@ class ContactTerm:
     thickness: float | None = None
 
     @classmethod
-    def build(cls, network: SpringNetwork, settings: ContactSettings,
-              params: Mapping[str, float] | None = None) -> ContactTerm:
+    def build(
+        cls,
+        network: SpringNetwork,
+        settings: ContactSettings,
+        params: Mapping[str, float] | None = None,
+    ) -> ContactTerm:
         """A contact term on ``network`` with stiffness from ``params`` (default 1)."""
         return cls(PairRule.build(network, settings), settings, 1.0).with_params(params or {})
 
@@ -260,8 +275,9 @@ class ContactTerm:
         pe = point_edge_pairs(bars, pairs, x, t)
         nodes = np.concatenate([pe[:, :1], bars[pe[:, 1]]], axis=1)  # (k, 3): p, a, b
         dofs = (2 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6)
-        D, D_x, D_xx = point_edge_sq_distance(x[nodes[:, 0]], x[nodes[:, 1]], x[nodes[:, 2]],
-                                              min(order, 2))
+        D, D_x, D_xx = point_edge_sq_distance(
+            x[nodes[:, 0]], x[nodes[:, 1]], x[nodes[:, 2]], min(order, 2)
+        )
         if self.settings.reject_crossing and np.any(D <= (1e-9 * t) ** 2):
             return _invalid(dofs, order)
         d = np.sqrt(D)
@@ -273,8 +289,11 @@ class ContactTerm:
         force = (k * g_d)[:, None] * d_x
         tangent = None
         if order >= 2:
-            d_xx = D_xx / (2.0 * d[:, None, None]) - d_x[:, :, None] * d_x[:, None, :] / d[
-                :, None, None]
-            tangent = k * (g_dd[:, None, None] * d_x[:, :, None] * d_x[:, None, :]
-                           + g_d[:, None, None] * d_xx)
+            d_xx = (
+                D_xx / (2.0 * d[:, None, None])
+                - d_x[:, :, None] * d_x[:, None, :] / d[:, None, None]
+            )
+            tangent = k * (
+                g_dd[:, None, None] * d_x[:, :, None] * d_x[:, None, :] + g_d[:, None, None] * d_xx
+            )
         return ElementValues(energy, force, tangent, dofs)

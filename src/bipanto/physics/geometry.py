@@ -70,9 +70,7 @@ def point_edge_sq_distance(
     return D, D_x, H
 
 
-def segment_distance(
-    x: np.ndarray, bars: np.ndarray, i: np.ndarray, j: np.ndarray
-) -> np.ndarray:
+def segment_distance(x: np.ndarray, bars: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Minimum distance between bars ``i`` and ``j`` (0 where they intersect).
 
     Parameters
@@ -91,10 +89,14 @@ def segment_distance(
     """
     a, b = x[bars[i, 0]], x[bars[i, 1]]
     c, d = x[bars[j, 0]], x[bars[j, 1]]
-    D = np.minimum.reduce([
-        point_edge_sq_distance(a, c, d, 0)[0], point_edge_sq_distance(b, c, d, 0)[0],
-        point_edge_sq_distance(c, a, b, 0)[0], point_edge_sq_distance(d, a, b, 0)[0],
-    ])
+    D = np.minimum.reduce(
+        [
+            point_edge_sq_distance(a, c, d, 0)[0],
+            point_edge_sq_distance(b, c, d, 0)[0],
+            point_edge_sq_distance(c, a, b, 0)[0],
+            point_edge_sq_distance(d, a, b, 0)[0],
+        ]
+    )
     dist = np.sqrt(D)
     dist[segments_intersect(a, b, c, d)] = 0.0
     return dist
@@ -105,9 +107,7 @@ def _orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
 
 
-def segments_intersect(
-    a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
-) -> np.ndarray:
+def segments_intersect(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Proper intersection of segments ``[a, b]`` and ``[c, d]`` (crossing interiors).
 
     Touching at an end point or collinear overlap is not a crossing.

@@ -44,13 +44,19 @@ class NonlinearLaw:
         """``psi``, ``psi_s``, ``psi_ss`` of strains ``s`` ``(m,)`` with stiffness ``k``."""
         c, z = self.c, s / self.s0
         if self.form == "cubic":
-            return (k * s * s * (0.5 + 0.25 * c * z * z), k * s * (1.0 + c * z * z),
-                    k * (1.0 + 3.0 * c * z * z))
+            return (
+                k * s * s * (0.5 + 0.25 * c * z * z),
+                k * s * (1.0 + c * z * z),
+                k * (1.0 + 3.0 * c * z * z),
+            )
         if self.form == "quadratic":
             return (k * s * s * (0.5 + c * z / 3.0), k * s * (1.0 + c * z), k * (1.0 + 2.0 * c * z))
         a = c / self.s0
-        return (2.0 * k * np.sinh(0.5 * a * s) ** 2 / (a * a), k * np.sinh(a * s) / a,
-                k * np.cosh(a * s))
+        return (
+            2.0 * k * np.sinh(0.5 * a * s) ** 2 / (a * a),
+            k * np.sinh(a * s) / a,
+            k * np.cosh(a * s),
+        )
 
 
 @dataclass(frozen=True)
@@ -75,11 +81,17 @@ class NonlinearLawDerivative:
         xs = np.where(small, 1.0, x)
         a_safe = a if a != 0.0 else 1.0
         # d psi_s / da = k (x cosh x - sinh x) / a²; series a s³ (1/3 + x²/30) for small x
-        dps = np.where(small, k * a * s**3 * (1.0 / 3.0 + x * x / 30.0),
-                       k * (xs * np.cosh(xs) - np.sinh(xs)) / a_safe**2)
+        dps = np.where(
+            small,
+            k * a * s**3 * (1.0 / 3.0 + x * x / 30.0),
+            k * (xs * np.cosh(xs) - np.sinh(xs)) / a_safe**2,
+        )
         # d psi / da = k (x sinh x - 2 (cosh x - 1)) / a³; series a s⁴ (1/12 + x²/180)
-        dp = np.where(small, k * a * s**4 * (1.0 / 12.0 + x * x / 180.0),
-                      k * (xs * np.sinh(xs) - 4.0 * np.sinh(0.5 * xs) ** 2) / a_safe**3)
+        dp = np.where(
+            small,
+            k * a * s**4 * (1.0 / 12.0 + x * x / 180.0),
+            k * (xs * np.sinh(xs) - 4.0 * np.sinh(0.5 * xs) ** 2) / a_safe**3,
+        )
         dpss = k * s * np.sinh(x)
         return dp / self.s0, dps / self.s0, dpss / self.s0
 

@@ -62,8 +62,14 @@ class PhysicsModel(SpringModel):
 
     def with_params(self, params: Mapping[str, float]) -> PhysicsModel:
         """Same network, extensions and sparsity pattern with new parameters."""
-        new = PhysicsModel(self.network, params, self.family_parameters, self._base_laws,
-                           self._base_terms, self.parametric_laws)
+        new = PhysicsModel(
+            self.network,
+            params,
+            self.family_parameters,
+            self._base_laws,
+            self._base_terms,
+            self.parametric_laws,
+        )
         new._pattern = self._pattern
         return new
 
@@ -90,8 +96,10 @@ class PhysicsModel(SpringModel):
         p = self.family_parameters[family]
         k = float(self.params[p])
         out = []
-        for kind, conn, rest, labels in (("truss", net.bars, net.l0, net.bar_family),
-                                         ("rotation", net.hinges, net.phi0, net.hinge_family)):
+        for kind, conn, rest, labels in (
+            ("truss", net.bars, net.l0, net.bar_family),
+            ("rotation", net.hinges, net.phi0, net.hinge_family),
+        ):
             mask = labels == family
             if mask.any():
                 out.append(SpringTerm(kind, conn[mask], rest[mask], k, parameter=p, name=family))

@@ -84,8 +84,9 @@ class PhysicsSpec:
         setup = self.augment(exp)
         sim = setup.experiment if setup is not None else exp
         terms = self.extra_terms(sim) + ([setup.spring] if setup is not None else [])
-        model = PhysicsModel(sim.network, p, extra_terms=terms,
-                             parametric_laws=self.parametric_laws(sim))
+        model = PhysicsModel(
+            sim.network, p, extra_terms=terms, parametric_laws=self.parametric_laws(sim)
+        )
         return sim, model, setup
 
     def simulate(
@@ -107,8 +108,9 @@ class PhysicsSpec:
 
         sim, model, setup = self.prepare(experiment, params)
         try:
-            res = simulate(sim, model.params, displacements, options, model=model,
-                           sensitivities=sensitivities)
+            res = simulate(
+                sim, model.params, displacements, options, model=model, sensitivities=sensitivities
+            )
         except ConvergenceError as err:
             if setup is not None and err.result is not None:
                 _strip(err.result, setup)
@@ -123,8 +125,9 @@ def _strip(res: PathResult, setup: ClampSetup) -> None:
     res.specimen_displacement = setup.specimen_displacement(res.positions)
     res.positions = res.positions[:, : setup.n_nodes]
     if res.position_sensitivity:
-        res.position_sensitivity = {k: v[:, : setup.n_nodes]
-                                    for k, v in res.position_sensitivity.items()}
+        res.position_sensitivity = {
+            k: v[:, : setup.n_nodes] for k, v in res.position_sensitivity.items()
+        }
 
 
 @dataclass(frozen=True)

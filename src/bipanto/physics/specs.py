@@ -38,9 +38,17 @@ from .laws import ParametricLaw
 from .model import PhysicsModel
 from .spec_base import Bounds, Combined, PhysicsSpec
 
-__all__ = ["CANDIDATES", "ClampComplianceSpec", "Combined", "NonlinearExtensionSpec",
-           "NonlinearRotationSpec", "PhysicsSpec", "SelfContactSpec", "candidate",
-           "start_parameters"]
+__all__ = [
+    "CANDIDATES",
+    "ClampComplianceSpec",
+    "Combined",
+    "NonlinearExtensionSpec",
+    "NonlinearRotationSpec",
+    "PhysicsSpec",
+    "SelfContactSpec",
+    "candidate",
+    "start_parameters",
+]
 
 
 @dataclass(frozen=True)
@@ -72,9 +80,16 @@ class SelfContactSpec(PhysicsSpec):
     @property
     def settings(self) -> ContactSettings:
         """The contact settings of this spec."""
-        return ContactSettings(self.thickness, self.touch, self.layers, self.exclude,
-                               self.potential, True, "k_c",
-                               "t_c" if self.fit_thickness else None)
+        return ContactSettings(
+            self.thickness,
+            self.touch,
+            self.layers,
+            self.exclude,
+            self.potential,
+            True,
+            "k_c",
+            "t_c" if self.fit_thickness else None,
+        )
 
     @property
     def extra_defaults(self) -> dict[str, Bounds]:
@@ -134,14 +149,18 @@ class NonlinearExtensionSpec(PhysicsSpec):
             mask = net.bar_family == fam
             if not mask.any():
                 raise ValueError(f"{self.name}: no bars of family {fam!r}")
-            out[fam] = ParametricLaw(self.form, "c_e",
-                                     self.strain_scale * float(np.median(net.l0[mask])))
+            out[fam] = ParametricLaw(
+                self.form, "c_e", self.strain_scale * float(np.median(net.l0[mask]))
+            )
         return out
 
 
 #: hinge selections of :class:`NonlinearRotationSpec`
-HINGE_SETS = {"all": ("pin", "bend_cell", "bend_vertex"), "pin": ("pin",),
-              "bending": ("bend_cell", "bend_vertex")}
+HINGE_SETS = {
+    "all": ("pin", "bend_cell", "bend_vertex"),
+    "pin": ("pin",),
+    "bending": ("bend_cell", "bend_vertex"),
+}
 
 
 @dataclass(frozen=True)
@@ -174,8 +193,11 @@ class NonlinearRotationSpec(PhysicsSpec):
         if self.hinges not in HINGE_SETS:
             raise ValueError(f"hinges must be one of {tuple(HINGE_SETS)}, got {self.hinges!r}")
         fams = set(experiment.network.hinge_family.tolist())
-        return {f: ParametricLaw(self.form, "c_r", self.angle_scale)
-                for f in HINGE_SETS[self.hinges] if f in fams}
+        return {
+            f: ParametricLaw(self.form, "c_r", self.angle_scale)
+            for f in HINGE_SETS[self.hinges]
+            if f in fams
+        }
 
 
 @dataclass(frozen=True)
@@ -227,5 +249,9 @@ def candidate(name: str, **settings) -> PhysicsSpec:
 
 def start_parameters(spec: PhysicsSpec, baseline: Mapping[str, float]) -> dict[str, float]:
     """Start of a candidate refit: the baseline stiffnesses plus the spec's extra starts."""
-    return spec.resolve({**{k: v for k, v in baseline.items() if k in BASE_PARAMETERS},
-                         **{k: v[0] for k, v in spec.extra_defaults.items()}})
+    return spec.resolve(
+        {
+            **{k: v for k, v in baseline.items() if k in BASE_PARAMETERS},
+            **{k: v[0] for k, v in spec.extra_defaults.items()},
+        }
+    )

@@ -29,8 +29,9 @@ BEFORE_COLOR = "tab:red"
 def _axes(n: int):
     plt = _pyplot()
     nrows, ncols = _grid(n, None)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(3.4 * ncols, 2.7 * nrows), squeeze=False,
-                             layout="constrained")
+    fig, axes = plt.subplots(
+        nrows, ncols, figsize=(3.4 * ncols, 2.7 * nrows), squeeze=False, layout="constrained"
+    )
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     return fig, axes.ravel()
@@ -44,11 +45,17 @@ def force_curves(d, path: str | os.PathLike) -> Path:
             rb = d.baseline.stats.per_experiment[name]["rms_ratio"]
             ri = d.improved.stats.per_experiment[name]["rms_ratio"]
             ax.plot(c["u"], c["measured"], ".", color=MEAS_COLOR, ms=2, label="record")
-            ax.plot(c["u"], c["baseline"], "--", color=BEFORE_COLOR,
-                    label=f"baseline (RMS {rb:.3g}σ)")
+            ax.plot(
+                c["u"], c["baseline"], "--", color=BEFORE_COLOR, label=f"baseline (RMS {rb:.3g}σ)"
+            )
             if d.improved.physics != "baseline":
-                ax.plot(c["u"], c["improved"], "-", color=SIM_COLOR,
-                        label=f"{d.improved.physics} ({ri:.3g}σ)")
+                ax.plot(
+                    c["u"],
+                    c["improved"],
+                    "-",
+                    color=SIM_COLOR,
+                    label=f"{d.improved.physics} ({ri:.3g}σ)",
+                )
             ax.set_title(name)
             ax.set_xlabel("displacement u (mm)")
             ax.set_ylabel("force F (N)")
@@ -66,18 +73,30 @@ def residual_plot(d, path: str | os.PathLike) -> Path:
             m = np.asarray(c["measured"])
             s = float(c["sigma"])
             ax.fill_between(u, -2 * s, 2 * s, color="0.85", label="±2σ noise")
-            ax.plot(u, m - np.asarray(c["baseline"]), ".", color=BEFORE_COLOR, ms=2,
-                    label="baseline")
+            ax.plot(
+                u, m - np.asarray(c["baseline"]), ".", color=BEFORE_COLOR, ms=2, label="baseline"
+            )
             if d.improved.physics != "baseline":
-                ax.plot(u, m - np.asarray(c["improved"]), ".", color=SIM_COLOR, ms=2,
-                        label=d.improved.physics)
+                ax.plot(
+                    u,
+                    m - np.asarray(c["improved"]),
+                    ".",
+                    color=SIM_COLOR,
+                    ms=2,
+                    label=d.improved.physics,
+                )
             for mm in d.mismatches:
                 if mm.experiment == name and mm.signal.startswith("onset"):
                     ax.axvline(mm.from_mm, color="k", lw=0.8, ls=":", label="onset")
             for st in d.states:
                 if st.experiment == name and st.kind == "crossing":
-                    ax.axvline(st.from_mm, color="tab:purple", lw=0.8, ls="-.",
-                               label="bars cross (baseline)")
+                    ax.axvline(
+                        st.from_mm,
+                        color="tab:purple",
+                        lw=0.8,
+                        ls="-.",
+                        label="bars cross (baseline)",
+                    )
             ax.set_title(name)
             ax.set_xlabel("displacement u (mm)")
             ax.set_ylabel("F_meas − F_sim (N)")
@@ -114,11 +133,20 @@ def _draw(ax, net, x: np.ndarray, gap: float, title: str) -> None:
     rep = crossings(net, x)
     near = ContactTerm.build(net, ContactSettings(thickness=gap)).touching_pairs(x)
     if len(near):
-        ax.add_collection(LineCollection(segs[np.unique(near)], colors="tab:orange",
-                                         linewidths=1.6, label=f"gap < {gap:.2g} mm"))
+        ax.add_collection(
+            LineCollection(
+                segs[np.unique(near)],
+                colors="tab:orange",
+                linewidths=1.6,
+                label=f"gap < {gap:.2g} mm",
+            )
+        )
     if rep.n_crossing:
-        ax.add_collection(LineCollection(segs[np.unique(rep.pairs)], colors="tab:red",
-                                         linewidths=1.8, label="crossing"))
+        ax.add_collection(
+            LineCollection(
+                segs[np.unique(rep.pairs)], colors="tab:red", linewidths=1.8, label="crossing"
+            )
+        )
     ax.set_title(f"{title}: {rep.n_crossing} crossing, {len(near)} near pairs")
     ax.set_aspect("equal")
     ax.autoscale_view()
@@ -128,8 +156,7 @@ def _draw(ax, net, x: np.ndarray, gap: float, title: str) -> None:
         ax.legend(loc="upper left")
 
 
-def worst_shape(d, ds: DataSet, specs: Sequence[ModelSpec], path: str | os.PathLike
-                ) -> Path | None:
+def worst_shape(d, ds: DataSet, specs: Sequence[ModelSpec], path: str | os.PathLike) -> Path | None:
     """Deformed shape at the worst displacement, baseline vs improved (PNG), or ``None``."""
     name, u = worst_point(d)
     if not u > 0:
@@ -146,8 +173,9 @@ def worst_shape(d, ds: DataSet, specs: Sequence[ModelSpec], path: str | os.PathL
         return None
     plt = _pyplot()
     with style():
-        fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 3.4), squeeze=False,
-                                 layout="constrained")
+        fig, axes = plt.subplots(
+            1, len(panels), figsize=(5.2 * len(panels), 3.4), squeeze=False, layout="constrained"
+        )
         for ax, (title, x) in zip(axes[0], panels):
             _draw(ax, exp.network, x, gap if math.isfinite(gap) else 1.0, title)
         fig.suptitle(f"{name} at u = {u:.3g} mm (largest baseline residual)")

@@ -171,15 +171,21 @@ def force_displacement(
     nr, nc = _grid(len(names), ncols)
     with style():
         fig, axes = plt.subplots(nr, nc, figsize=(3.3 * nc, 2.7 * nr), squeeze=False)
-        for ax in axes.flat[len(names):]:
+        for ax in axes.flat[len(names) :]:
             ax.set_visible(False)
         for ax, name in zip(axes.flat, names):
             if measured and name in measured:
                 um, fm = as_curve(measured[name])
                 ax.plot(um, fm, "-", color=MEAS_COLOR, lw=1.0, label="measured")
             u, f = as_curve(simulated[name])
-            ax.plot(np.r_[0.0, u], np.r_[0.0, f], "-o", color=SIM_COLOR, markevery=slice(1, None),
-                    label="simulated")
+            ax.plot(
+                np.r_[0.0, u],
+                np.r_[0.0, f],
+                "-o",
+                color=SIM_COLOR,
+                markevery=slice(1, None),
+                label="simulated",
+            )
             ax.set_title(name)
             ax.set_xlabel("displacement u [mm]")
             ax.set_ylabel("force F [N]")
@@ -227,16 +233,16 @@ def residuals(
         us[n], deltas[n] = normalised_residuals(simulated[n], measured[n])
     K = paper_cost(deltas)
     with style():
-        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(7.6, 3.0),
-                                       gridspec_kw={"width_ratios": [3, 1]})
+        fig, (ax1, ax2) = plt.subplots(
+            1, 2, figsize=(7.6, 3.0), gridspec_kw={"width_ratios": [3, 1]}
+        )
         for n in names:
             ax1.plot(us[n], deltas[n], "-o", label=n)
         ax1.axhline(0.0, color="k", lw=0.8)
         ax1.set_xlabel("displacement u [mm]")
         ax1.set_ylabel("δ = (F_sim − F_meas) / F_meas,max [-]")
         ax1.legend(ncol=min(len(names), 5))
-        rms = [math.sqrt(float(np.mean(deltas[n] ** 2))) if deltas[n].size else 0.0
-               for n in names]
+        rms = [math.sqrt(float(np.mean(deltas[n] ** 2))) if deltas[n].size else 0.0 for n in names]
         ax2.bar(names, rms, color=SIM_COLOR)
         ax2.set_ylabel("RMS δ [-]")
         ax2.set_xlabel("experiment")
@@ -268,8 +274,9 @@ def draw_springs(
 
     x = np.asarray(positions, dtype=float)
     if reference:
-        ax.add_collection(LineCollection(network.X[network.bars], colors="0.85", linewidths=0.6,
-                                         zorder=1))
+        ax.add_collection(
+            LineCollection(network.X[network.bars], colors="0.85", linewidths=0.6, zorder=1)
+        )
     lc = LineCollection(x[network.bars], linewidths=linewidth, cmap=cmap, zorder=2)
     if values is not None:
         v = np.ma.masked_invalid(np.asarray(values, dtype=float))
@@ -342,7 +349,7 @@ def spring_maps(
     nr, nc = _grid(len(states), ncols)
     with style():
         fig, axes = plt.subplots(nr, nc, figsize=(3.6 * nc + 0.8, 3.2 * nr), squeeze=False)
-        for ax in axes.flat[len(states):]:
+        for ax in axes.flat[len(states) :]:
             ax.set_visible(False)
         lc = None
         for ax, (net, x, ttl), v in zip(axes.flat, states, vals):
@@ -364,5 +371,4 @@ def spring_map(
     **kwargs,
 ) -> list[Path]:
     """One deformed sheet coloured by a bar field (see :func:`spring_maps`)."""
-    return spring_maps([(network, positions, title)], path, field=field, params=params,
-                       **kwargs)
+    return spring_maps([(network, positions, title)], path, field=field, params=params, **kwargs)

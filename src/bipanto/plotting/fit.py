@@ -62,15 +62,21 @@ def plot_fit_curves(
     names = list(simulated)
     ncol = min(3, len(names))
     nrow = math.ceil(len(names) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.0 * ncol, 3.2 * nrow), dpi=110,
-                             squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.0 * ncol, 3.2 * nrow), dpi=110, squeeze=False)
     for ax, name in zip(axes.ravel(), names):
         if name in measured:
             um, fm = measured[name]
             ax.plot(um, fm, ".", ms=2.5, color="0.45", label="measured")
         u, f = simulated[name]
-        ax.plot(u, f, "-o", ms=3, lw=1.4, color="C3" if name in test else "C0",
-                label="predicted" if name in test else "simulated")
+        ax.plot(
+            u,
+            f,
+            "-o",
+            ms=3,
+            lw=1.4,
+            color="C3" if name in test else "C0",
+            label="predicted" if name in test else "simulated",
+        )
         head = name + (" (test)" if name in test else "")
         if costs and name in costs:
             head += f"   K = {costs[name]:.3g}"
@@ -79,7 +85,7 @@ def plot_fit_curves(
         ax.set_ylabel("F [N]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
-    for ax in axes.ravel()[len(names):]:
+    for ax in axes.ravel()[len(names) :]:
         ax.axis("off")
     if title:
         fig.suptitle(title, fontsize=10)
@@ -87,8 +93,7 @@ def plot_fit_curves(
     return _save(fig, path, formats)
 
 
-def plot_loss_surface(surface, path: str | os.PathLike, formats: Sequence[str] = ()
-                      ) -> list[str]:
+def plot_loss_surface(surface, path: str | os.PathLike, formats: Sequence[str] = ()) -> list[str]:
     """Contours of K over the surface pair and K along the line parameter (paper Fig. 9).
 
     ``surface`` is a :class:`~bipanto.identification.sensitivity.LossSurface`.
@@ -122,13 +127,18 @@ def plot_loss_surface(surface, path: str | os.PathLike, formats: Sequence[str] =
     return _save(fig, path, formats)
 
 
-def plot_history(history: Sequence[Mapping], path: str | os.PathLike, title: str = "",
-                 formats: Sequence[str] = ()) -> list[str]:
+def plot_history(
+    history: Sequence[Mapping],
+    path: str | os.PathLike,
+    title: str = "",
+    formats: Sequence[str] = (),
+) -> list[str]:
     """Cost per evaluation and best-so-far (log scale), and the parameters' paths."""
     plt = _pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110)
-    K = np.array([h["cost"] if isinstance(h["cost"], (int, float)) else math.inf
-                  for h in history], float)
+    K = np.array(
+        [h["cost"] if isinstance(h["cost"], (int, float)) else math.inf for h in history], float
+    )
     n = np.arange(1, K.size + 1)
     ok = np.isfinite(K) & (K > 0)
     a1.semilogy(n[ok], K[ok], ".", ms=3, color="0.5", label="evaluation")

@@ -48,10 +48,13 @@ class RenderError(ValueError):
 
 def configure_offscreen() -> None:
     """Select VTK's OSMesa window when there is no display (see module docstring)."""
-    if (sys.platform.startswith("linux") and not os.environ.get("DISPLAY")
-            and not os.environ.get("WAYLAND_DISPLAY")
-            and "VTK_DEFAULT_OPENGL_WINDOW" not in os.environ
-            and ctypes.util.find_library("OSMesa")):
+    if (
+        sys.platform.startswith("linux")
+        and not os.environ.get("DISPLAY")
+        and not os.environ.get("WAYLAND_DISPLAY")
+        and "VTK_DEFAULT_OPENGL_WINDOW" not in os.environ
+        and ctypes.util.find_library("OSMesa")
+    ):
         os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = "vtkOSOpenGLRenderWindow"
 
 
@@ -210,22 +213,32 @@ def render_panels(
         allv = allv[np.isfinite(allv)]
         if allv.size:
             lo, hi = float(allv.min()), float(allv.max())
-            clim = (lo, hi) if hi > lo else (lo - 0.5 * max(abs(lo), 1e-6),
-                                             hi + 0.5 * max(abs(hi), 1e-6))
+            clim = (
+                (lo, hi)
+                if hi > lo
+                else (lo - 0.5 * max(abs(lo), 1e-6), hi + 0.5 * max(abs(hi), 1e-6))
+            )
     t0 = time.perf_counter()
-    plotter = pv.Plotter(shape=(nr, nc), off_screen=True, window_size=list(size),
-                         border=False)
+    plotter = pv.Plotter(shape=(nr, nc), off_screen=True, window_size=list(size), border=False)
     info = []
     # the colour bar goes to the top-right panel (else the first with values); every
     # panel keeps its right strip free so that all panels frame the sheet alike
-    coloured = [(i, j) for i, row in enumerate(grid) for j, p in enumerate(row)
-                if p is not None and p.values is not None]
+    coloured = [
+        (i, j)
+        for i, row in enumerate(grid)
+        for j, p in enumerate(row)
+        if p is not None and p.values is not None
+    ]
     bar_at = (0, nc - 1) if (0, nc - 1) in coloured else (coloured[0] if coloured else None)
     strip = BAR_STRIP if coloured else 0.0
     scale = None
     if same_scale:
-        scale = max(_half_height(p.bounds(), panel_size, padding, strip)
-                    for row in grid for p in row if p is not None)
+        scale = max(
+            _half_height(p.bounds(), panel_size, padding, strip)
+            for row in grid
+            for p in row
+            if p is not None
+        )
     try:
         for i, row in enumerate(grid):
             for j, panel in enumerate(row):
@@ -233,8 +246,19 @@ def render_panels(
                 plotter.set_background(background)
                 if panel is None:
                     continue
-                info.append(_draw_panel(pv, plotter, panel, clim, cmap, label, line_width,
-                                        point_size, show_bar=(i, j) == bar_at))
+                info.append(
+                    _draw_panel(
+                        pv,
+                        plotter,
+                        panel,
+                        clim,
+                        cmap,
+                        label,
+                        line_width,
+                        point_size,
+                        show_bar=(i, j) == bar_at,
+                    )
+                )
                 plotter.enable_parallel_projection()
                 plotter.view_xy()
                 _fit_camera(plotter, panel.bounds(), panel_size, padding, strip, scale)
@@ -246,8 +270,9 @@ def render_panels(
     return RenderInfo(Path(path), size, time.perf_counter() - t0, info)
 
 
-def _draw_panel(pv, plotter, panel: Panel, clim, cmap, label, line_width, point_size,
-                show_bar: bool) -> dict:
+def _draw_panel(
+    pv, plotter, panel: Panel, clim, cmap, label, line_width, point_size, show_bar: bool
+) -> dict:
     net = panel.network
     x = np.asarray(panel.positions, dtype=float)
     if x.shape != (net.n_nodes, 2):
@@ -258,18 +283,38 @@ def _draw_panel(pv, plotter, panel: Panel, clim, cmap, label, line_width, point_
         if v.shape != (len(net.bars),):
             raise RenderError(f"panel values need one per bar ({len(net.bars)}), got {v.shape}")
         lines.cell_data["field"] = v
-        plotter.add_mesh(lines, scalars="field", cmap=cmap, clim=clim, line_width=line_width,
-                         nan_color="lightgrey", show_scalar_bar=show_bar,
-                         scalar_bar_args={"title": label or "field", "vertical": True,
-                                          "position_x": 1.0 - 0.8 * BAR_STRIP,
-                                          "position_y": 0.12, "width": 0.35 * BAR_STRIP,
-                                          "height": 0.76, "color": "black", "fmt": "%.4g",
-                                          "title_font_size": 14, "label_font_size": 12},
-                         lighting=False)
+        plotter.add_mesh(
+            lines,
+            scalars="field",
+            cmap=cmap,
+            clim=clim,
+            line_width=line_width,
+            nan_color="lightgrey",
+            show_scalar_bar=show_bar,
+            scalar_bar_args={
+                "title": label or "field",
+                "vertical": True,
+                "position_x": 1.0 - 0.8 * BAR_STRIP,
+                "position_y": 0.12,
+                "width": 0.35 * BAR_STRIP,
+                "height": 0.76,
+                "color": "black",
+                "fmt": "%.4g",
+                "title_font_size": 14,
+                "label_font_size": 12,
+            },
+            lighting=False,
+        )
     else:
         plotter.add_mesh(lines, color="navy", line_width=line_width, lighting=False)
-    out = {"title": panel.title, "bars": int(len(net.bars)), "points": 0, "rms_mm": None,
-           "image": str(panel.image) if panel.image else None, **panel.info}
+    out = {
+        "title": panel.title,
+        "bars": int(len(net.bars)),
+        "points": 0,
+        "rms_mm": None,
+        "image": str(panel.image) if panel.image else None,
+        **panel.info,
+    }
     if panel.image is not None:
         if panel.image_affine is None:
             raise RenderError(f"{panel.image}: a photograph needs its pixel->mm map")
@@ -277,9 +322,13 @@ def _draw_panel(pv, plotter, panel: Panel, clim, cmap, label, line_width, point_
         plotter.add_mesh(quad, texture=tex, lighting=False)
     if panel.dic is not None and len(panel.dic):
         d = np.asarray(panel.dic, dtype=float).reshape(-1, 2)
-        plotter.add_points(np.column_stack([d, np.full(len(d), 0.5)]), color="crimson",
-                           point_size=point_size, render_points_as_spheres=True,
-                           lighting=False)
+        plotter.add_points(
+            np.column_stack([d, np.full(len(d), 0.5)]),
+            color="crimson",
+            point_size=point_size,
+            render_points_as_spheres=True,
+            lighting=False,
+        )
         out["points"] = int(len(d))
     if panel.title:
         plotter.add_text(panel.title, position="upper_left", font_size=10, color="black")
@@ -295,8 +344,14 @@ def _half_height(bounds: np.ndarray, panel_size, padding: float, strip: float) -
     return 0.5 * max(h, w / aspect) * (1.0 + 2.0 * padding)
 
 
-def _fit_camera(plotter, bounds: np.ndarray, panel_size, padding: float,
-                strip: float = 0.0, half_h: float | None = None) -> None:
+def _fit_camera(
+    plotter,
+    bounds: np.ndarray,
+    panel_size,
+    padding: float,
+    strip: float = 0.0,
+    half_h: float | None = None,
+) -> None:
     """Parallel camera on the xy plane framing ``bounds`` in the panel, left of ``strip``.
 
     ``strip`` is the fraction of the panel width kept free on the right (colour
@@ -371,8 +426,15 @@ def render_overlay(
     aff = None
     if image is not None:
         aff = image_affine(image, tracked, image_extent)
-    panel = Panel(network, np.asarray(positions, float), values, dic,
-                  None if image is None else Path(image), aff, title)
+    panel = Panel(
+        network,
+        np.asarray(positions, float),
+        values,
+        dic,
+        None if image is None else Path(image),
+        aff,
+        title,
+    )
     if tracked is not None:
         panel.info["rms_mm"] = _rms(network, positions, tracked)
     label = kwargs.pop("label", _label(field) if values is not None else "")
@@ -467,8 +529,10 @@ def deformed_shapes(
         for u in us:
             k = np.flatnonzero(np.isclose(res.displacement, u, rtol=0.0, atol=tol))
             if not k.size:
-                raise RenderError(f"{exp.name}: no simulated state at u = {u:g} mm "
-                                  f"(the path ends at {res.displacement[-1]:g} mm)")
+                raise RenderError(
+                    f"{exp.name}: no simulated state at u = {u:g} mm "
+                    f"(the path ends at {res.displacement[-1]:g} mm)"
+                )
             x = res.positions[k[0]]
             tracked = points_at(shapes, u, tol) if shapes else None
             img = image_at(rec, u, tol) if rec is not None else None
@@ -479,12 +543,22 @@ def deformed_shapes(
                 except ShapesError as err:  # a photo without a usable mapping: leave it out
                     warnings.warn(f"{err}; drawing without the photograph", stacklevel=2)
                     img = None
-            panel = Panel(exp.network, x,
-                          bar_field(exp.network, x, field, params=res.params or params),
-                          None if tracked is None else tracked.xy, img, aff,
-                          f"{exp.name}  u = {u:g} mm")
-            panel.info.update({"experiment": exp.name, "displacement_mm": float(u),
-                               "force_N": float(res.force[k[0]])})
+            panel = Panel(
+                exp.network,
+                x,
+                bar_field(exp.network, x, field, params=res.params or params),
+                None if tracked is None else tracked.xy,
+                img,
+                aff,
+                f"{exp.name}  u = {u:g} mm",
+            )
+            panel.info.update(
+                {
+                    "experiment": exp.name,
+                    "displacement_mm": float(u),
+                    "force_N": float(res.force[k[0]]),
+                }
+            )
             if tracked is not None:
                 panel.info["rms_mm"] = _rms(exp.network, x, tracked)
             row.append(panel)

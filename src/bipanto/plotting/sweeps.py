@@ -29,8 +29,9 @@ def plot_multistart(result, path: str | os.PathLike, formats: Sequence[str] = ()
     plt = _pyplot()
     names = list(result.varied)
     pairs = list(combinations(names, 2)) or [(names[0], names[0])]
-    fig, axes = plt.subplots(1, len(pairs) + 1, figsize=(3.9 * (len(pairs) + 1), 3.6), dpi=110,
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(pairs) + 1, figsize=(3.9 * (len(pairs) + 1), 3.6), dpi=110, squeeze=False
+    )
     ends = [f.params if f is not None else None for f in result.fits]
     cost = np.array([_num(f.cost) if f is not None else math.nan for f in result.fits])
     ok = np.isfinite(cost) & (cost > 0)
@@ -45,8 +46,12 @@ def plot_multistart(result, path: str | os.PathLike, formats: Sequence[str] = ()
                 ax.plot(s[a], s[b], "x", color="C3", ms=6)
                 continue
             c = cmap((logk[k] - lo) / (hi - lo) if ok[k] and hi > lo else 0.5)
-            ax.annotate("", (e[a], e[b]), (s[a], s[b]),
-                        arrowprops={"arrowstyle": "->", "color": "0.6", "lw": 0.8})
+            ax.annotate(
+                "",
+                (e[a], e[b]),
+                (s[a], s[b]),
+                arrowprops={"arrowstyle": "->", "color": "0.6", "lw": 0.8},
+            )
             ax.plot(s[a], s[b], "o", mfc="none", mec="0.4", ms=5)
             ax.plot(e[a], e[b], "o", color=c, ms=6)
         if result.best is not None:
@@ -62,10 +67,16 @@ def plot_multistart(result, path: str | os.PathLike, formats: Sequence[str] = ()
         ax.grid(True, alpha=0.3, which="both")
     ax = axes[0, -1]
     idx = np.arange(len(cost))
-    ax.bar(idx[ok], cost[ok], color=[cmap((v - lo) / (hi - lo) if hi > lo else 0.5)
-                                     for v in logk[ok]])
-    ax.plot(idx[~ok], np.full((~ok).sum(), np.nanmin(cost[ok]) if ok.any() else 1.0), "x",
-            color="C3", label="could not start / failed")
+    ax.bar(
+        idx[ok], cost[ok], color=[cmap((v - lo) / (hi - lo) if hi > lo else 0.5) for v in logk[ok]]
+    )
+    ax.plot(
+        idx[~ok],
+        np.full((~ok).sum(), np.nanmin(cost[ok]) if ok.any() else 1.0),
+        "x",
+        color="C3",
+        label="could not start / failed",
+    )
     if ok.any() and np.nanmax(cost[ok]) > 10 * np.nanmin(cost[ok]):
         ax.set_yscale("log")  # costs far apart; equal ones are clearer on a linear axis
     ax.set_xlabel("start")
@@ -73,8 +84,11 @@ def plot_multistart(result, path: str | os.PathLike, formats: Sequence[str] = ()
     ax.grid(True, alpha=0.3, which="both")
     if (~ok).any():
         ax.legend(fontsize=7)
-    fig.suptitle(f"multi-start ({result.method}): {result.n_starts} starts, seed {result.seed}, "
-                 f"{len(result.minima)} distinct minima", fontsize=10)
+    fig.suptitle(
+        f"multi-start ({result.method}): {result.n_starts} starts, seed {result.seed}, "
+        f"{len(result.minima)} distinct minima",
+        fontsize=10,
+    )
     fig.tight_layout()
     return _save(fig, path, formats)
 
@@ -91,8 +105,7 @@ def plot_bootstrap(result, path: str | os.PathLike, formats: Sequence[str] = ())
     plt = _pyplot()
     names = list(result.varied)
     p = len(names)
-    fig, axes = plt.subplots(p, p, figsize=(2.8 * p + 0.6, 2.6 * p + 0.4), dpi=110,
-                             squeeze=False)
+    fig, axes = plt.subplots(p, p, figsize=(2.8 * p + 0.6, 2.6 * p + 0.4), dpi=110, squeeze=False)
     used = [result.samples[b] for b in result.used]
     ref = {n: float(result.params[n]) for n in names}
     data = {n: 100 * (np.array([s[n] for s in used], float) / ref[n] - 1) for n in names}
@@ -102,13 +115,24 @@ def plot_bootstrap(result, path: str | os.PathLike, formats: Sequence[str] = ())
             if i == j:
                 x = data[a]
                 if x.size:
-                    ax.hist(x, bins=max(5, min(30, x.size // 3)), density=True, color="C0",
-                            alpha=0.6, label="bootstrap")
+                    ax.hist(
+                        x,
+                        bins=max(5, min(30, x.size // 3)),
+                        density=True,
+                        color="C0",
+                        alpha=0.6,
+                        label="bootstrap",
+                    )
                 se, c = 100 * _num(result.stderr.get(a)) / ref[a], 0.0
                 if math.isfinite(se) and se > 0:
                     g = np.linspace(c - 4 * se, c + 4 * se, 200)
-                    ax.plot(g, np.exp(-0.5 * ((g - c) / se) ** 2) / (se * math.sqrt(2 * math.pi)),
-                            "C3-", lw=1.2, label="Jacobian")
+                    ax.plot(
+                        g,
+                        np.exp(-0.5 * ((g - c) / se) ** 2) / (se * math.sqrt(2 * math.pi)),
+                        "C3-",
+                        lw=1.2,
+                        label="Jacobian",
+                    )
                 ax.axvline(c, color="k", lw=0.8, ls="--")
                 ax.set_yticks([])
                 if i == 0:
@@ -117,10 +141,20 @@ def plot_bootstrap(result, path: str | os.PathLike, formats: Sequence[str] = ())
                 ax.plot(data[b], data[a], ".", ms=4, color="C0")
                 ax.plot(0.0, 0.0, "k+", ms=10)
             else:
-                r = (np.corrcoef(data[b], data[a])[0, 1] if data[a].size > 2
-                     and np.std(data[a]) > 0 and np.std(data[b]) > 0 else math.nan)
-                ax.text(0.5, 0.5, f"r = {r:+.2f}", ha="center", va="center",
-                        transform=ax.transAxes, fontsize=11)
+                r = (
+                    np.corrcoef(data[b], data[a])[0, 1]
+                    if data[a].size > 2 and np.std(data[a]) > 0 and np.std(data[b]) > 0
+                    else math.nan
+                )
+                ax.text(
+                    0.5,
+                    0.5,
+                    f"r = {r:+.2f}",
+                    ha="center",
+                    va="center",
+                    transform=ax.transAxes,
+                    fontsize=11,
+                )
                 ax.set_xticks([])
                 ax.set_yticks([])
             if i == p - 1:
@@ -129,7 +163,10 @@ def plot_bootstrap(result, path: str | os.PathLike, formats: Sequence[str] = ())
                 ax.set_ylabel(f"{a} / {ref[a]:.5g} − 1 [%]")
             elif j == 0:
                 ax.set_ylabel(f"{a}\n(density)")
-    fig.suptitle(f"bootstrap ({result.method}): {len(used)} of {result.n} refits, noise "
-                 f"{result.noise}, seed {result.seed}", fontsize=10)
+    fig.suptitle(
+        f"bootstrap ({result.method}): {len(used)} of {result.n} refits, noise "
+        f"{result.noise}, seed {result.seed}",
+        fontsize=10,
+    )
     fig.tight_layout()
     return _save(fig, path, formats)

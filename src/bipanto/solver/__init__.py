@@ -6,6 +6,11 @@ from .options import NewtonOptions
 from .result import ConvergenceError, PathResult
 
 __all__ = [
-    "ConvergenceError", "NewtonOptions", "PathResult", "PathSolver", "SingularTangentError",
-    "check_path", "factorize",
+    "ConvergenceError",
+    "NewtonOptions",
+    "PathResult",
+    "PathSolver",
+    "SingularTangentError",
+    "check_path",
+    "factorize",
 ]

@@ -94,8 +94,12 @@ class Factorizer:
         A = sp.csc_matrix(A)
         A.sort_indices()
         key = (A.shape, A.nnz)
-        if self._key is None or self._key[0] != key or not (
-            np.array_equal(self._key[1], A.indptr) and np.array_equal(self._key[2], A.indices)
+        if (
+            self._key is None
+            or self._key[0] != key
+            or not (
+                np.array_equal(self._key[1], A.indptr) and np.array_equal(self._key[2], A.indices)
+            )
         ):
             # METIS nested dissection: on the 30×30-cell sheet (18k unknowns)
             # it halves the fill of AMD (1.2M vs 3.8M) and factorises 4x faster;
@@ -151,8 +155,9 @@ def factorize(A: sp.spmatrix, method: str = "splu", symmetric: bool = True) -> S
         try:
             order = "MMD_AT_PLUS_A" if A.shape[0] < 5000 else "COLAMD"
             # small threshold: diagonal pivots unless one is < 1 % of its column
-            lu = spla.splu(A, permc_spec=order, diag_pivot_thresh=0.01,
-                           options={"SymmetricMode": True})
+            lu = spla.splu(
+                A, permc_spec=order, diag_pivot_thresh=0.01, options={"SymmetricMode": True}
+            )
             return lu.solve
         except RuntimeError:
             pass

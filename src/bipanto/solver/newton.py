@@ -140,8 +140,12 @@ class PathSolver:
         """Reduced tangent at a state (augmented with constraint rows if any)."""
         red = self.red
         if self._rpattern is None:
-            self._rpattern = ReducedPattern([t.dofs for t in self.model.terms], red.index, red.nz,
-                                            weighted=red.weights(red.z0()) is not None)
+            self._rpattern = ReducedPattern(
+                [t.dofs for t in self.model.terms],
+                red.index,
+                red.nz,
+                weighted=red.weights(red.z0()) is not None,
+            )
         Kr = self._rpattern.fill([v.tangent for v in s.vals], s.w)
         if s.extra or s.G is not None:
             J = red.J(s.z)
@@ -165,7 +169,7 @@ class PathSolver:
         start = 0
         for b, n in zip(self.red.bilateral, self._mult_sizes):
             if b.g_qq is not None:
-                term = sp.csr_matrix(b.g_qq(s.q, s.lam[start:start + n]))
+                term = sp.csr_matrix(b.g_qq(s.q, s.lam[start : start + n]))
                 out = term if out is None else out + term
             start += n
         return out
@@ -280,8 +284,9 @@ class PathSolver:
                 del solve0, s0
             except SingularTangentError:
                 dz_du = None
-        rec: dict[str, list] = {k: [] for k in (
-            "u", "F", "x", "E", "it", "res", "cuts", "rot", "tr", "hist", "eig")}
+        rec: dict[str, list] = {
+            k: [] for k in ("u", "F", "x", "E", "it", "res", "cuts", "rot", "tr", "hist", "eig")
+        }
         sens_F: dict[str, list] = {}
         sens_x: dict[str, list] = {}
         message = ""
@@ -299,15 +304,21 @@ class PathSolver:
                     if o.predictor == "quadratic" and prev_slope is not None:
                         # curvature of the path from the change of slope between states
                         z_guess = z_guess + 0.5 * du * du * (dz_du - prev_slope[1]) / (
-                            u_now - prev_slope[0])
+                            u_now - prev_slope[0]
+                        )
                 elif o.predictor == "secant" and prev is not None and u_now != prev[0]:
                     z_guess = z + du * (z - prev[1]) / (u_now - prev[0])
                 solve = None  # the caller's factor must not outlive into the next solve
                 ok, s, it, hh, solve = self.newton(z_guess, lam, u_now + du)
                 its += it
                 hist.extend(hh)
-                if (ok and o.max_correction > 0 and z_guess is not z and cuts < o.max_cuts
-                        and z.size):
+                if (
+                    ok
+                    and o.max_correction > 0
+                    and z_guess is not z
+                    and cuts < o.max_cuts
+                    and z.size
+                ):
                     # a converged state far from the prediction may lie on another
                     # branch of equilibria: retry with a smaller step
                     corr = float(np.abs(s.z - z_guess).max())
@@ -315,9 +326,15 @@ class PathSolver:
                     self.last_ratios.append(corr / max(incr, 1e-300))
                     if corr > o.max_correction * incr:
                         ok = False
-                        log.info("%s: correction %.3g mm exceeds %.3g x the predicted "
-                                 "increment %.3g mm at u = %.6g mm", name, corr,
-                                 o.max_correction, incr, u_now + du)
+                        log.info(
+                            "%s: correction %.3g mm exceeds %.3g x the predicted "
+                            "increment %.3g mm at u = %.6g mm",
+                            name,
+                            corr,
+                            o.max_correction,
+                            incr,
+                            u_now + du,
+                        )
                 if ok:
                     prev = (u_now, z)
                     z, lam, u_now = s.z, s.lam, s.u
@@ -335,8 +352,13 @@ class PathSolver:
                     h = h * 2 if abs(2 * h) <= abs(h_full) else h_full  # re-grow after a cut
                     continue
                 cuts += 1
-                log.info("%s: step cut at u = %.6g mm (residual %.3g N), new step %.3g mm",
-                         name, u_now + du, s.res, du / 2)
+                log.info(
+                    "%s: step cut at u = %.6g mm (residual %.3g N), new step %.3g mm",
+                    name,
+                    u_now + du,
+                    s.res,
+                    du / 2,
+                )
                 h = du / 2
                 if cuts > o.max_cuts:
                     message = (
@@ -380,17 +402,24 @@ class PathSolver:
             rotations=np.asarray(rec["rot"], float).reshape(len(rec["u"]), len(red.rigid)),
             residual_history=rec["hist"],
             min_eigenvalue=np.asarray(rec["eig"], float) if o.stability else None,
-            force_sensitivity={p: np.asarray(v) for p, v in sens_F.items()} if sensitivities
+            force_sensitivity={p: np.asarray(v) for p, v in sens_F.items()}
+            if sensitivities
             else None,
             position_sensitivity={p: np.asarray(v) for p, v in sens_x.items()}
-            if sensitivities else None,
+            if sensitivities
+            else None,
             complete=complete,
             message=message,
             requested=path,
             experiment=name,
             params=dict(self.model.params),
-            extras={"translations": np.asarray(rec["tr"], float).reshape(
-                len(rec["u"]), len(red.translating))} if red.translating else {},
+            extras={
+                "translations": np.asarray(rec["tr"], float).reshape(
+                    len(rec["u"]), len(red.translating)
+                )
+            }
+            if red.translating
+            else {},
         )
         if not complete:
             if o.on_failure == "raise":
@@ -411,11 +440,13 @@ class PathSolver:
         if not np.isfinite(lam):
             return ""
         if lam <= 0:
-            return (f"; the last equilibrium is unstable (tangent eigenvalue {lam:.3g} N/mm)")
+            return f"; the last equilibrium is unstable (tangent eigenvalue {lam:.3g} N/mm)"
         msg = f"; smallest tangent eigenvalue at the last equilibrium {lam:.3g} N/mm"
         if lam < 1e-3 * scale:  # relative to the tangent's largest diagonal entry
-            msg += (" — nearly singular: a limit point or bifurcation (the path may "
-                    "continue on another branch)")
+            msg += (
+                " — nearly singular: a limit point or bifurcation (the path may "
+                "continue on another branch)"
+            )
         return msg
 
     def _load_tangent(self, s: _State) -> tuple[np.ndarray, np.ndarray]:

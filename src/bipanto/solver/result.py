@@ -143,7 +143,11 @@ class ConvergenceError(RuntimeError):
     """
 
     def __init__(
-        self, message: str, displacement: float, attempted: float, residual: float,
+        self,
+        message: str,
+        displacement: float,
+        attempted: float,
+        residual: float,
         result: PathResult | None = None,
     ) -> None:
         super().__init__(message)
