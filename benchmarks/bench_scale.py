@@ -54,6 +54,7 @@ CHILD = textwrap.dedent(
         "cells": n, "n_dof": exp.network.n_dof, "steps": 10, "setup_s": t1 - t0,
         "solve_s": t2 - t1, "wall_s": t2 - t0, "newton_iterations": int(r.iterations.sum()),
         "factorizations": S.n_factorizations, "indefinite_fallbacks": S.factorizer.fallbacks,
+        "shifted_minres": S.factorizer.shifted,
         "phases_s": S.timings,
         "linear_solver": S.factorizer.method, "force_N": float(r.force[-1]),
         "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,

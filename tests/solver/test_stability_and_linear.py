@@ -107,3 +107,56 @@ def test_large_indefinite_systems_use_checked_ldlt(monkeypatch):
     np.testing.assert_allclose(
         linear.Factorizer("cholmod")(B)(np.array([1.0, 2.0])), [1, 1], rtol=1e-10
     )
+
+
+def _rotated(eigenvalues: list[float]) -> np.ndarray:
+    """A dense symmetric matrix with the given eigenvalues (fixed random rotation)."""
+    q, _ = np.linalg.qr(np.random.default_rng(3).standard_normal((len(eigenvalues),) * 2))
+    return q @ np.diag(eigenvalues) @ q.T
+
+
+@pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed")
+def test_large_barely_indefinite_systems_use_shifted_minres(monkeypatch):
+    """A large tangent with a tiny negative eigenvalue (as on the 300×300-cell sheet,
+    docs/benchmarks.md) is solved by MINRES preconditioned with chol(A + βI); the first
+    shift that works is remembered. Reference: numpy's dense solve of the same matrix."""
+    import scipy.sparse as sp
+
+    from bipanto.solver import linear
+
+    monkeypatch.setattr(linear, "LARGE", 2)
+    monkeypatch.setattr(linear, "SUPERNODAL", 2)
+    A = sp.csr_matrix(_rotated([1.0, 2.0, 3.0, 5.0, -1e-7]))
+    b = np.arange(1.0, 6.0)
+    fac = linear.Factorizer("cholmod")
+    solve = fac(A)
+    x = solve(b)
+    assert fac.fallbacks == 1 and fac.shifted == 1 and fac._ldl_symbolic is None
+    assert fac._shift_exponent < -4  # a shift of the order of the negative eigenvalue
+    np.testing.assert_allclose(x, np.linalg.solve(A.toarray(), b), rtol=1e-8)
+    X = solve(np.column_stack([b, -2 * b]))  # several right-hand sides (sensitivities)
+    np.testing.assert_allclose(X[:, 1], -2 * x, rtol=1e-8)
+    # a clearly indefinite matrix: no shift up to 1e-4 of the diagonal makes it SPD,
+    # so it goes to the checked LDL^T
+    B = sp.csr_matrix(_rotated([1.0, 2.0, 3.0, 5.0, -1.0]))
+    y = linear.Factorizer("cholmod")(B)(b)
+    np.testing.assert_allclose(y, np.linalg.solve(B.toarray(), b), rtol=1e-10)
+
+
+@pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed")
+def test_inaccurate_minres_falls_back_to_ldlt(monkeypatch):
+    """A MINRES result that fails the residual check is redone by LDL^T: never a wrong
+    step. Reference: numpy's dense solve."""
+    import scipy.sparse as sp
+
+    from bipanto.solver import linear
+
+    monkeypatch.setattr(linear, "LARGE", 2)
+    monkeypatch.setattr(linear, "SUPERNODAL", 2)
+    monkeypatch.setattr(linear, "_minres", lambda A, F: lambda b: 0.5 * F(b))
+    A = sp.csr_matrix(_rotated([1.0, 2.0, 3.0, 5.0, -1e-7]))
+    b = np.arange(1.0, 6.0)
+    fac = linear.Factorizer("cholmod")
+    x = fac(A)(b)
+    assert fac.shifted == 1 and fac._ldl_symbolic is not None
+    np.testing.assert_allclose(x, np.linalg.solve(A.toarray(), b), rtol=1e-8)

@@ -9,7 +9,12 @@ MMD takes 0.7–0.8 s but COLAMD in symmetric mode 0.3 s. Should the diagonal
 pivots fail (an exactly singular pivot), it refactorises with threshold
 pivoting.
 CHOLMOD (scikit-sparse) is used when asked for and importable, for SPD
-tangents; a failed Cholesky falls back to SuperLU.
+tangents; a failed Cholesky falls back to SuperLU. On large systems SuperLU's
+fill is prohibitive (a 300×300-cell sheet was killed at 24 GB), so an indefinite
+tangent there is solved exactly by MINRES preconditioned with the Cholesky
+factor of the slightly shifted ``A + βI`` (9 iterations, 18 s instead of 370 s
+for CHOLMOD's simplicial LDLᵀ on the 1.8M-unknown tangent that needed it; see
+``docs/benchmarks.md``), with LDLᵀ and then SuperLU behind it.
 """
 
 from __future__ import annotations
@@ -37,8 +42,8 @@ def cholmod_available() -> bool:
 
 
 class _CheckedSolve:
-    """Solves with an unpivoted factorisation, verified by the residual of every solve;
-    an inaccurate one is redone with a pivoting factorisation built on first need."""
+    """Solves by an unpivoted factorisation or MINRES, verified by the residual of every
+    solve; an inaccurate one is redone by the fallback solver, built on first need."""
 
     def __init__(self, solve: Solve, A: sp.spmatrix, fallback) -> None:
         self._solve, self._A, self._fallback, self._backup = solve, A, fallback, None
@@ -56,6 +61,24 @@ class _CheckedSolve:
         return self._backup(b)
 
 
+def _minres(A: sp.spmatrix, F) -> Solve:
+    """``solve(b)`` by MINRES on symmetric ``A`` with the SPD preconditioner ``F``."""
+    M = spla.LinearOperator(A.shape, matvec=F, dtype=float)
+
+    def solve(b: np.ndarray) -> np.ndarray:
+        B = b.reshape(b.shape[0], -1)
+        X = np.empty_like(B, dtype=float)
+        for j in range(B.shape[1]):
+            # rtol far below the acceptance test of _CheckedSolve: MINRES stops on
+            # the preconditioned residual, which can under-read the true one
+            X[:, j] = spla.minres(A, B[:, j], M=M, rtol=1e-13, maxiter=100)[0]
+        return X.reshape(b.shape)
+
+    return solve
+
+
+#: CHOLMOD factorises systems at least this large supernodally (BLAS-3 on dense blocks)
+SUPERNODAL = 5_000
 #: systems at least this large avoid SuperLU on indefinite tangents (see Factorizer)
 LARGE = 50_000
 
@@ -83,7 +106,10 @@ class Factorizer:
         self._mode = "simplicial"
         self._ldl_symbolic = None
         self._ldl_key: tuple | None = None
+        self._shift_exponent = -10
+        #: indefinite matrices met, and how many of them MINRES solved
         self.fallbacks = 0
+        self.shifted = 0
 
     def __call__(self, A: sp.spmatrix, symmetric: bool = True) -> Solve:
         """Factorise ``A``; return ``solve(b)``."""
@@ -104,7 +130,7 @@ class Factorizer:
             # METIS nested dissection: on the 30×30-cell sheet (18k unknowns)
             # it halves the fill of AMD (1.2M vs 3.8M) and factorises 4x faster;
             # simplicial wins on small systems, supernodal on large ones
-            mode = "simplicial" if A.shape[0] < 5000 else "supernodal"
+            mode = "simplicial" if A.shape[0] < SUPERNODAL else "supernodal"
             self._mode = mode
             try:
                 self._symbolic = analyze(A, mode=mode, ordering_method="metis")
@@ -122,12 +148,41 @@ class Factorizer:
         self.fallbacks += 1
         if A.shape[0] >= LARGE:
             # SuperLU's fill on a large indefinite tangent exhausts memory (a 300×300-cell
-            # sheet was killed at 24 GB): use CHOLMOD's unpivoted LDL^T instead and accept
-            # it only if its solves are accurate
+            # sheet was killed at 24 GB): solve by MINRES preconditioned with a shifted
+            # Cholesky factor, else CHOLMOD's unpivoted LDL^T, each accepted only if its
+            # solves are accurate
+            if self._mode == "supernodal":
+                solve = self._shifted(A)
+                if solve is not None:
+                    return solve
             solve = self._ldlt(A)
             if solve is not None:
                 return solve
         return factorize(A, "splu", symmetric)
+
+    def _shifted(self, A: sp.csc_matrix) -> Solve | None:
+        """MINRES on an indefinite ``A``, preconditioned by ``chol(A + βI)``, or ``None``.
+
+        ``β`` climbs from ``1e-10`` of the largest diagonal entry by factors of
+        100 until the shifted matrix is positive definite; the exponent that
+        worked is where the next indefinite tangent starts (along a path they
+        are alike). A shift just past the most negative eigenvalue leaves only
+        a few eigenvalues of the preconditioned matrix away from 1, so MINRES
+        needs few iterations; a larger one (``β`` above ``1e-4`` of the
+        diagonal) would not pay and is not tried.
+        """
+        from sksparse.cholmod import CholmodNotPositiveDefiniteError
+
+        scale = float(np.abs(A.diagonal()).max())
+        for e in range(self._shift_exponent, -3, 2):
+            try:
+                F = self._symbolic.cholesky(A, beta=scale * 10.0**e)
+            except CholmodNotPositiveDefiniteError:
+                continue
+            self._shift_exponent = e
+            self.shifted += 1
+            return _CheckedSolve(_minres(A, F), A, lambda: self._ldlt(A) or factorize(A, "splu"))
+        return None
 
     def _ldlt(self, A: sp.csc_matrix) -> Solve | None:
         """Unpivoted LDL^T of an indefinite ``A`` with a residual check, or ``None``."""
