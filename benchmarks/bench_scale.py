@@ -29,13 +29,15 @@ from bipanto.io.atomic import write_text
 
 CHILD = textwrap.dedent(
     """
-    import json, resource, sys, time
+    import json, logging, resource, sys, time
     import numpy as np
     import bipanto
     from bipanto.experiments import build
     from bipanto.solver import NewtonOptions, PathSolver
 
     n, solver = int(sys.argv[1]), sys.argv[2]
+    # step cuts and indefinite-tangent fallbacks on stderr
+    logging.basicConfig(level=logging.INFO, format="  %(name)s: %(message)s")
     t0 = time.perf_counter()
     exp = build("sheet", "extension", n, n)
     model = bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS)

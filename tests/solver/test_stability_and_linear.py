@@ -136,11 +136,15 @@ def test_large_barely_indefinite_systems_use_shifted_minres(monkeypatch):
     np.testing.assert_allclose(x, np.linalg.solve(A.toarray(), b), rtol=1e-8)
     X = solve(np.column_stack([b, -2 * b]))  # several right-hand sides (sensitivities)
     np.testing.assert_allclose(X[:, 1], -2 * x, rtol=1e-8)
-    # a clearly indefinite matrix: no shift up to 1e-4 of the diagonal makes it SPD,
-    # so it goes to the checked LDL^T
+    # a clearly indefinite matrix: no shift up to 1e-6 of the diagonal makes it SPD,
+    # so it goes to the checked LDL^T, and so does the next one of that pattern
     B = sp.csr_matrix(_rotated([1.0, 2.0, 3.0, 5.0, -1.0]))
-    y = linear.Factorizer("cholmod")(B)(b)
+    fac = linear.Factorizer("cholmod")
+    y = fac(B)(b)
+    assert fac.shifted == 0 and fac._shift_exponent is None and fac._ldl_symbolic is not None
     np.testing.assert_allclose(y, np.linalg.solve(B.toarray(), b), rtol=1e-10)
+    np.testing.assert_allclose(fac(A)(b), x, rtol=1e-8)  # barely indefinite, via LDL^T now
+    assert fac.shifted == 0 and fac.fallbacks == 2
 
 
 @pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed")

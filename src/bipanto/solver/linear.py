@@ -19,6 +19,7 @@ for CHOLMOD's simplicial LDLᵀ on the 1.8M-unknown tangent that needed it; see
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 
 import numpy as np
@@ -26,6 +27,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 Solve = Callable[[np.ndarray], np.ndarray]
+log = logging.getLogger(__name__)
 
 
 class SingularTangentError(RuntimeError):
@@ -55,8 +57,15 @@ class _CheckedSolve:
         x = self._solve(b)
         r = self._A @ x - b
         scale = np.abs(b).max() + self._amax * np.abs(x).max()
-        if np.all(np.isfinite(x)) and np.abs(r).max() <= 1e-10 * max(scale, 1e-300):
+        rel = np.abs(r).max() / max(scale, 1e-300)
+        if np.all(np.isfinite(x)) and rel <= 1e-10:
             return x
+        log.info(
+            "solve of a %d-unknown system inaccurate (relative residual %.2g > 1e-10): "
+            "redone by the fallback factorisation",
+            self._A.shape[0],
+            rel,
+        )
         self._backup = self._fallback()
         return self._backup(b)
 
@@ -71,12 +80,23 @@ def _minres(A: sp.spmatrix, F) -> Solve:
         for j in range(B.shape[1]):
             # rtol far below the acceptance test of _CheckedSolve: MINRES stops on
             # the preconditioned residual, which can under-read the true one
-            X[:, j] = spla.minres(A, B[:, j], M=M, rtol=1e-13, maxiter=100)[0]
+            its = [0]
+
+            def count(_, its=its):
+                its[0] += 1
+
+            X[:, j] = spla.minres(
+                A, B[:, j], M=M, rtol=1e-13, maxiter=MINRES_MAXITER, callback=count
+            )[0]
+            log.debug("MINRES: %d iterations", its[0])
         return X.reshape(b.shape)
 
     return solve
 
 
+#: MINRES iterations before a shifted-Cholesky solve gives way to LDL^T: 9 sufficed on the
+#: 300×300-cell tangent (shift 1e-8); each costs one solve (0.6 s there), so a miss stays cheap
+MINRES_MAXITER = 30
 #: CHOLMOD factorises systems at least this large supernodally (BLAS-3 on dense blocks)
 SUPERNODAL = 5_000
 #: systems at least this large avoid SuperLU on indefinite tangents (see Factorizer)
@@ -106,7 +126,7 @@ class Factorizer:
         self._mode = "simplicial"
         self._ldl_symbolic = None
         self._ldl_key: tuple | None = None
-        self._shift_exponent = -10
+        self._shift_exponent: int | None = -10
         #: indefinite matrices met, and how many of them MINRES solved
         self.fallbacks = 0
         self.shifted = 0
@@ -137,6 +157,7 @@ class Factorizer:
             except Exception:  # a SuiteSparse build without METIS
                 self._symbolic = analyze(A, mode=mode)
             self._key = (key, A.indptr.copy(), A.indices.copy())
+            self._shift_exponent = -10
         try:
             F = self._symbolic.cholesky(A)
         except CholmodNotPositiveDefiniteError:
@@ -164,24 +185,35 @@ class Factorizer:
         """MINRES on an indefinite ``A``, preconditioned by ``chol(A + βI)``, or ``None``.
 
         ``β`` climbs from ``1e-10`` of the largest diagonal entry by factors of
-        100 until the shifted matrix is positive definite; the exponent that
-        worked is where the next indefinite tangent starts (along a path they
-        are alike). A shift just past the most negative eigenvalue leaves only
-        a few eigenvalues of the preconditioned matrix away from 1, so MINRES
-        needs few iterations; a larger one (``β`` above ``1e-4`` of the
-        diagonal) would not pay and is not tried.
+        100 up to ``1e-6`` until the shifted matrix is positive definite; the
+        exponent that worked is where the next indefinite tangent starts (along
+        a path they are alike). A shift just past a tiny negative eigenvalue
+        leaves few eigenvalues of the preconditioned matrix away from 1: on the
+        300×300-cell sheet ``β = 1e-8`` of the diagonal took MINRES 9 iterations.
+        A clearly indefinite tangent needs a shift that squeezes the many soft
+        modes of a large sheet (``1e-4``: 200 iterations, 124 s, still 3e-9
+        off), so the ladder stops at ``1e-6``; once it has failed, later
+        indefinite tangents of the same pattern go straight to LDLᵀ.
         """
         from sksparse.cholmod import CholmodNotPositiveDefiniteError
 
+        if self._shift_exponent is None:
+            return None
         scale = float(np.abs(A.diagonal()).max())
-        for e in range(self._shift_exponent, -3, 2):
+        for e in range(self._shift_exponent, -5, 2):
             try:
                 F = self._symbolic.cholesky(A, beta=scale * 10.0**e)
             except CholmodNotPositiveDefiniteError:
                 continue
             self._shift_exponent = e
             self.shifted += 1
+            log.info(
+                "indefinite tangent (%d unknowns): MINRES preconditioned by chol(A + %.2g I)",
+                A.shape[0],
+                scale * 10.0**e,
+            )
             return _CheckedSolve(_minres(A, F), A, lambda: self._ldlt(A) or factorize(A, "splu"))
+        self._shift_exponent = None
         return None
 
     def _ldlt(self, A: sp.csc_matrix) -> Solve | None:
