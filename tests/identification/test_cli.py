@@ -142,3 +142,37 @@ def test_loss_surface_writes_json_csv_png(tiny_dir: Path, tmp_path: Path, capsys
         == 0
     )
     assert "12 evaluations (12 replayed)" in capsys.readouterr().out
+
+
+def _wrapped_interrupt() -> None:
+    """What numba's cache unpickling makes of a SIGTERM arriving inside it."""
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt as err:
+        raise SystemError("_numba_unpickle returned a result with an exception set") from err
+
+
+def _plain_interrupt() -> None:
+    raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize("body", [_wrapped_interrupt, _plain_interrupt])
+def test_an_interrupt_in_any_wrapping_stops_cleanly(tmp_path: Path, capsys, body) -> None:
+    """SIGTERM raises KeyboardInterrupt in the handler; wherever C code wraps it (seen in CI:
+    a SystemError from numba), the command still ends as interrupted (exit 130, one line
+    naming the checkpoint), not with a traceback."""
+    from bipanto.identification.cli import _guarded
+
+    assert _guarded("fit", tmp_path, "checkpoint.jsonl", body) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "checkpoint.jsonl" in err and len(err.splitlines()) == 1
+
+
+def test_other_errors_are_not_taken_for_interrupts(tmp_path: Path) -> None:
+    from bipanto.identification.cli import _guarded
+
+    def body() -> int:
+        raise SystemError("a genuine bug")
+
+    with pytest.raises(SystemError, match="genuine bug"):
+        _guarded("fit", tmp_path, "checkpoint.jsonl", body)

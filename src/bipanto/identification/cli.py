@@ -151,26 +151,51 @@ def _terminate_as_interrupt(signum, frame):  # pragma: no cover - signal path
     raise KeyboardInterrupt
 
 
+def _caused_by_interrupt(err: BaseException | None) -> bool:
+    """Whether ``err`` is, or was raised from, a ``KeyboardInterrupt``.
+
+    An interrupt raised by the SIGTERM handler while C code runs can come out
+    wrapped: numba's unpickling of a cached kernel turns it into a
+    ``SystemError`` whose cause is the interrupt.
+    """
+    seen: set[int] = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
+
+
 def _guarded(cmd: str, out: Path, checkpoint: str, body) -> int:
     from .checkpoint import CheckpointMismatch
     from .executors import WorkerError
     from .optimize import FitError
 
-    old = signal.signal(signal.SIGTERM, _terminate_as_interrupt)
-    try:
-        return body()
-    except (CheckpointMismatch, FitError, ImportError, ConnectionError) as err:
-        raise CLIError(f"bipanto {cmd}: {err}".replace("\n", " ")) from None
-    except WorkerError as err:  # not a user error: exit 1, the checkpoint allows a rerun
-        print(f"bipanto {cmd}: {err}".replace("\n", " "), file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
+    def interrupted() -> int:
         print(
             f"bipanto {cmd}: interrupted; finished evaluations are saved in "
             f"{out / checkpoint}; rerun the same command to resume",
             file=sys.stderr,
         )
         return 130
+
+    old = signal.signal(signal.SIGTERM, _terminate_as_interrupt)
+    try:
+        return body()
+    except (CheckpointMismatch, FitError, ImportError, ConnectionError) as err:
+        if _caused_by_interrupt(err):
+            return interrupted()
+        raise CLIError(f"bipanto {cmd}: {err}".replace("\n", " ")) from None
+    except WorkerError as err:  # not a user error: exit 1, the checkpoint allows a rerun
+        print(f"bipanto {cmd}: {err}".replace("\n", " "), file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return interrupted()
+    except Exception as err:
+        if _caused_by_interrupt(err):
+            return interrupted()
+        raise
     finally:
         signal.signal(signal.SIGTERM, old)
 
