@@ -172,29 +172,22 @@ def _guarded(cmd: str, out: Path, checkpoint: str, body) -> int:
     from .executors import WorkerError
     from .optimize import FitError
 
-    def interrupted() -> int:
-        print(
-            f"bipanto {cmd}: interrupted; finished evaluations are saved in "
-            f"{out / checkpoint}; rerun the same command to resume",
-            file=sys.stderr,
-        )
-        return 130
-
     old = signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     try:
         return body()
-    except (CheckpointMismatch, FitError, ImportError, ConnectionError) as err:
+    except BaseException as err:
+        if isinstance(err, WorkerError):  # not a user error: exit 1, a rerun resumes
+            print(f"bipanto {cmd}: {err}".replace("\n", " "), file=sys.stderr)
+            return 1
         if _caused_by_interrupt(err):
-            return interrupted()
-        raise CLIError(f"bipanto {cmd}: {err}".replace("\n", " ")) from None
-    except WorkerError as err:  # not a user error: exit 1, the checkpoint allows a rerun
-        print(f"bipanto {cmd}: {err}".replace("\n", " "), file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        return interrupted()
-    except Exception as err:
-        if _caused_by_interrupt(err):
-            return interrupted()
+            print(
+                f"bipanto {cmd}: interrupted; finished evaluations are saved in "
+                f"{out / checkpoint}; rerun the same command to resume",
+                file=sys.stderr,
+            )
+            return 130
+        if isinstance(err, (CheckpointMismatch, FitError, ImportError, ConnectionError)):
+            raise CLIError(f"bipanto {cmd}: {err}".replace("\n", " ")) from None
         raise
     finally:
         signal.signal(signal.SIGTERM, old)

@@ -97,6 +97,8 @@ def _minres(A: sp.spmatrix, F) -> Solve:
 #: MINRES iterations before a shifted-Cholesky solve gives way to LDL^T: 9 sufficed on the
 #: 300×300-cell tangent (shift 1e-8); each costs one solve (0.6 s there), so a miss stays cheap
 MINRES_MAXITER = 30
+#: log10 of the first shift tried (relative to the largest diagonal entry), per pattern
+FIRST_SHIFT = -10
 #: CHOLMOD factorises systems at least this large supernodally (BLAS-3 on dense blocks)
 SUPERNODAL = 5_000
 #: systems at least this large avoid SuperLU on indefinite tangents (see Factorizer)
@@ -126,7 +128,7 @@ class Factorizer:
         self._mode = "simplicial"
         self._ldl_symbolic = None
         self._ldl_key: tuple | None = None
-        self._shift_exponent: int | None = -10
+        self._shift_exponent: int | None = FIRST_SHIFT
         #: indefinite matrices met, and how many of them MINRES solved
         self.fallbacks = 0
         self.shifted = 0
@@ -157,7 +159,7 @@ class Factorizer:
             except Exception:  # a SuiteSparse build without METIS
                 self._symbolic = analyze(A, mode=mode)
             self._key = (key, A.indptr.copy(), A.indices.copy())
-            self._shift_exponent = -10
+            self._shift_exponent = FIRST_SHIFT
         try:
             F = self._symbolic.cholesky(A)
         except CholmodNotPositiveDefiniteError:
