@@ -105,38 +105,208 @@ SUPERNODAL = 5_000
 LARGE = 50_000
 
 
+#: the backends ``"auto"`` tries, in order (see docs/benchmarks.md, "Linear solvers")
+AUTO_ORDER = ("pardiso", "cholmod", "qdldl", "splu")
+METHODS = ("auto", *AUTO_ORDER)
+
+
+def qdldl_available() -> bool:
+    """Whether the ``qdldl`` wheel can be imported."""
+    try:
+        import qdldl  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def available_methods() -> list[str]:
+    """Backends importable in this environment, in ``"auto"``'s order of preference."""
+    from . import pardiso
+
+    ok = {
+        "pardiso": pardiso.available(),
+        "cholmod": cholmod_available(),
+        "qdldl": qdldl_available(),
+        "splu": True,
+    }
+    return [m for m in AUTO_ORDER if ok[m]]
+
+
+class _Generation:
+    """``solve(b)`` of one factorisation of a pattern-reusing backend.
+
+    The backend object is refactorised in place by the next Newton iteration;
+    a solve kept from an earlier factorisation then refactorises its own
+    matrix afresh instead of silently using newer values.
+    """
+
+    def __init__(self, owner, A: sp.spmatrix, rebuild) -> None:
+        self._owner, self._gen, self._A, self._rebuild = owner, owner.generation, A, rebuild
+        self._own = None
+
+    def __call__(self, b: np.ndarray) -> np.ndarray:
+        if self._own is None and self._owner.generation == self._gen:
+            return self._owner.solve(b)
+        if self._own is None:
+            self._own = self._rebuild(self._A)
+        return self._own(b)
+
+
+class _Refactor:
+    """A backend that analyses a pattern once and refactorises it in place."""
+
+    def __init__(self, method: str, A: sp.spmatrix) -> None:
+        self.method = method
+        self.generation = 0
+        self.key = _pattern_key(A)
+        if method == "pardiso":
+            from .pardiso import PardisoLDL
+
+            self._F = PardisoLDL(A)
+        else:
+            import qdldl
+
+            self._F = qdldl.Solver(sp.csc_matrix(A))
+            self._fresh = True
+        self.n_negative: int | None = None
+        self.n_perturbed = 0
+
+    def factor(self, A: sp.spmatrix) -> None:
+        """Numerical factorisation of ``A`` (same pattern); sets :attr:`n_negative`."""
+        self.generation += 1
+        if self.method == "pardiso":
+            self._F.factor(A)
+            self.n_negative, self.n_perturbed = self._F.n_negative, self._F.n_perturbed
+            return
+        if not self._fresh:
+            self._F.update(sp.csc_matrix(A))
+        self._fresh = False
+        # unpivoted LDLᵀ is a congruence: the signs of D are the inertia of A (Sylvester)
+        d = self._F.factors()[1]
+        if not np.all(np.isfinite(d)) or np.any(d == 0):
+            raise SingularTangentError("qdldl: zero or non-finite pivot")
+        self.n_negative = int(np.count_nonzero(d < 0))
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """Solve with the last factorisation; ``b`` ``(n,)`` or ``(n, k)``."""
+        if self.method == "pardiso":
+            return self._F.solve(b)
+        if b.ndim == 1:
+            return self._F.solve(b)
+        return np.stack([self._F.solve(b[:, j]) for j in range(b.shape[1])], axis=1)
+
+
+def _pattern_key(A: sp.spmatrix) -> tuple:
+    A = sp.csr_matrix(A)
+    return (A.shape, A.nnz, A.indptr.copy(), A.indices.copy())
+
+
+def _same_pattern(key: tuple | None, A: sp.csr_matrix) -> bool:
+    return (
+        key is not None
+        and key[0] == A.shape
+        and key[1] == A.nnz
+        and np.array_equal(key[2], A.indptr)
+        and np.array_equal(key[3], A.indices)
+    )
+
+
 class Factorizer:
     """Repeated factorisations of matrices with one sparsity pattern.
 
-    With CHOLMOD the symbolic analysis (fill-reducing ordering) is done once per
-    pattern and reused by every Newton iteration; an indefinite matrix falls
-    back to SuperLU for that factorisation.
+    Every backend analyses a sparsity pattern once (fill-reducing ordering)
+    and reuses it for every Newton iteration. After each factorisation of a
+    symmetric matrix, :attr:`n_negative` holds its number of negative
+    eigenvalues when the backend knows it (LDLᵀ pivots of PARDISO or qdldl; 0
+    after a successful Cholesky), else ``None``.
 
     Parameters
     ----------
     method
-        ``"auto"`` (CHOLMOD if installed, else SuperLU), ``"cholmod"`` or ``"splu"``.
+        ``"auto"`` (the first importable of PARDISO, CHOLMOD, qdldl, SuperLU),
+        ``"pardiso"`` (MKL PARDISO LDLᵀ from the ``pypardiso`` wheel; symmetric
+        indefinite, supernodal, inertia), ``"cholmod"`` (scikit-sparse; SPD, an
+        indefinite tangent falls back as described in the module docstring),
+        ``"qdldl"`` (LDLᵀ wheel without pivoting; inertia) or ``"splu"``.
+        A named backend that is not installed is an error.
     """
 
     def __init__(self, method: str = "auto") -> None:
-        if method not in ("auto", "cholmod", "splu"):
-            raise ValueError(f"linear solver must be auto, cholmod or splu, got {method!r}")
-        use = method != "splu" and cholmod_available()
-        self.method = "cholmod" if use else "splu"
+        if method not in METHODS:
+            raise ValueError(f"linear solver must be one of {', '.join(METHODS)}, got {method!r}")
+        have = available_methods()
+        if method == "auto":
+            method = have[0]
+        elif method not in have:
+            raise ValueError(
+                f"linear solver {method!r} is not installed (available: {', '.join(have)}); "
+                + {
+                    "pardiso": "pip install pypardiso",
+                    "cholmod": "pip install 'bipanto[cholmod]' (needs libsuitesparse-dev)",
+                    "qdldl": "pip install qdldl",
+                }[method]
+            )
+        self.method = method
         self._symbolic = None
         self._key: tuple | None = None
         self._mode = "simplicial"
         self._ldl_symbolic = None
         self._ldl_key: tuple | None = None
         self._shift_exponent: int | None = FIRST_SHIFT
+        self._refactor: _Refactor | None = None
+        #: negative eigenvalues of the last symmetric matrix factorised, if known
+        self.n_negative: int | None = None
         #: indefinite matrices met, and how many of them MINRES solved
         self.fallbacks = 0
         self.shifted = 0
 
     def __call__(self, A: sp.spmatrix, symmetric: bool = True) -> Solve:
         """Factorise ``A``; return ``solve(b)``."""
-        if self.method != "cholmod" or not symmetric:
+        self.n_negative = None
+        if not symmetric or self.method == "splu":
             return factorize(A, "splu", symmetric)
+        if self.method in ("pardiso", "qdldl"):
+            return self._pattern_ldl(A)
+        return self._cholmod(A, symmetric)
+
+    def _pattern_ldl(self, A: sp.spmatrix) -> Solve:
+        A = sp.csr_matrix(A)
+        if not A.has_sorted_indices:
+            A = A.copy()
+            A.sort_indices()
+        if A.shape[0] == 0:
+            self.n_negative = 0
+            return lambda b: np.zeros_like(b, dtype=float)
+        if self._refactor is None or not _same_pattern(self._refactor.key, A):
+            self._refactor = None  # free the old analysis first (large sheets)
+            try:
+                self._refactor = _Refactor(self.method, A)
+            except Exception as exc:  # a backend error code: SuperLU decides
+                log.info("%s analysis failed (%s): SuperLU instead", self.method, exc)
+                self.fallbacks += 1
+                return factorize(A, "splu", True)
+        R = self._refactor
+        try:
+            R.factor(A)
+        except SingularTangentError:
+            self.fallbacks += 1
+            return factorize(A, "splu", True)
+        except Exception as exc:  # a backend error code: SuperLU decides
+            log.info("%s factorisation failed (%s): SuperLU instead", self.method, exc)
+            self.fallbacks += 1
+            return factorize(A, "splu", True)
+        self.n_negative = R.n_negative
+
+        def rebuild(M):
+            return factorize(M, "splu", True)
+
+        solve = _Generation(R, A, rebuild)
+        if self.method == "qdldl" or R.n_perturbed:
+            # no pivoting (qdldl) or perturbed pivots (PARDISO): accept solves by residual
+            return _CheckedSolve(solve, A, lambda: factorize(A, "splu", True))
+        return solve
+
+    def _cholmod(self, A: sp.spmatrix, symmetric: bool) -> Solve:
         from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
 
         A = sp.csc_matrix(A)
@@ -167,6 +337,7 @@ class Factorizer:
         # simplicial CHOLMOD computes an unpivoted LDL^T that does not fail on
         # indefinite matrices: require a positive D, else pivot with SuperLU
         if F is not None and (self._mode == "supernodal" or np.all(F.D() > 0)):
+            self.n_negative = 0
             return F
         self.fallbacks += 1
         if A.shape[0] >= LARGE:
@@ -237,8 +408,8 @@ class Factorizer:
 
 def factorize(A: sp.spmatrix, method: str = "splu", symmetric: bool = True) -> Solve:
     """Factorise ``A`` and return a function solving ``A x = b`` (b 1-D or 2-D)."""
-    if method == "cholmod":
-        return Factorizer("cholmod")(A, symmetric)
+    if method != "splu":
+        return Factorizer(method)(A, symmetric)
     A = sp.csc_matrix(A)
     if symmetric:
         try:

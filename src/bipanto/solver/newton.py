@@ -218,7 +218,10 @@ class PathSolver:
                 return False, s, it, hist, solve
             rhs = np.concatenate([s.r, s.c]) if s.c.size else s.r
             t0 = time.perf_counter()
-            d = -solve(rhs)
+            try:
+                d = -solve(rhs)
+            except SingularTangentError:  # found by a checked solve's fallback
+                return False, s, it, hist, None
             self.timings["solve"] += time.perf_counter() - t0
             self.n_solves += 1
             if not np.all(np.isfinite(d)):

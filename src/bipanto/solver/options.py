@@ -41,9 +41,12 @@ class NewtonOptions:
         ``"raise"`` a :class:`ConvergenceError` (carrying the partial result) or
         ``"return"`` the converged part with ``complete=False`` and a warning.
     linear_solver
-        ``"auto"`` (CHOLMOD when scikit-sparse is installed, else SuperLU),
-        ``"splu"`` (SuperLU, always available) or ``"cholmod"`` (SPD tangents;
-        an indefinite tangent falls back to SuperLU).
+        ``"auto"`` (the first installed of PARDISO, CHOLMOD, qdldl, SuperLU),
+        ``"pardiso"`` (MKL PARDISO LDLᵀ, the ``pypardiso`` wheel a plain
+        install brings on x86-64; symmetric indefinite, reports inertia),
+        ``"cholmod"`` (scikit-sparse; SPD tangents, indefinite ones fall back),
+        ``"qdldl"`` (LDLᵀ wheel, any platform; inertia) or ``"splu"``
+        (SuperLU, always available).
     stability
         Also compute the eigenvalue of smallest magnitude of the reduced
         tangent at every recorded state (costs an eigen-solve per state).
@@ -76,7 +79,7 @@ class NewtonOptions:
         choices = {
             "predictor": ("quadratic", "tangent", "secant", "none"),
             "on_failure": ("raise", "return"),
-            "linear_solver": ("auto", "splu", "cholmod"),
+            "linear_solver": ("auto", "pardiso", "cholmod", "qdldl", "splu"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:

@@ -1,0 +1,212 @@
+"""MKL PARDISO (from the ``pypardiso``/``mkl`` wheels) as a symmetric-indefinite LDLᵀ.
+
+Real symmetric indefinite mode (``mtype = -2``): supernodal, multithreaded,
+Bunch–Kaufman pivoting inside supernodes with pivot perturbation, METIS
+nested-dissection ordering. The symbolic analysis (phase 11) is done once per
+sparsity pattern; every Newton iteration pays only the numerical factorisation
+(phase 22) and the solves (phase 33). The factorisation reports its inertia
+(numbers of positive and negative pivots), which is the stability count of
+the tangent (Sylvester's law of inertia).
+
+Only ``pypardiso``'s loader of the ``mkl_rt`` library is used; the calls go
+straight to ``pardiso()`` with zero-based indices (``iparm(35) = 1``), so no
+index copies are made per call.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import threading
+
+import numpy as np
+import scipy.sparse as sp
+
+
+def available() -> bool:
+    """Whether MKL PARDISO can be loaded (``pip install pypardiso``)."""
+    try:
+        _library()
+    except (ImportError, OSError):
+        return False
+    return True
+
+
+_LIB = None
+_LOCK = threading.Lock()
+
+
+def _library():
+    """The ``pardiso`` C function from ``mkl_rt``, loaded once per process."""
+    global _LIB
+    with _LOCK:
+        if _LIB is None:
+            import pypardiso
+
+            lib = pypardiso.PyPardisoSolver().libmkl
+            threads = lib.MKL_Set_Num_Threads_Local
+            threads.argtypes = [ctypes.c_int]
+            threads.restype = ctypes.c_int
+            _LIB = (lib.pardiso, threads)
+    return _LIB
+
+
+#: systems smaller than this are factorised on one thread: on the 1.6k-unknown A1 tangent
+#: two MKL threads took 1.0-300 ms per factorisation on a shared 2-core machine (threads
+#: waiting for a busy core), one thread a steady 1.4 ms
+SERIAL_BELOW = 20_000
+
+
+_INT = ctypes.POINTER(ctypes.c_int32)
+_DBL = ctypes.POINTER(ctypes.c_double)
+
+
+class PardisoError(RuntimeError):
+    """PARDISO returned a non-zero error code."""
+
+
+class PardisoLDL:
+    """Repeated LDLᵀ factorisations of symmetric matrices with one sparsity pattern.
+
+    Parameters
+    ----------
+    A
+        The first matrix (full symmetric storage, any scipy sparse format);
+        its upper triangle, with every diagonal entry stored, defines the
+        pattern that is analysed once.
+
+    Attributes
+    ----------
+    n_negative, n_positive : int
+        Inertia of the last factorisation (negative / positive pivots of D).
+    n_perturbed : int
+        Pivots PARDISO perturbed (``≈ 1e-8·‖A‖``) in the last factorisation;
+        the solves are then refined iteratively and checked by the caller.
+    """
+
+    def __init__(self, A: sp.spmatrix) -> None:
+        self._fn, self._threads = _library()
+        A = self._csr(A)
+        n = A.shape[0]
+        self.n = n
+        self._key = (A.indptr.copy(), A.indices.copy())
+        rows = np.repeat(np.arange(n), np.diff(A.indptr))
+        upper = A.indices >= rows
+        diag = A.indices == rows
+        if np.count_nonzero(diag) == n:
+            # upper triangle straight from A's data on every call: no sparse copies
+            self._take = np.flatnonzero(upper)
+            self.indptr = np.r_[0, np.cumsum(np.bincount(rows[upper], minlength=n))].astype(
+                np.int32
+            )
+            self.indices = A.indices[upper].astype(np.int32)
+        else:
+            # PARDISO's symmetric modes need every diagonal entry stored (zeros too)
+            self._take = None
+            U = self._upper(A)
+            self.indptr = U.indptr.astype(np.int32)
+            self.indices = U.indices.astype(np.int32)
+        self.pt = np.zeros(64, dtype=np.int64)
+        self.iparm = np.zeros(64, dtype=np.int32)
+        ip = self.iparm
+        ip[0] = 1  # user-supplied iparm
+        ip[1] = 2  # METIS nested dissection
+        ip[7] = 2  # up to 2 steps of iterative refinement when pivots were perturbed
+        ip[9] = 8  # perturb pivots below 1e-8 · norm
+        ip[10] = 0  # no scaling (symmetric indefinite default)
+        ip[12] = 0  # no weighted matching (keeps Bunch–Kaufman inertia exact)
+        ip[17] = -1  # report nnz(L)
+        ip[20] = 1  # Bunch–Kaufman 1×1/2×2 pivoting
+        ip[34] = 1  # zero-based indices
+        self.mtype = -2
+        self.n_negative = self.n_positive = self.n_perturbed = 0
+        self._analysed = False
+        self._data: np.ndarray | None = None
+        self._call(11, self.upper_values(A))
+        self._analysed = True
+        self.nnz_factor = int(ip[17])
+
+    @staticmethod
+    def _csr(A: sp.spmatrix) -> sp.csr_matrix:
+        A = A if sp.isspmatrix_csr(A) else sp.csr_matrix(A)
+        if not A.has_sorted_indices:
+            A = A.copy()
+            A.sort_indices()
+        return A
+
+    @staticmethod
+    def _upper(A: sp.csr_matrix) -> sp.csr_matrix:
+        n = A.shape[0]
+        U = sp.triu(A, format="csr") + sp.csr_matrix(
+            (np.zeros(n), (np.arange(n), np.arange(n))), shape=(n, n)
+        )
+        U = sp.csr_matrix(U)
+        U.sum_duplicates()
+        U.sort_indices()
+        return U
+
+    def same_pattern(self, A: sp.spmatrix) -> bool:
+        """Whether ``A`` (full symmetric storage) has the analysed pattern."""
+        A = self._csr(A)
+        return np.array_equal(A.indptr, self._key[0]) and np.array_equal(A.indices, self._key[1])
+
+    def upper_values(self, A: sp.spmatrix) -> np.ndarray:
+        """The analysed upper-triangle values taken from ``A`` (same pattern assumed)."""
+        A = self._csr(A)
+        if self._take is not None:
+            return A.data[self._take]
+        return self._upper(A).data
+
+    def _call(self, phase: int, data: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
+        err = ctypes.c_int32(0)
+        # 0 restores MKL's default thread count
+        previous = self._threads(1 if self.n < SERIAL_BELOW else 0)
+        nrhs = 1
+        if b is None:
+            b = x = np.zeros(1)
+        else:
+            nrhs = 1 if b.ndim == 1 else b.shape[1]
+            x = np.zeros_like(b)
+        self._fn(
+            self.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+            ctypes.byref(ctypes.c_int32(1)),
+            ctypes.byref(ctypes.c_int32(1)),
+            ctypes.byref(ctypes.c_int32(self.mtype)),
+            ctypes.byref(ctypes.c_int32(phase)),
+            ctypes.byref(ctypes.c_int32(self.n)),
+            data.ctypes.data_as(_DBL),
+            self.indptr.ctypes.data_as(_INT),
+            self.indices.ctypes.data_as(_INT),
+            None,
+            ctypes.byref(ctypes.c_int32(nrhs)),
+            self.iparm.ctypes.data_as(_INT),
+            ctypes.byref(ctypes.c_int32(0)),
+            b.ctypes.data_as(_DBL),
+            x.ctypes.data_as(_DBL),
+            ctypes.byref(err),
+        )
+        self._threads(previous)
+        if err.value != 0:
+            raise PardisoError(f"PARDISO phase {phase} failed with error {err.value}")
+        return x
+
+    def factor(self, A: sp.spmatrix) -> None:
+        """Numerical factorisation of ``A`` (the analysed pattern, new values)."""
+        self._data = np.ascontiguousarray(self.upper_values(A), dtype=float)
+        self._call(22, self._data)
+        self.n_positive = int(self.iparm[21])
+        self.n_negative = int(self.iparm[22])
+        self.n_perturbed = int(self.iparm[13])
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """Solve with the last factorisation; ``b`` is ``(n,)`` or ``(n, k)``."""
+        if self._data is None:
+            raise RuntimeError("PardisoLDL.solve before factor")
+        B = np.asfortranarray(b, dtype=float)
+        return np.ascontiguousarray(self._call(33, self._data, B))
+
+    def __del__(self) -> None:
+        try:
+            if self._analysed:
+                self._call(-1, np.zeros(1))
+        except Exception:  # interpreter shutdown: nothing left to free
+            pass
