@@ -109,6 +109,13 @@ def build_parser() -> argparse.ArgumentParser:
         "vtu: <name>_*.vtu + <name>.pvd)",
     )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument(
+        "--control",
+        choices=("displacement", "arc-length"),
+        default="displacement",
+        help="displacement: one state per step; arc-length: follow the branch to "
+        "--max-displacement through limit points and snap-backs, with stability",
+    )
     for mod in _plugins():
         COMMANDS.update(mod.register(sub))
     return p
@@ -157,7 +164,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     show = not args.quiet and sys.stderr.isatty()
     try:
-        res = simulate(exp, params, u, NewtonOptions(on_failure="raise"), progress=show)
+        res = simulate(
+            exp, params, u, NewtonOptions(on_failure="raise"), progress=show, control=args.control
+        )
     except ConvergenceError as err:
         res = err.result
         status = f"INCOMPLETE: {err}"

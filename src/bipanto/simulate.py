@@ -8,8 +8,9 @@ import numpy as np
 
 from .experiments import Experiment, preset
 from .model import SpringModel
+from .solver.arclength import ArcLengthSolver
 from .solver.newton import PathSolver, check_path
-from .solver.options import NewtonOptions
+from .solver.options import ArcLengthOptions, NewtonOptions
 from .solver.result import PathResult
 
 
@@ -31,6 +32,8 @@ def simulate(
     model: SpringModel | None = None,
     sensitivities: bool = False,
     progress: bool = False,
+    control: str = "displacement",
+    arc_length: ArcLengthOptions | None = None,
 ) -> PathResult:
     """Equilibrium path of an experiment.
 
@@ -53,6 +56,14 @@ def simulate(
         Also compute ``dF/dp`` and ``dx/dp`` by implicit differentiation.
     progress
         Show a progress bar (tqdm) over the recorded states.
+    control
+        ``"displacement"`` (one equilibrium per requested displacement) or
+        ``"arc-length"`` (Riks continuation from the reference state until
+        ``u`` first reaches ``displacements[-1]``, through limit points and
+        snap-backs, with the inertia of the tangent at every state and the
+        critical points located; the step starts at ``|u_end| / len(displacements)``).
+    arc_length
+        Options of the arc-length control (step lengths, branch switching).
 
     Returns
     -------
@@ -62,6 +73,10 @@ def simulate(
     """
     exp = as_experiment(experiment)
     path = check_path(displacements)
+    if control not in ("displacement", "arc-length"):
+        raise ValueError(f"control must be 'displacement' or 'arc-length', got {control!r}")
+    if control == "arc-length" and sensitivities:
+        raise ValueError("sensitivities are computed under displacement control only")
     if model is None:
         model = SpringModel(exp.network, params)
     else:
@@ -69,6 +84,15 @@ def simulate(
             raise ValueError("model was built for another network than the experiment's")
         model = model.with_params({**model.params, **dict(params)})
     solver = PathSolver(model, exp.reduction(), options)
+    if control == "arc-length":
+        opt = arc_length or ArcLengthOptions(ds=abs(float(path[-1])) / len(path))
+        arc = ArcLengthSolver(solver, opt)
+        if progress:
+            from tqdm.auto import tqdm
+
+            with tqdm(desc=exp.name, unit="state", leave=False) as bar:
+                return arc.solve(path[-1], exp.name, bar.update)
+        return arc.solve(path[-1], exp.name)
     if progress:
         from tqdm.auto import tqdm
 

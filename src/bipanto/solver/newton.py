@@ -29,6 +29,7 @@ from ..model import SpringModel
 from .linear import Factorizer, SingularTangentError
 from .options import NewtonOptions
 from .result import ConvergenceError, PathResult
+from .stability import count_negative
 
 log = logging.getLogger(__name__)
 
@@ -288,7 +289,8 @@ class PathSolver:
             except SingularTangentError:
                 dz_du = None
         rec: dict[str, list] = {
-            k: [] for k in ("u", "F", "x", "E", "it", "res", "cuts", "rot", "tr", "hist", "eig")
+            k: []
+            for k in ("u", "F", "x", "E", "it", "res", "cuts", "rot", "tr", "hist", "eig", "neg")
         }
         sens_F: dict[str, list] = {}
         sens_x: dict[str, list] = {}
@@ -387,6 +389,10 @@ class PathSolver:
             rec["hist"].append(hist)
             if o.stability:
                 rec["eig"].append(self._min_eig(A))
+                neg = self.factorizer.n_negative
+                if neg is None and s.G is None:
+                    neg = count_negative(A, solve)
+                rec["neg"].append(-1 if neg is None else neg)
             if sensitivities:
                 for p, (dF, dx) in self._sensitivities(s, solve).items():
                     sens_F.setdefault(p, []).append(dF)
@@ -405,6 +411,7 @@ class PathSolver:
             rotations=np.asarray(rec["rot"], float).reshape(len(rec["u"]), len(red.rigid)),
             residual_history=rec["hist"],
             min_eigenvalue=np.asarray(rec["eig"], float) if o.stability else None,
+            negative_eigenvalues=np.asarray(rec["neg"], dtype=np.int64) if o.stability else None,
             force_sensitivity={p: np.asarray(v) for p, v in sens_F.items()}
             if sensitivities
             else None,

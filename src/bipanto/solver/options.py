@@ -49,7 +49,9 @@ class NewtonOptions:
         (SuperLU, always available).
     stability
         Also compute the eigenvalue of smallest magnitude of the reduced
-        tangent at every recorded state (costs an eigen-solve per state).
+        tangent at every recorded state (costs an eigen-solve per state) and
+        its number of negative eigenvalues (``PathResult.negative_eigenvalues``,
+        from the LDLᵀ pivots where the linear solver has them).
     """
 
     rtol: float = 1e-8
@@ -86,3 +88,66 @@ class NewtonOptions:
                 raise ValueError(
                     f"NewtonOptions.{name} must be one of {allowed}, got {getattr(self, name)!r}"
                 )
+
+
+@dataclass(frozen=True)
+class ArcLengthOptions:
+    """Options of the arc-length (Riks) path following.
+
+    Attributes
+    ----------
+    ds
+        First arc-length step, mm (in ``(z, u)`` with weight ``psi`` on ``u``);
+        default ``|u_end| / 20``.
+    ds_min
+        Smallest step before giving up, mm; default ``1e-8 · ds``.
+    ds_max
+        Largest step, mm; default ``10 · ds``.
+    target_iterations
+        Corrector iterations per step the step length adapts to.
+    max_steps
+        Converged steps before the path stops incomplete.
+    psi
+        Weight of the load parameter ``u`` in the arc length (1: ``u`` counts
+        like a node coordinate).
+    max_distance
+        Branch-jump guard: a corrected state farther than this many step
+        lengths from the last one is rejected and the step halved.
+    locate
+        Locate limit points, bifurcations (inertia changes) and force
+        extrema between steps by regula falsi.
+    locate_tol
+        Stop locating when the monitored quantity (eigenvalue nearest zero,
+        or ``dF/ds``) is below this fraction of its bracketing values.
+    locate_iterations
+        Corrector solves allowed per located point.
+    switch_branch
+        At the first bifurcation, continue along its buckling mode (onto the
+        crossing branch) instead of along the fundamental path.
+    """
+
+    ds: float | None = None
+    ds_min: float | None = None
+    ds_max: float | None = None
+    target_iterations: int = 4
+    max_steps: int = 500
+    psi: float = 1.0
+    max_distance: float = 1.5
+    locate: bool = True
+    locate_tol: float = 1e-9
+    locate_iterations: int = 60
+    switch_branch: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("ds", "ds_min", "ds_max"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"ArcLengthOptions.{name} must be a finite number > 0, got {v!r}")
+        for name in ("psi", "max_distance", "locate_tol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"ArcLengthOptions.{name} must be a finite number > 0, got {v!r}")
+        for name in ("target_iterations", "max_steps", "locate_iterations"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 1):
+                raise ValueError(f"ArcLengthOptions.{name} must be an integer >= 1, got {v!r}")

@@ -57,6 +57,15 @@ class PathResult:
         Further per-state outputs: ``"translations"`` (amplitudes of
         :class:`~bipanto.constraints.Translating` sets, mm) and whatever model
         extensions add (e.g. ``"specimen_displacement"``).
+    control : str
+        ``"displacement"`` or ``"arc-length"`` (then ``displacement`` may turn back).
+    arc_length : (n,) mm or None
+        Arc length of each state along the path (arc-length control).
+    negative_eigenvalues : (n,) int or None
+        Inertia of the reduced tangent at each state: its number of negative
+        eigenvalues (0: stable; -1: not known for this state).
+    critical_points : list of CriticalPoint
+        Located limit points, bifurcations and force extrema (arc-length control).
     """
 
     displacement: np.ndarray
@@ -77,6 +86,10 @@ class PathResult:
     experiment: str = ""
     params: dict[str, float] = field(default_factory=dict)
     extras: dict[str, np.ndarray] = field(default_factory=dict)
+    control: str = "displacement"
+    arc_length: np.ndarray | None = None
+    negative_eigenvalues: np.ndarray | None = None
+    critical_points: list = field(default_factory=list)
 
     @property
     def n_steps(self) -> int:
@@ -103,6 +116,17 @@ class PathResult:
             "force_N": self.force.tolist(),
             "newton_iterations": self.iterations.tolist(),
             "step_cuts": self.cuts.tolist(),
+            "control": self.control,
+            **(
+                {"negative_eigenvalues": self.negative_eigenvalues.tolist()}
+                if self.negative_eigenvalues is not None
+                else {}
+            ),
+            **(
+                {"critical_points": [c.summary() for c in self.critical_points]}
+                if self.critical_points
+                else {}
+            ),
         }
 
     def to_json(self, path: str | os.PathLike) -> None:
@@ -121,6 +145,14 @@ class PathResult:
             lines.append(
                 f"  Newton iterations {int(self.iterations.sum())} "
                 f"(max {int(self.iterations.max())} per state), step cuts {int(self.cuts.sum())}"
+            )
+        if self.negative_eigenvalues is not None and self.n_steps:
+            unstable = int(np.count_nonzero(self.negative_eigenvalues > 0))
+            lines.append(f"  unstable states (negative tangent eigenvalues): {unstable}")
+        for c in self.critical_points:
+            lines.append(
+                f"  {c.kind} at u = {c.displacement:.6g} mm, F = {c.force:.6g} N "
+                f"(after state {c.step})"
             )
         if not self.complete:
             lines.append(f"  INCOMPLETE: {self.message}")
