@@ -66,16 +66,21 @@ def backends(A: sp.csc_matrix, b: np.ndarray, reps: int, spd: bool, skip: set[st
         t, x = median_time(lambda: factorize(A, "splu")(b), reps)
         yield "SuperLU (scipy, symmetric mode)", 0.0, t, rel_residual(A, x, b), None
     if pardiso_available():
-        t0 = time.perf_counter()
-        F = PardisoLDL(A_csr)
-        ta = time.perf_counter() - t0
+        for mtype, label in ((2, "Cholesky"), (-2, "LDLᵀ")):
+            if mtype == 2 and not spd:
+                continue
+            t0 = time.perf_counter()
+            F = PardisoLDL(A_csr, mtype)
+            ta = time.perf_counter() - t0
 
-        def run():
-            F.factor(A_csr)
-            return F.solve(b)
+            def run(F=F):
+                F.factor(A_csr)
+                return F.solve(b)
 
-        t, x = median_time(run, reps)
-        yield "PARDISO LDLᵀ (pypardiso/mkl wheels)", ta, t, rel_residual(A, x, b), F.n_negative
+            t, x = median_time(run, reps)
+            res = rel_residual(A, x, b)
+            yield f"PARDISO {label} (pypardiso/mkl wheels)", ta, t, res, F.n_negative
+            del F
     if "qdldl" not in skip:
         try:
             import qdldl
@@ -141,9 +146,12 @@ def main() -> None:
         A = tangent(exp, u)
         n = A.shape[0]
         b = np.random.default_rng(0).standard_normal(n)
-        reps = 15 if n < 5000 else 1
-        # SuperLU's fill on large tangents (and qdldl's, unsupernodal) costs minutes
-        skip = {"splu", "qdldl"} if n > 500_000 else set()
+        reps = 15 if n < 5000 else (3 if n < 100_000 else 1)
+        # qdldl (no supernodes, AMD) did not finish one 50k factorisation in 4 min;
+        # SuperLU's fill on the 1.8M tangent exhausts memory
+        skip = {"qdldl"} if n > 20_000 else set()
+        if n > 500_000:
+            skip |= {"splu", "cholespy"}
         Ai, sigma = shifted(A)
         for kind, M in (("SPD", A), ("indefinite (3 negative)", Ai)):
             print(f"{name}: {n} unknowns, nnz {A.nnz}, {kind}", flush=True)

@@ -24,6 +24,12 @@ import numpy as np
 import scipy.sparse as sp
 from skfem.assembly.form.coo_data import COOData
 
+from .elements import compiled
+
+_NONE_I = np.zeros(0, np.int64)
+_NONE_F = np.zeros(0)
+_NONE_B = np.zeros(0, bool)
+
 
 def to_coo(dofs: np.ndarray, blocks: np.ndarray, n_dof: int) -> COOData:
     """Element matrices ``(m, nd, nd)`` on ``dofs`` ``(m, nd)`` as skfem ``COOData``."""
@@ -180,6 +186,18 @@ class ReducedPattern:
     def fill(self, blocks: Sequence[np.ndarray], w: np.ndarray | None = None) -> sp.csr_matrix:
         """Reduced CSR matrix from element blocks and dof weights ``w`` (``None``: all 1)."""
         data = np.zeros(self.nnz)
+        if compiled.AVAILABLE:
+            # one fused pass per term (numba) instead of mask copy + weight gathers + bincount
+            for b, (m, slot, rc) in zip(blocks, self._terms):
+                if w is not None and rc is None:
+                    raise ValueError("this pattern was built without weights (weighted=False)")
+                vals = np.ascontiguousarray(b).reshape(-1)
+                mask = _NONE_B if m is None else m
+                if w is None:
+                    compiled.scatter_block(data, slot, vals, mask, _NONE_F, _NONE_I, _NONE_I)
+                else:
+                    compiled.scatter_block(data, slot, vals, mask, w, rc[0], rc[1])
+            return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nz, self.nz))
         for b, (m, slot, rc) in zip(blocks, self._terms):
             vals = b.ravel() if m is None else b.ravel()[m]
             if w is not None:

@@ -148,3 +148,25 @@ def rotation_force_tangent(x, psi_s, psi_ss, want_tangent):
                     K[e, 4 + i, 2 + j] -= h2
                     K[e, 4 + i, 4 + j] += h2
     return f, K
+
+
+@njit(cache=True)
+def scatter_block(out, slot, vals, mask, w, r, c):
+    """``out[slot[k]] += vals[j] · w[r[k]] · w[c[k]]`` over the kept entries ``j``.
+
+    ``mask`` (bool, like ``vals``) marks the kept entries, ``k`` counts them; an
+    empty ``mask`` keeps all, an empty ``w`` means no weights. The refill of a
+    reduced sparsity pattern (``assembly.ReducedPattern.fill``) in one pass, without
+    the masked copy, the weight gathers and ``bincount``'s temporaries.
+    """
+    masked = mask.size > 0
+    weighted = w.size > 0
+    k = 0
+    for j in range(vals.size):
+        if masked and not mask[j]:
+            continue
+        v = vals[j]
+        if weighted:
+            v *= w[r[k]] * w[c[k]]
+        out[slot[k]] += v
+        k += 1

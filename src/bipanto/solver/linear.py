@@ -160,9 +160,9 @@ class _Refactor:
         self.generation = 0
         self.key = _pattern_key(A)
         if method == "pardiso":
-            from .pardiso import PardisoLDL
+            from .pardiso import SymmetricPardiso
 
-            self._F = PardisoLDL(A)
+            self._F = SymmetricPardiso(A)
         else:
             import qdldl
 

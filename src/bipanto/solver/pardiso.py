@@ -16,6 +16,7 @@ index copies are made per call.
 from __future__ import annotations
 
 import ctypes
+import os
 import threading
 
 import numpy as np
@@ -50,10 +51,27 @@ def _library():
     return _LIB
 
 
-#: systems smaller than this are factorised on one thread: on the 1.6k-unknown A1 tangent
-#: two MKL threads took 1.0-300 ms per factorisation on a shared 2-core machine (threads
-#: waiting for a busy core), one thread a steady 1.4 ms
-SERIAL_BELOW = 20_000
+#: MKL threads per factorisation unless ``BIPANTO_PARDISO_THREADS`` says otherwise. One:
+#: on the shared 2-core machine of docs/benchmarks.md two threads were slower at every size
+#: (A1 tangent, 1.6k unknowns: 1.0-300 ms against a steady 1.4 ms; 50×50 sheet, 50k: 1.2 s
+#: against 0.6 s for the Cholesky) — a thread waiting for a busy core stalls the others
+DEFAULT_THREADS = 1
+
+
+def _threads_for(n: int) -> int:
+    """MKL threads for an ``n``-unknown system (0: MKL's default, all cores).
+
+    ``BIPANTO_PARDISO_THREADS`` overrides :data:`DEFAULT_THREADS` (e.g. 0 or 2 on an
+    idle multi-core machine, where large sheets factorise faster in parallel).
+    """
+    env = os.environ.get("BIPANTO_PARDISO_THREADS", "")
+    if env.strip():
+        try:
+            return max(int(env), 0)
+        except ValueError:
+            raise ValueError(f"BIPANTO_PARDISO_THREADS must be an integer, got {env!r}") from None
+    del n  # one rule for every size (see DEFAULT_THREADS)
+    return DEFAULT_THREADS
 
 
 _INT = ctypes.POINTER(ctypes.c_int32)
@@ -61,7 +79,11 @@ _DBL = ctypes.POINTER(ctypes.c_double)
 
 
 class PardisoError(RuntimeError):
-    """PARDISO returned a non-zero error code."""
+    """PARDISO returned a non-zero error code (:attr:`code`)."""
+
+    def __init__(self, message: str, code: int = 0) -> None:
+        super().__init__(message)
+        self.code = code
 
 
 class PardisoLDL:
@@ -83,7 +105,9 @@ class PardisoLDL:
         the solves are then refined iteratively and checked by the caller.
     """
 
-    def __init__(self, A: sp.spmatrix) -> None:
+    def __init__(self, A: sp.spmatrix, mtype: int = -2) -> None:
+        if mtype not in (2, -2):
+            raise ValueError(f"mtype must be 2 (SPD) or -2 (symmetric indefinite), got {mtype}")
         self._fn, self._threads = _library()
         A = self._csr(A)
         n = A.shape[0]
@@ -117,7 +141,7 @@ class PardisoLDL:
         ip[17] = -1  # report nnz(L)
         ip[20] = 1  # Bunch–Kaufman 1×1/2×2 pivoting
         ip[34] = 1  # zero-based indices
-        self.mtype = -2
+        self.mtype = mtype
         self.n_negative = self.n_positive = self.n_perturbed = 0
         self._analysed = False
         self._data: np.ndarray | None = None
@@ -159,7 +183,7 @@ class PardisoLDL:
     def _call(self, phase: int, data: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
         err = ctypes.c_int32(0)
         # 0 restores MKL's default thread count
-        previous = self._threads(1 if self.n < SERIAL_BELOW else 0)
+        previous = self._threads(_threads_for(self.n))
         nrhs = 1
         if b is None:
             b = x = np.zeros(1)
@@ -186,13 +210,16 @@ class PardisoLDL:
         )
         self._threads(previous)
         if err.value != 0:
-            raise PardisoError(f"PARDISO phase {phase} failed with error {err.value}")
+            raise PardisoError(f"PARDISO phase {phase} failed with error {err.value}", err.value)
         return x
 
     def factor(self, A: sp.spmatrix) -> None:
         """Numerical factorisation of ``A`` (the analysed pattern, new values)."""
         self._data = np.ascontiguousarray(self.upper_values(A), dtype=float)
         self._call(22, self._data)
+        if self.mtype == 2:  # a Cholesky factorisation that succeeded
+            self.n_positive, self.n_negative, self.n_perturbed = self.n, 0, 0
+            return
         self.n_positive = int(self.iparm[21])
         self.n_negative = int(self.iparm[22])
         self.n_perturbed = int(self.iparm[13])
@@ -210,3 +237,50 @@ class PardisoLDL:
                 self._call(-1, np.zeros(1))
         except Exception:  # interpreter shutdown: nothing left to free
             pass
+
+
+class SymmetricPardiso:
+    """Cholesky (``mtype 2``) first, Bunch–Kaufman LDLᵀ (``mtype -2``) when that fails.
+
+    On the A1 tangent PARDISO's Cholesky takes about 1.0 ms against 1.6 ms for
+    its LDLᵀ; an indefinite matrix stops the Cholesky at its first
+    non-positive pivot (error -4) and is refactorised by the LDLᵀ, analysed on
+    first need. After an indefinite matrix the next one of the pattern goes
+    straight to LDLᵀ, until LDLᵀ finds a positive definite one again (along a
+    path, tangents are alike from one iteration to the next).
+
+    Parameters
+    ----------
+    A
+        The first matrix; its sparsity pattern is analysed once.
+    """
+
+    def __init__(self, A: sp.spmatrix) -> None:
+        self._spd = PardisoLDL(A, mtype=2)
+        self._ldl: PardisoLDL | None = None
+        self._indefinite = False
+        self._active: PardisoLDL = self._spd
+        self.n_negative = 0
+        self.n_perturbed = 0
+
+    def factor(self, A: sp.spmatrix) -> None:
+        """Factorise ``A`` (analysed pattern); sets :attr:`n_negative`, :attr:`n_perturbed`."""
+        if not self._indefinite:
+            try:
+                self._spd.factor(A)
+            except PardisoError as exc:
+                if exc.code != -4:  # -4: zero or negative pivot, i.e. not SPD
+                    raise
+            else:
+                self._active, self.n_negative, self.n_perturbed = self._spd, 0, 0
+                return
+        if self._ldl is None:
+            self._ldl = PardisoLDL(A, mtype=-2)
+        self._ldl.factor(A)
+        self._active = self._ldl
+        self.n_negative, self.n_perturbed = self._ldl.n_negative, self._ldl.n_perturbed
+        self._indefinite = self.n_negative > 0
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """Solve with the last factorisation; ``b`` ``(n,)`` or ``(n, k)``."""
+        return self._active.solve(b)
