@@ -19,6 +19,7 @@ import sys
 import textwrap
 
 from bipanto.io.atomic import write_text
+from bipanto.solver.linear import METHODS
 
 CHILD = textwrap.dedent(
     """
@@ -79,7 +80,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--big", action="store_true", help="include the 100×100 sheet")
-    ap.add_argument("--solver", default="auto", choices=["auto", "splu", "cholmod"])
+    ap.add_argument("--solver", default="auto", choices=list(METHODS))
     ap.add_argument("--json", help="write all results to this file")
     args = ap.parse_args()
     cases = ["A1", "B1", "A2", "B2", "A3", "five", "sheet30"] + (["sheet100"] if args.big else [])

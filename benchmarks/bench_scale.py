@@ -26,6 +26,7 @@ import textwrap
 import numpy as np
 
 from bipanto.io.atomic import write_text
+from bipanto.solver.linear import METHODS
 
 CHILD = textwrap.dedent(
     """
@@ -69,7 +70,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="10,20,30,50,100")
     ap.add_argument("--huge", action="store_true", help="add 300x300 cells")
-    ap.add_argument("--solver", default="auto", choices=["auto", "splu", "cholmod"])
+    ap.add_argument("--solver", default="auto", choices=list(METHODS))
     ap.add_argument("--json", help="write the rows to this file")
     ap.add_argument(
         "--include",

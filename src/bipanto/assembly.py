@@ -197,7 +197,10 @@ class ReducedPattern:
                     compiled.scatter_block(data, slot, vals, mask, _NONE_F, _NONE_I, _NONE_I)
                 else:
                     compiled.scatter_block(data, slot, vals, mask, w, rc[0], rc[1])
-            return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nz, self.nz))
+            M = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nz, self.nz))
+            # sorted by construction: spares every consumer scipy's O(nnz) check
+            M.has_sorted_indices = True
+            return M
         for b, (m, slot, rc) in zip(blocks, self._terms):
             vals = b.ravel() if m is None else b.ravel()[m]
             if w is not None:

@@ -33,6 +33,9 @@ from .stability import count_negative
 
 log = logging.getLogger(__name__)
 
+#: reduced systems at least this large evaluate line-search trial states without tangents
+LEAN_TRIALS = 100_000
+
 
 @dataclass
 class _State:
@@ -199,9 +202,15 @@ class PathSolver:
 
         Returns ``(ok, state, iterations, history, solve)`` where ``solve`` is
         the last factorisation (of the state before the final update).
+
+        On systems of at least :data:`LEAN_TRIALS` unknowns the line search's trial
+        states carry forces only; the accepted one gets its tangent afterwards.
+        Element tangents of a 300×300-cell sheet take ~1 GB per state, and up to
+        three states (current, best and latest trial) are alive at once.
         """
         o = self.opt
         s = self._state(z, lam, u)
+        trial_order = 1 if self.red.nz >= LEAN_TRIALS else 2
         hist = [s.res]
         solve = None
         nz = self.red.nz
@@ -209,9 +218,10 @@ class PathSolver:
             if not np.isfinite(s.res):
                 return False, s, it, hist, solve
             if self._converged(s):
-                return True, s, it, hist, solve
+                return True, self._with_tangent(s), it, hist, solve
             if it == o.max_iter:
                 break
+            s = self._with_tangent(s)
             try:
                 solve = None  # free the previous factor before building the next
                 solve, _ = self._factor(s)
@@ -232,7 +242,8 @@ class PathSolver:
             for _ in range(o.max_backtracks + 1 if o.line_search else 1):
                 zt = s.z + alpha * d[:nz]
                 lt = s.lam + alpha * d[nz:] if s.lam.size else s.lam
-                t = self._state(zt, lt, u, order=2)
+                t = None  # the previous trial's element arrays go before the next's
+                t = self._state(zt, lt, u, order=trial_order)
                 mt = self._merit(t)
                 if np.isfinite(mt) and (best is None or mt < best[0]):
                     best = (mt, t)
@@ -244,8 +255,15 @@ class PathSolver:
             if o.line_search and best[0] >= m0 and not self._converged(best[1]):
                 return False, best[1], it + 1, hist + [best[1].res], solve
             s = best[1]
+            best = t = None
             hist.append(s.res)
         return False, s, o.max_iter, hist, solve
+
+    def _with_tangent(self, s: _State) -> _State:
+        """``s`` with element tangents (re-evaluated if its state was force-only)."""
+        if all(v.tangent is not None for v in s.vals + s.extra):
+            return s
+        return self._state(s.z, s.lam, s.u, order=2)
 
     # -- path -----------------------------------------------------------------
     def solve_path(

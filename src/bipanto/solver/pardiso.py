@@ -224,6 +224,12 @@ class PardisoLDL:
         self.n_negative = int(self.iparm[22])
         self.n_perturbed = int(self.iparm[13])
 
+    def release(self) -> None:
+        """Free the numerical factor (phase 0); the analysis is kept."""
+        if self._data is not None:
+            self._call(0, self._data)
+            self._data = None
+
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve with the last factorisation; ``b`` is ``(n,)`` or ``(n, k)``."""
         if self._data is None:
@@ -276,6 +282,9 @@ class SymmetricPardiso:
                 return
         if self._ldl is None:
             self._ldl = PardisoLDL(A, mtype=-2)
+        # the failed Cholesky's numerical factor is garbage: free it before the LDLᵀ
+        # allocates its own (two factors of a 1.8M-unknown tangent are ~3 GB)
+        self._spd.release()
         self._ldl.factor(A)
         self._active = self._ldl
         self.n_negative, self.n_perturbed = self._ldl.n_negative, self._ldl.n_perturbed
