@@ -120,6 +120,7 @@ PLUGINS = (
     "bipanto.identification.cli",
     "bipanto.io.cli",
     "bipanto.diagnosis.cli",
+    "bipanto.importers.command",
 )
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -301,7 +301,10 @@ def _check_magnitudes(p: Path, u, f, time, cols) -> None:
             )
 
 
-_PRE_NUMBER = re.compile(r'[,;:\t]\s*"?([+-]?[\d.,]+(?:[eE][+-]?\d+)?)"?\s*[,;\t]\s*\(?([^,;\t)]+)\)?\s*$')
+#: ``key,"value",unit`` / ``key: value unit`` of a preamble line: the value and its unit
+_PRE_NUMBER = re.compile(
+    r'[,;:\t]\s*"?([+-]?[\d.,]+(?:[eE][+-]?\d+)?)"?\s*[,;\t ]\s*\(?([^,;\t)]+)\)?\s*$'
+)
 
 
 def _check_preamble(p: Path, preamble: list[str], f: np.ndarray, cols) -> None:
