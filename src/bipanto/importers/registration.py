@@ -164,7 +164,7 @@ def _icp(q, V, tree, s, theta, t, fixed_scale, radius, max_iter=50):
 def _expected(kind: str, X: np.ndarray) -> np.ndarray:
     """Direction of the motion a test imposes, per reference position (n, 2)."""
     span = np.ptp(X, axis=0) + 1e-12
-    xi, eta = (X - X.min(0)) / span
+    xi, eta = ((X - X.min(0)) / span).T
     z = np.zeros_like(xi)
     if kind == "shear":
         return np.column_stack([z, xi])
