@@ -23,7 +23,7 @@ from . import instron, mts, zwick
 from .channels import ROLES, pick, unit_of
 from .errors import ImportFormatError
 from .text import Table, decode, not_recognised, sniff, split_lines, tables
-from .units import PLAUSIBLE, parse_unit
+from .units import PLAUSIBLE, parse_unit, split_name_unit
 
 #: layouts in the order they are tried: (name, detector)
 LAYOUTS = (
@@ -226,7 +226,7 @@ def _record(p, data, layout, encoding, sep, decimal, t: Table, idx, units) -> Ma
                 f"for {role}; give --columns {role}=COLUMN:UNIT"
             )
         vals[role] = t.data[:, j] * factor
-        cols[role] = (t.names[j].strip(), unit.strip("()[] "))
+        cols[role] = (split_name_unit(t.names[j])[0], unit.strip("()[] "))
         if factor != 1.0:
             notes.append(f"{role}: {unit.strip('()[] ')} -> {_CANONICAL[role]} (x {factor:g})")
     keep = np.isfinite(vals["displacement"]) & np.isfinite(vals["force"])

@@ -114,7 +114,7 @@ def sniff(lines: list[str]) -> tuple[str, str]:
     """
     sample = [ln for ln in lines if ln.strip()][-200:]
     best = ("", ".", -1)
-    for sep in ("\t", ";", ","):
+    for sep in ("\t", ";", ",", "|"):
         if not any(sep in ln for ln in sample):
             continue
         rows = [cells(ln, sep) for ln in sample]
