@@ -240,7 +240,8 @@ def register(
             f"{src}: the tracked points do not fall on the lattice's vertices at any "
             f"orientation (scale {s0:.4g} mm/unit); give --scale MM_PER_UNIT"
         )
-    good = [c for c in cands if c[0] >= 0.9 * best_n and c[1] <= 2 * min(x[1] for x in cands)]
+    rms_min = min(c[1] for c in cands if c[0] >= 0.9 * best_n)
+    good = [c for c in cands if c[0] >= 0.9 * best_n and c[1] <= 2 * rms_min + 1e-9 * d_v]
     chosen = _choose(good, tracks, ok, flip, kind, rotation, src)
     _, _, s, th, t = chosen
     return _matches(tracks, ok, q_all, s, th, flip, t, V, m1, n1, d_v, radius, tolerance, src)
