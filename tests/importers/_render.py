@@ -61,7 +61,7 @@ def write_mts(path: Path, u: np.ndarray, force: np.ndarray, rng) -> None:
     uu = np.concatenate([np.zeros(t_pre.size), u])
     ff = np.concatenate([rng.normal(0.0, 0.025, t_pre.size), force])
     lines = [
-        f"File Path: C:\\MTS\\Specimens\\A1\\DAQ- Crosshead, … - (Timed).txt   ",
+        "File Path: C:\\MTS\\Specimens\\A1\\DAQ- Crosshead, … - (Timed).txt   ",
         "Test: MTS EM Tension (Simplified) bipanto A1 ",
         "Test Run: A1 synthetic",
         "Date: 11/7/2022 10:00:00 AM",
@@ -75,7 +75,7 @@ def write_mts(path: Path, u: np.ndarray, force: np.ndarray, rng) -> None:
 
 
 _DICE_HEAD = """***
-*** Digital Image Correlation Engine (DICe), (git sha1: synthetic) Copyright 2021 National Technology & Engineering Solutions of Sandia, LLC (NTESS)
+*** Digital Image Correlation Engine (DICe), (git sha1: synthetic) Copyright 2021 NTESS
 ***
 *** Reference image: ./A1_0000.tif
 *** Deformed image: ./A1_{k:04d}.tif

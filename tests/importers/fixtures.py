@@ -37,7 +37,8 @@ def _rows(fmt, sep: str, decimal: str = ".", quote: bool = False, lead: str = ""
 def mts_testsuite(sep: str = "\t", decimal: str = ".") -> bytes:
     """TestSuite ``DAQ- ... (Timed).txt``: BOM, CRLF, Key: value, names with trailing spaces."""
     lines = [
-        "File Path: C:\\Users\\lab\\Desktop\\run 01-10-22 14 05 58 PM\\DAQ- Crosshead, … - (Timed).txt   ",
+        "File Path: C:\\Users\\lab\\Desktop\\run 01-10-22 14 05 58 PM\\"
+        "DAQ- Crosshead, … - (Timed).txt   ",
         "Test: MTS EM Tension (Simplified) with Video Extensometer lab 5 ",
         "Test Run: specimen_3.01",
         "Date: 1/10/2022 12:52:17 PM",
@@ -126,13 +127,11 @@ def bluehill_polish() -> bytes:
 def bluehill_localised(lang: str) -> bytes:
     """Italian or German Bluehill: Windows-1252/Latin-1, semicolons, decimal commas, kN."""
     names = {
-        "it": ("Proprietà provino : Larghezza;\"12,80000\";mm", "Tempo;Corsa traversa;Carico"),
-        "de": ("Prüfung : Prüfgeschwindigkeit;\"6,00000\";mm/min", "Zeit;Traversenweg;Kraft"),
+        "it": ('Proprietà provino : Larghezza;"12,80000";mm', "Tempo;Corsa traversa;Carico"),
+        "de": ('Prüfung : Prüfgeschwindigkeit;"6,00000";mm/min', "Zeit;Traversenweg;Kraft"),
     }[lang]
     lines = [names[0], "", names[1], "(s);(mm);(kN)"]
-    lines += [
-        f'"{t:.5f}";"{u:.5f}";"{f / 1000:.7f}"'.replace(".", ",") for t, u, f in zip(T, U, F)
-    ]
+    lines += [f'"{t:.5f}";"{u:.5f}";"{f / 1000:.7f}"'.replace(".", ",") for t, u, f in zip(T, U, F)]
     return ("\r\n".join(lines) + "\r\n").encode("latin-1")
 
 

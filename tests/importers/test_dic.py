@@ -128,7 +128,9 @@ def test_match_frames_estimates_offset():
     um = np.clip(0.2 * (tm - 4.0), 0, None)
     ft = np.arange(0, 90, 2.0)
     true = 3.3
-    dic_u = np.clip(0.2 * (ft + true - 4.0), 0, None) + np.random.default_rng(1).normal(0, 0.005, ft.size)
+    dic_u = np.clip(0.2 * (ft + true - 4.0), 0, None) + np.random.default_rng(1).normal(
+        0, 0.005, ft.size
+    )
     m = match_frames(ft, tm, um, dic_u=dic_u)
     assert m.estimated and m.offset == pytest.approx(true, abs=0.05)
     assert m.matched.all()

@@ -95,8 +95,13 @@ def test_bluehill_polish_cp1250(tmp_path):
     _exact(r)
 
 
-@pytest.mark.parametrize(("lang", "names"), [("it", ("Tempo", "Corsa traversa", "Carico")),
-                                              ("de", ("Zeit", "Traversenweg", "Kraft"))])  # fmt: skip
+LOCALISED = [
+    ("it", ("Tempo", "Corsa traversa", "Carico")),
+    ("de", ("Zeit", "Traversenweg", "Kraft")),
+]
+
+
+@pytest.mark.parametrize(("lang", "names"), LOCALISED)
 def test_bluehill_italian_german(tmp_path, lang, names):
     r = read_machine(_write(tmp_path, fx.bluehill_localised(lang)))
     assert r.layout == "Instron Bluehill" and r.encoding == "latin-1"
