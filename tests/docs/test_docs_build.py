@@ -16,12 +16,15 @@ from pathlib import Path
 
 import pytest
 
+from tests._system import needs_offscreen_gl
+
 pytest.importorskip("sphinx")
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 
 
 @pytest.mark.slow
+@needs_offscreen_gl  # the build executes the tutorials, renders included
 def test_sphinx_build_without_warnings(tmp_path):
     before = sorted(p.relative_to(DOCS) for p in DOCS.rglob("*") if "__pycache__" not in p.parts)
     src = tmp_path / "docs"

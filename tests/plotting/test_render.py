@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -11,16 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests._system import needs_offscreen_gl, offscreen_env, offscreen_gl
+
 pytest.importorskip("pyvista")
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-
-
-def _env():
-    env = dict(os.environ)
-    if not env.get("DISPLAY"):
-        env.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkOSOpenGLRenderWindow")
-    return env
 
 
 def _png(path):
@@ -31,10 +25,13 @@ def _png(path):
 
 @pytest.fixture(scope="module")
 def job(tmp_path_factory):
+    ok, why = offscreen_gl()
+    if not ok:
+        pytest.skip(why)
     out = tmp_path_factory.mktemp("render")
     p = subprocess.run(
         [sys.executable, str(HERE / "render_job.py"), str(out)],
-        env=_env(),
+        env=offscreen_env(),
         capture_output=True,
         text=True,
         timeout=300,
@@ -96,6 +93,7 @@ def test_fig10_grid(job):
     assert p8["force_N"] > p4["force_N"] > 0
 
 
+@needs_offscreen_gl
 def test_cli_render_runs_headless(tmp_path):
     p = subprocess.run(
         [
@@ -113,7 +111,7 @@ def test_cli_render_runs_headless(tmp_path):
             "--steps",
             "10",
         ],
-        env=_env(),
+        env=offscreen_env(),
         capture_output=True,
         text=True,
         timeout=300,
