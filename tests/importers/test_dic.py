@@ -147,3 +147,14 @@ def test_match_frames_outside_record_warns_then_fails():
     assert (~m.matched).sum() == 4  # frames at 52, 54, 56, 58 s
     with pytest.raises(ImportFormatError, match="--time-offset"):
         match_frames(ft, tm, um, offset=500.0)
+
+
+@pytest.mark.parametrize("kind", ["shear", "point"])
+def test_register_orientation_from_shear_and_point_motion(kind):
+    net = build("x", kind, 9, 9).network
+    V = net.X[net.vertex_ids.ravel()]
+    xi, eta = (V / V.max(0)).T
+    lift = xi if kind == "shear" else xi * eta  # driven side / corner moves up
+    moved = V + np.column_stack([0 * xi, 3.0 * lift])
+    reg = register(_tracks(V, [V, moved], deg=183.0), net, kind=kind)
+    assert np.allclose(reg.apply(_camera(V, deg=183.0)), V, atol=1e-7)

@@ -64,7 +64,8 @@ def imported(truth, tmp_path_factory):
         ]
     )  # fmt: skip
     assert code == 0
-    return load_dataset(d / "set")["A1"], su
+    rec = load_dataset(d / "set")["A1"]
+    return rec, su
 
 
 def test_force_record_recovered(truth, imported, capsys):
@@ -120,3 +121,17 @@ def test_fit_runs_on_the_import(imported, tmp_path):
     assert main([*args, "--start", start, "--fix", "k_r1,k_r2", "--out", str(fixed)]) == 0
     k_e = json.loads((fixed / "fit.json").read_text())["params"]["k_e"]
     assert abs(k_e - PAPER_PARAMS["k_e"]) / PAPER_PARAMS["k_e"] < 0.02
+
+
+def test_given_time_offset_puts_frames_on_the_truth(truth, imported, tmp_path, capsys):
+    rec, su = imported
+    lab = rec.path.parents[1]
+    out = tmp_path / "set" / "A1"
+    args = ["import", "--machine", str(lab / "DAQ- Crosshead, … - (Timed).txt"),
+            "--dic", str(lab / "dic"), "--specimen", "rows=9,columns=9", "--test", "extension",
+            "--frame-interval", str(R.FRAME_INTERVAL), "--out", str(out)]  # fmt: skip
+    assert main([*args, "--time-offset", str(R.CAMERA_START)]) == 0
+    assert "offset 1.3 s (given)" in capsys.readouterr().out
+    got = np.unique(load_dataset(out.parent)["A1"].shapes.displacement)
+    # frame displacement = RATE * (k * interval + offset - LOAD_START), interpolated exactly
+    assert np.allclose(got, np.unique(truth.shapes.displacement), rtol=0, atol=1e-6)
