@@ -18,6 +18,7 @@ from bipanto.importers.units import parse_unit, split_name_unit
         ("Prüfzeit;Standardkraft;µm".encode("latin-1"), "latin-1", "Prüfzeit;Standardkraft;µm"),
         (b"\xef\xbb\xbfCrosshead \tLoad", "utf-8-sig", "Crosshead \tLoad"),
         ("Proprietà".encode(), "utf-8", "Proprietà"),
+        ("Zeit\tKraft".encode("utf-16"), "utf-16", "Zeit\tKraft"),
     ],
 )
 def test_decode(data, enc, text):

@@ -33,11 +33,17 @@ _THOUSANDS_COMMA = re.compile(r"^[+-]?\d{1,3}(\.\d{3})+(,\d*)?([eE][+-]?\d+)?$")
 def decode(data: bytes, path: str | Path) -> tuple[str, str]:
     """``(text, encoding)`` of an export's bytes.
 
-    UTF-8 (a BOM is dropped) when the bytes are valid UTF-8; otherwise
+    UTF-16 when the bytes open with its BOM; UTF-8 (a BOM is dropped) when
+    the bytes are valid UTF-8; otherwise
     Windows-1250 if it yields Central European letters that Latin-1 would
     show as symbols or control characters, else Latin-1 (which decodes any
     byte, so German umlauts and ``°``/``µ`` come out right).
     """
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):  # Windows "Unicode text"
+        try:
+            return data.decode("utf-16"), "utf-16"
+        except UnicodeDecodeError:
+            pass
     if b"\x00" in data[:4096]:
         raise ImportFormatError(
             f"{path}: binary file (NUL bytes; UTF-16 or a native format?) — "
