@@ -133,3 +133,14 @@ def test_layout_from_content_not_name(tmp_path):
     a = read_machine(_write(tmp_path, fx.testxpert(), "Specimen_RawData_1.csv"))
     b = read_machine(_write(tmp_path, fx.mts_testsuite(), "probe.TRA"))
     assert a.layout == "ZwickRoell testXpert" and b.layout == "MTS TestSuite/TestWorks"
+
+
+def test_missing_value_in_a_used_column_is_skipped(tmp_path):
+    data = fx.bluehill3().decode().split("\r\n")
+    cells = data[20].split(",")
+    cells[2] = '"-----"'  # the load of one sample
+    data[20] = ",".join(cells)
+    r = read_machine(_write(tmp_path, "\r\n".join(data).encode()))
+    assert r.displacement.size == fx.N - 1
+    assert "1 rows with missing values skipped" in r.notes
+    assert 21 not in r.lines.tolist()  # the file line of the skipped sample

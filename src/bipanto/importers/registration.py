@@ -100,6 +100,15 @@ class Registration:
             f"  {self.matched} points on vertices; residual RMS {self.rms:.3g} mm, max "
             f"{(r.max() if r.size else float('nan')):.3g} mm (vertex spacing {self.spacing:g} mm)",
         ]
+        if r.size:
+            worst = np.argsort(np.nan_to_num(self.residual, nan=-1.0))[::-1][:3]
+            out.append(
+                "  largest residuals: "
+                + ", ".join(
+                    f"vertex ({self.row[k]}, {self.col[k]}) {self.residual[k]:.3g} mm"
+                    for k in worst
+                )
+            )
         for what, items in (
             ("missing vertices (no tracked point)", self.missing),
             ("ambiguous vertices (several points)", self.ambiguous),
