@@ -127,6 +127,7 @@ PLUGINS = (
     "bipanto.identification.cli",
     "bipanto.io.cli",
     "bipanto.diagnosis.cli",
+    "bipanto.importers.command",
 )
 
 
