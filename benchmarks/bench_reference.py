@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 
 import numpy as np
 import scipy.sparse as sp
@@ -87,6 +88,17 @@ def reference_curve(exp, params, u_path) -> tuple[np.ndarray, int]:
     return np.asarray(out), its
 
 
+def median_cpu_time(f, repeats: int) -> float:
+    """Median CPU time of ``f()`` in this process, s (both codes run single-threaded here,
+    so on a shared machine it is closer to the idle-machine wall time than wall time is)."""
+    ts = []
+    for _ in range(repeats):
+        t = time.process_time()
+        f()
+        ts.append(time.process_time() - t)
+    return float(np.median(ts))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default="A1")
@@ -103,6 +115,8 @@ def main() -> None:
         raise SystemExit(f"curves differ by {err:.2e} (relative): not the same model")
     t_b = median_time(lambda: bipanto.simulate(exp, P, u), args.repeats)[0]
     t_r = median_time(lambda: reference_curve(exp, P, u), args.repeats)[0]
+    c_b = median_cpu_time(lambda: bipanto.simulate(exp, P, u), args.repeats)
+    c_r = median_cpu_time(lambda: reference_curve(exp, P, u), args.repeats)
     from bipanto.solver.linear import Factorizer
 
     row = {
@@ -110,6 +124,9 @@ def main() -> None:
         "bipanto_s": t_b,
         "reference_s": t_r,
         "ratio": t_r / t_b,
+        "bipanto_cpu_s": c_b,
+        "reference_cpu_s": c_r,
+        "cpu_ratio": c_r / c_b,
         "linear_solver": Factorizer("auto").method,
         "bipanto_newton_iterations": int(res.iterations.sum()),
         "reference_newton_iterations": its_ref,
@@ -118,7 +135,8 @@ def main() -> None:
     print(
         f"{args.case}: bipanto {t_b:.4f} s ({row['linear_solver']}, "
         f"{row['bipanto_newton_iterations']} iterations), plain numpy/SuperLU {t_r:.4f} s "
-        f"({its_ref} iterations): {t_r / t_b:.1f}x; curves agree to {err:.1e}"
+        f"({its_ref} iterations): {t_r / t_b:.1f}x; CPU time {c_b:.4f} s vs {c_r:.4f} s: "
+        f"{c_r / c_b:.1f}x; curves agree to {err:.1e}"
     )
     if args.json:
         write_text(args.json, json.dumps(row, indent=2) + "\n")

@@ -1,0 +1,94 @@
+"""Wall and CPU time of the presets and of one cost evaluation, for comparing installs.
+
+On a shared machine the wall time of a single-threaded process mostly measures waiting
+for a core; its CPU time (``time.process_time``) is what the work costs. Run the same
+script with two environments (e.g. a fresh ``pip install bipanto`` and one with CHOLMOD)
+in the same minutes and compare. Usage::
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_plain.py [--solver auto] [--json f.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+import bipanto
+from bipanto.io.atomic import write_text
+from bipanto.solver import NewtonOptions
+from bipanto.solver.linear import Factorizer
+
+try:
+    from bipanto.solver.linear import METHODS
+except ImportError:  # an older bipanto (for the comparison this script is for)
+    METHODS = ("auto", "splu", "cholmod")
+
+PRESETS = ("A1", "B1", "A2", "B2", "A3")
+
+
+def median_wall_cpu(f, repeats: int) -> tuple[float, float]:
+    """Median wall and CPU time of ``f()``, s."""
+    w, c = [], []
+    for _ in range(repeats):
+        t0, p0 = time.perf_counter(), time.process_time()
+        f()
+        c.append(time.process_time() - p0)
+        w.append(time.perf_counter() - t0)
+    return float(np.median(w)), float(np.median(c))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--solver", default="auto", choices=list(METHODS))
+    ap.add_argument("--repeats", type=int, default=9)
+    ap.add_argument("--no-cost", action="store_true", help="skip the cost evaluation")
+    ap.add_argument("--json", help="write the rows to this file")
+    args = ap.parse_args()
+    o = NewtonOptions(linear_solver=args.solver)
+    u = np.linspace(2.5, 50.0, 20)
+    P = bipanto.PAPER_PARAMS
+
+    def five():
+        for e in PRESETS:
+            bipanto.simulate(e, P, u, o)
+
+    five()  # warm-up: compilation, caches
+    rows = {
+        "python": sys.executable,
+        "linear_solver": Factorizer(args.solver).method,
+        "A1": median_wall_cpu(lambda: bipanto.simulate("A1", P, u, o), args.repeats),
+        "five": median_wall_cpu(five, max(3, args.repeats // 2)),
+    }
+    if not args.no_cost:
+        from pathlib import Path
+
+        from bipanto import PAPER_START
+        from bipanto.experiments.recordings import load_dataset
+        from bipanto.identification import Evaluator
+        from bipanto.identification.executors import make_executor
+
+        ds = load_dataset(Path(__file__).resolve().parents[1] / "data" / "paper-synthetic")
+        ex = make_executor(1)
+        try:
+            ev = Evaluator(ds, executor=ex)
+            ev.evaluate(PAPER_START)
+            reps = max(3, args.repeats // 2)
+            rows["cost"] = median_wall_cpu(lambda: ev.evaluate(P), reps)
+            names = ("k_e", "k_r1", "k_r2")
+            rows["cost_jacobian"] = median_wall_cpu(lambda: ev.evaluate(P, names), reps)
+        finally:
+            ex.close()
+    for k, v in rows.items():
+        if isinstance(v, tuple):
+            print(f"{k:14s} wall {v[0]:8.4f} s   CPU {v[1]:8.4f} s")
+    print(f"linear solver: {rows['linear_solver']}")
+    if args.json:
+        write_text(args.json, json.dumps(rows, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
