@@ -87,3 +87,38 @@ def test_factorizer_indefinite_needs_pivoting(method):
 def test_factorizer_rejects_unknown_method():
     with pytest.raises(ValueError, match="umfpack"):
         Factorizer("umfpack")
+
+
+@pytest.mark.parametrize("method", ["pardiso", "qdldl"])
+def test_stale_solve_of_a_refactorised_pattern_stays_correct(method):
+    """A solve kept from an earlier factorisation of the same pattern solves its own matrix
+    (the backend refactorises in place; the old solve must not use the new values)."""
+    from bipanto.solver.linear import available_methods
+
+    if method not in available_methods():
+        pytest.skip(f"{method} not installed")
+    fac = Factorizer(method)
+    A1 = _spd(40, seed=3)
+    A2 = (A1 + 3 * sp.eye(40)).tocsr()
+    b = np.linspace(-1.0, 1.0, 40)
+    s1 = fac(A1)
+    s2 = fac(A2)
+    np.testing.assert_allclose(A2 @ s2(b), b, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(A1 @ s1(b), b, rtol=1e-9, atol=1e-10)
+
+
+@pytest.mark.parametrize("method", ["pardiso", "qdldl"])
+def test_ldlt_backends_report_the_inertia(method):
+    """Negative pivots of LDLᵀ = negative eigenvalues (Sylvester), checked densely."""
+    from bipanto.solver.linear import available_methods
+
+    if method not in available_methods():
+        pytest.skip(f"{method} not installed")
+    fac = Factorizer(method)
+    A = _spd(40, seed=5)
+    w = np.linalg.eigvalsh(A.toarray())
+    for shift in (0.0, 0.5 * (w[2] + w[3]), 0.5 * (w[9] + w[10])):
+        M = (A - shift * sp.eye(40)).tocsr()
+        x = fac(M)(np.ones(40))
+        assert fac.n_negative == int(np.count_nonzero(w < shift))
+        np.testing.assert_allclose(M @ x, np.ones(40), rtol=1e-8, atol=1e-9)

@@ -297,8 +297,11 @@ class Factorizer:
             return factorize(A, "splu", True)
         self.n_negative = R.n_negative
 
+        method = self.method
+
         def rebuild(M):
-            return factorize(M, "splu", True)
+            # a fresh analysis of the same backend: SuperLU's fill would not fit on a sheet
+            return Factorizer(method)(M)
 
         solve = _Generation(R, A, rebuild)
         if self.method == "qdldl" or R.n_perturbed:
