@@ -202,3 +202,22 @@ def test_arc_length_options_are_validated():
         ArcLengthOptions(max_steps=0)
     with pytest.raises(ValueError, match="control"):
         bipanto.simulate("A1", bipanto.PAPER_PARAMS, [1.0], control="arclength")
+
+
+def test_cli_control_arc_length(tmp_path):
+    """``bipanto simulate --control arc-length`` follows the branch to the last displacement."""
+    import json
+
+    from bipanto.cli import main
+
+    code = main(
+        ["simulate", "A1", "--control", "arc-length", "--max-displacement", "10", "--steps", "5"]
+        + ["--out", str(tmp_path), "--no-plot", "--quiet"]
+    )
+    assert code == 0
+    out = json.loads((tmp_path / "result.json").read_text())
+    assert out["control"] == "arc-length"
+    assert out["displacement_mm"][-1] == pytest.approx(10.0)
+    assert out["negative_eigenvalues"] == [0] * len(out["displacement_mm"])
+    ref = bipanto.simulate("A1", bipanto.PAPER_PARAMS, [10.0])
+    assert out["force_N"][-1] == pytest.approx(float(ref.force[-1]), rel=1e-7)
