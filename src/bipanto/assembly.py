@@ -171,6 +171,8 @@ class ReducedPattern:
         starts = np.cumsum([0, *sizes])
         for i, (d, m) in enumerate(zip(dofs, masks)):
             slot = slots[starts[i] : starts[i + 1]]
+            if len(ukeys) < 2**31:  # half the memory (73M entries at 300×300 cells)
+                slot = slot.astype(np.int32)
             rc = None
             if weighted:
                 nd = d.shape[1]
