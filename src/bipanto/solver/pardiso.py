@@ -272,6 +272,10 @@ class SymmetricPardiso:
     def factor(self, A: sp.spmatrix) -> None:
         """Factorise ``A`` (analysed pattern); sets :attr:`n_negative`, :attr:`n_perturbed`."""
         if not self._indefinite:
+            if self._ldl is not None:
+                # back from LDLᵀ to Cholesky: never keep both numerical factors (the
+                # 300×300-cell sheet grew from 7.6 to 11.5 GB when both were alive)
+                self._ldl.release()
             try:
                 self._spd.factor(A)
             except PardisoError as exc:
