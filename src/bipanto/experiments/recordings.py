@@ -22,12 +22,14 @@ from typing import Any
 import numpy as np
 
 from ..io.atomic import write_text
+from .branches import Branches, split_branches
 from .experiment import PAPER_PIVOT, Experiment, build
 from .validation import (  # noqa: F401  (re-exported: the public names of the format)
     EPS_RANGE_MM,
     FORCE_COLUMNS,
     MAX_CELLS,
     SHAPE_COLUMNS,
+    TIME_COLUMN,
     Problem,
     RecordingError,
     read_force,
@@ -49,12 +51,15 @@ class Shapes:
         Cell vertex ``(row, col)``.
     xy : (m, 2) mm
         Measured position in the specimen's reference frame.
+    time : (m,) s or None
+        Frame times when ``shapes.csv`` has a ``time_s`` column (cyclic records).
     """
 
     displacement: np.ndarray
     row: np.ndarray
     col: np.ndarray
     xy: np.ndarray
+    time: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,7 +80,9 @@ class Recording:
         Point test only: pivot relative to vertex (0, 0) (mm) and the driven
         vertex ``(i, j)`` (``None``: top-right).
     displacement, force : (n,)
-        The machine record, mm and N; displacement strictly increasing from ≥ 0.
+        The machine record, mm and N, in time order: displacement strictly
+        increasing from ≥ 0 without ``time``; with ``time`` it may repeat and
+        reverse (loading–unloading cycles, see :attr:`branches`).
     shapes
         Optional tracked vertex positions.
     images
@@ -86,6 +93,8 @@ class Recording:
         Unknown top-level keys and tables, kept and ignored.
     path
         The recording directory (``None`` if built in memory).
+    time : (n,) s or None
+        Sample times when ``force.csv`` has a ``time_s`` column.
     """
 
     name: str
@@ -104,6 +113,17 @@ class Recording:
     provenance: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
+    time: np.ndarray | None = None
+
+    @property
+    def branches(self) -> Branches:
+        """Loading and unloading branches of the record (one for a monotone record)."""
+        return split_branches(self.displacement)
+
+    @property
+    def cyclic(self) -> bool:
+        """True when the record has more than one branch (it unloads somewhere)."""
+        return self.time is not None and len(self.branches) > 1
 
     @property
     def build_args(self) -> tuple:
@@ -128,7 +148,7 @@ class Recording:
     @property
     def u_max(self) -> float:
         """Largest recorded displacement, mm."""
-        return float(self.displacement[-1])
+        return float(self.displacement.max())
 
     @property
     def f_max(self) -> float:
@@ -140,15 +160,23 @@ class Recording:
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
         files = {"experiment.toml": _toml_text(self)}
-        rows = "".join(f"{u:.10g},{f:.10g}\n" for u, f in zip(self.displacement, self.force))
-        files["force.csv"] = ",".join(FORCE_COLUMNS) + "\n" + rows
+        cols = [self.displacement, self.force]
+        head = list(FORCE_COLUMNS)
+        if self.time is not None:
+            cols, head = [self.time, *cols], [TIME_COLUMN, *head]
+        rows = "".join(",".join(f"{v:.10g}" for v in row) + "\n" for row in zip(*cols))
+        files["force.csv"] = ",".join(head) + "\n" + rows
         if self.shapes is not None:
             s = self.shapes
             body = "".join(
                 f"{u:.10g},{i},{j},{x:.10g},{y:.10g}\n"
                 for u, i, j, (x, y) in zip(s.displacement, s.row, s.col, s.xy)
             )
-            files["shapes.csv"] = ",".join(SHAPE_COLUMNS) + "\n" + body
+            head = ",".join(SHAPE_COLUMNS)
+            if s.time is not None:
+                body = "".join(f"{line},{t:.10g}\n" for line, t in zip(body.splitlines(), s.time))
+                head += "," + TIME_COLUMN
+            files["shapes.csv"] = head + "\n" + body
         for name, text in files.items():
             write_text(d / name, text)
             share(d / name)
@@ -250,10 +278,11 @@ def load_recording(path: str | Path) -> Recording:
     d = Path(path)
     P: list[Problem] = []
     meta = read_toml(d / "experiment.toml", P)
-    u, f = read_force(d / "force.csv", P)
+    u, f, t = read_force(d / "force.csv", P)
     shapes = None
     if meta is not None and u is not None and (d / "shapes.csv").exists():
-        got = read_shapes(d / "shapes.csv", meta, float(u[-1]), P)
+        t_range = (float(t[0]), float(t[-1])) if t is not None else None
+        got = read_shapes(d / "shapes.csv", meta, float(u.max()), P, t_range)
         shapes = Shapes(*got) if got is not None else None
     images: dict[float, Path] = {}
     for p in sorted(d.glob("image_*.png")):
@@ -263,7 +292,7 @@ def load_recording(path: str | Path) -> Recording:
             P.append(Problem(str(p), "image name must be image_<displacement mm>.png"))
     if P:
         raise RecordingError(P)
-    rec = Recording(displacement=u, force=f, shapes=shapes, images=images, path=d, **meta)
+    rec = Recording(displacement=u, force=f, shapes=shapes, images=images, path=d, time=t, **meta)
     try:
         rec.experiment()
     except ValueError as err:

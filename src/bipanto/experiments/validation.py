@@ -26,6 +26,8 @@ from .experiment import KINDS, PAPER_PIVOT
 
 FORCE_COLUMNS = ("displacement_mm", "force_N")
 SHAPE_COLUMNS = ("displacement_mm", "row", "col", "x_mm", "y_mm")
+#: optional column of force.csv and shapes.csv: samples in time order (cycles allowed)
+TIME_COLUMN = "time_s"
 #: largest specimen a recording may describe (rows × columns), checked before anything
 #: is built (the same limit as :data:`bipanto.lattice.bipantographic.MAX_CELLS`)
 MAX_CELLS = 1_000_000
@@ -245,8 +247,14 @@ def _misspelled(t: dict, known: dict, P: list[Problem], n0: int) -> None:
             )
 
 
-def read_table(path: Path, columns: tuple[str, ...], P: list[Problem]):
-    """Rows of a CSV with exactly ``columns`` (any order) as float arrays, or None."""
+def read_table(
+    path: Path, columns: tuple[str, ...], P: list[Problem], optional: tuple[str, ...] = ()
+):
+    """Rows of a CSV with exactly ``columns`` (any order) as float arrays, or None.
+
+    Columns named in ``optional`` may be in the header too; the array then has
+    ``columns`` followed by the present optional ones (in ``optional`` order).
+    """
     fn = str(path)
     if not path.exists():
         P.append(Problem(fn, "file is missing"))
@@ -267,6 +275,8 @@ def read_table(path: Path, columns: tuple[str, ...], P: list[Problem]):
         return None
     hline, header = lines[0]
     header = [h.strip() for h in header]
+    absent = [c for c in optional if c not in header]
+    columns = (*columns, *(c for c in optional if c in header))
     missing = [c for c in columns if c not in header]
     extra = [h for h in header if h not in columns]
     dup = sorted({h for h in header if header.count(h) > 1})
@@ -292,11 +302,26 @@ def read_table(path: Path, columns: tuple[str, ...], P: list[Problem]):
     data, n0 = [], len(P)
     for ln, row in lines[1:]:
         if len(row) != len(columns):
-            P.append(Problem(fn, f"expected {len(columns)} cells, got {len(row)}", line=ln))
+            hint = (
+                f" (a {absent[0]} column on some rows only? name it in the header "
+                "and give it on every row)"
+                if len(row) == len(columns) + 1 and absent
+                else ""
+            )
+            P.append(Problem(fn, f"expected {len(columns)} cells, got {len(row)}{hint}", line=ln))
             continue
         vals = []
         for c, k in zip(columns, order):
             cell = row[k].strip()
+            if not cell and c in optional:
+                P.append(
+                    Problem(
+                        fn,
+                        f"column {c} is empty (a {c} column must give a value on every row)",
+                        line=ln,
+                    )
+                )
+                break
             try:
                 v = float(cell)
             except ValueError:
@@ -352,12 +377,18 @@ def _header_hint(header: list[str], missing: list[str]) -> str:
 
 
 def read_force(path: Path, P: list[Problem]):
-    """``(displacement, force)`` of a ``force.csv``, or ``(None, None)`` (problems added)."""
-    got = read_table(path, FORCE_COLUMNS, P)
+    """``(displacement, force, time)`` of a ``force.csv``, or three ``None`` (problems added).
+
+    Without a ``time_s`` column ``time`` is ``None`` and displacements must
+    increase strictly; with it the samples are in time order (time increasing
+    strictly) and the displacement may repeat and reverse (:func:`check_cycles`).
+    """
+    got = read_table(path, FORCE_COLUMNS, P, optional=(TIME_COLUMN,))
     if got is None:
-        return None, None
+        return None, None, None
     lines, a = got
     fn, u = str(path), a[:, 0]
+    t = a[:, 2].copy() if a.shape[1] > 2 else None
     n0 = len(P)
     if u[0] < 0:
         P.append(
@@ -365,34 +396,105 @@ def read_force(path: Path, P: list[Problem]):
                 fn, f"displacement {u[0]:g} mm is negative (records start at 0)", line=int(lines[0])
             )
         )
-    for k in np.flatnonzero(np.diff(u) <= 0)[:10]:
-        what = "duplicate displacement" if u[k + 1] == u[k] else "decreasing displacement"
-        P.append(
-            Problem(
-                fn,
-                f"{what} {u[k + 1]:g} mm after {u[k]:g} mm on line {lines[k]} "
-                "(displacements must increase strictly)",
-                line=int(lines[k + 1]),
+    if t is None:
+        for k in np.flatnonzero(np.diff(u) <= 0)[:10]:
+            what = "duplicate displacement" if u[k + 1] == u[k] else "decreasing displacement"
+            P.append(
+                Problem(
+                    fn,
+                    f"{what} {u[k + 1]:g} mm after {u[k]:g} mm on line {lines[k]} "
+                    "(displacements must increase strictly; a record with repeated values "
+                    f"or unloading needs a {TIME_COLUMN} column)",
+                    line=int(lines[k + 1]),
+                )
             )
-        )
-    if len(P) == n0 and (u.size < 2 or u[-1] <= 0):
+    else:
+        for k in np.flatnonzero(np.diff(t) <= 0)[:10]:
+            P.append(
+                Problem(
+                    fn,
+                    f"column {TIME_COLUMN}: {t[k + 1]:g} s after {t[k]:g} s on line {lines[k]} "
+                    "(time must increase strictly)",
+                    line=int(lines[k + 1]),
+                )
+            )
+    if len(P) == n0 and (u.size < 2 or u.max() <= 0):
         P.append(Problem(fn, "need at least two samples reaching a displacement > 0"))
+    if len(P) == n0 and t is not None:
+        check_cycles(fn, lines, u, P)
     if len(P) == n0 and not np.any(a[:, 1] != 0):
         P.append(
             Problem(fn, "column force_N is zero on every line (nothing to fit)", line=int(lines[0]))
         )
-    return (u, a[:, 1]) if len(P) == n0 else (None, None)
+    return (u, a[:, 1], t) if len(P) == n0 else (None, None, None)
 
 
-def read_shapes(path: Path, meta: dict, u_max: float, P: list[Problem]) -> tuple | None:
-    """``(displacement, row, col, xy)`` of a ``shapes.csv``, or None (problems added)."""
-    got = read_table(path, SHAPE_COLUMNS, P)
+def check_cycles(fn: str, lines: np.ndarray, u: np.ndarray, P: list[Problem]) -> None:
+    """Branch rules of a timed record: it starts by loading, no branch of one sample."""
+    from .branches import split_branches
+
+    br = split_branches(u)
+    if br.direction[0] < 0:
+        P.append(
+            Problem(
+                fn,
+                f"column displacement_mm: the record starts by unloading (from {u[0]:g} mm "
+                f"to {u[br.stop[0]]:g} mm); a test starts by loading",
+                line=int(lines[0]),
+            )
+        )
+    for b in np.flatnonzero(br.sizes() < 2)[:10]:
+        k = int(br.stop[b])
+        what = "loading" if br.direction[b] > 0 else "unloading"
+        P.append(
+            Problem(
+                fn,
+                f"column displacement_mm: a cycle with one sample ({what} to {u[k]:g} mm "
+                f"and straight back, beyond the displacement noise {br.tol:.3g} mm); "
+                "a branch needs at least two samples",
+                line=int(lines[k]),
+            )
+        )
+
+
+def read_shapes(
+    path: Path, meta: dict, u_max: float, P: list[Problem], t_range: tuple | None = None
+) -> tuple | None:
+    """``(displacement, row, col, xy, time)`` of a ``shapes.csv``, or None (problems added).
+
+    ``time`` is ``None`` without a ``time_s`` column; with one, frames are told
+    apart by time (a displacement may repeat on different branches) and the
+    force record must have a time column spanning ``t_range`` (s).
+    """
+    got = read_table(path, SHAPE_COLUMNS, P, optional=(TIME_COLUMN,))
     if got is None:
         return None
     lines, a = got
     fn, n0 = str(path), len(P)
+    t = a[:, 5].copy() if a.shape[1] > 5 else None
+    if t is not None and t_range is None:
+        P.append(
+            Problem(
+                fn,
+                f"column {TIME_COLUMN} is given but force.csv has none (frames are "
+                "matched to the force record by time)",
+            )
+        )
+        return None
+    if t is not None:
+        lo, hi = t_range
+        for ln, tk in zip(lines, t):
+            if not lo <= tk <= hi:
+                P.append(
+                    Problem(
+                        fn,
+                        f"column {TIME_COLUMN}: {tk:g} s is outside the force record "
+                        f"[{lo:g}, {hi:g}] s",
+                        line=int(ln),
+                    )
+                )
     seen: dict[tuple, int] = {}
-    for ln, (u, i, j, _, _) in zip(lines, a):
+    for ln, (u, i, j), tk in zip(lines, a[:, :3], t if t is not None else a[:, 0]):
         if not (float(i).is_integer() and float(j).is_integer()):
             P.append(Problem(fn, f"row/col must be integers, got {i:g}, {j:g}", line=int(ln)))
         elif not (0 <= i <= meta["rows"] and 0 <= j <= meta["columns"]):
@@ -412,15 +514,15 @@ def read_shapes(path: Path, meta: dict, u_max: float, P: list[Problem]) -> tuple
                     line=int(ln),
                 )
             )
-        if (u, i, j) in seen:
+        frame = (tk, i, j)  # the time when given, else the displacement
+        if frame in seen:
+            at = f"{tk:g} s" if t is not None else f"{u:g} mm"
             P.append(
                 Problem(
-                    fn,
-                    f"vertex ({i:g}, {j:g}) at {u:g} mm repeats line {seen[(u, i, j)]}",
-                    line=int(ln),
+                    fn, f"vertex ({i:g}, {j:g}) at {at} repeats line {seen[frame]}", line=int(ln)
                 )
             )
-        seen.setdefault((u, i, j), int(ln))
+        seen.setdefault(frame, int(ln))
     if len(P) > n0:
         return None
-    return a[:, 0].copy(), a[:, 1].astype(int), a[:, 2].astype(int), a[:, 3:5].copy()
+    return a[:, 0].copy(), a[:, 1].astype(int), a[:, 2].astype(int), a[:, 3:5].copy(), t
