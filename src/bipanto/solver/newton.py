@@ -339,6 +339,8 @@ class PathSolver:
                     prev = (u_now, z)
                     z, lam, u_now = s.z, s.lam, s.u
                     last_ok = s
+                    if hasattr(self.model, "commit"):  # history variables (plasticity)
+                        self.model.commit(s.q)
                     need_fresh = sensitivities or o.stability or solve is None
                     if need_fresh:
                         solve = None
