@@ -73,7 +73,7 @@ class PlasticLaw:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.yield_value) and self.yield_value > 0):
-            raise ValueError(f"yield value must be a positive finite number, got {self.yield_value}")
+            raise ValueError(f"yield value must be positive and finite, got {self.yield_value}")
         if not (math.isfinite(self.hardening) and self.hardening >= 0):
             raise ValueError(f"hardening must be a finite number >= 0, got {self.hardening}")
         self.reset()
