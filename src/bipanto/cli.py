@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import cyclic
+
 
 class CLIError(Exception):
     """A user error to report in one line (exit code 2)."""
@@ -109,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
         "vtu: <name>_*.vtu + <name>.pvd)",
     )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    cyclic.add_arguments(s)  # --cycles, --history (loading–unloading)
     for mod in _plugins():
         COMMANDS.update(mod.register(sub))
     return p
@@ -153,6 +156,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         kind, rows, cols, reinf = PRESETS[name]
         exp = build(name, kind, args.rows or rows, args.cols or cols, reinforced=reinf)
     params = {"k_e": args.k_e, "k_r1": args.k_r1, "k_r2": args.k_r2}
+    if cyclic.wants_history(args):
+        return cyclic.run_cli(args, exp, params)
     u = args.max_displacement * np.arange(1, args.steps + 1) / args.steps
     t0 = time.perf_counter()
     show = not args.quiet and sys.stderr.isatty()
