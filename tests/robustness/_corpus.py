@@ -409,6 +409,40 @@ CASES: dict[str, tuple] = {
     "duplicated row": ("X", FORCE, duplicate(12), FORCE, "line 13", "duplicate displacement"),
     "swapped rows": ("X", FORCE, swap(12), FORCE, "line 13", "decreasing displacement"),
     "negative start": ("X", FORCE, line(2, "-0.5,0.0"), FORCE, "line 2", "is negative"),
+    # -- force.csv with a time_s column (cyclic records, docs/cycles.rst)
+    "time not increasing": (
+        "X",
+        FORCE,
+        const(
+            "time_s,displacement_mm,force_N\n"
+            + "".join(f"{k},{0.1 * k:.1f},{0.1 * k:.2f}\n" for k in range(10))
+            + "8.5,1.0,1.0\n"
+        ),
+        FORCE,
+        "line 12",
+        "time must increase strictly",
+    ),
+    "cycle with one sample": (
+        "X",
+        FORCE,
+        const(
+            "time_s,displacement_mm,force_N\n"
+            + "".join(f"{k},{0.1 * k:.1f},{0.1 * k:.2f}\n" for k in range(21))
+            + "21,1.0,0.5\n"
+            + "".join(f"{k},{0.1 * (k - 1):.1f},{0.1 * k:.2f}\n" for k in range(22, 32))
+        ),
+        FORCE,
+        "line 23",
+        "a cycle with one sample",
+    ),
+    "time on some rows only": (
+        "X",
+        FORCE,
+        const("time_s,displacement_mm,force_N\n0,0,0\n1,1,1\n,2,2\n3,3,3\n"),
+        FORCE,
+        "line 4",
+        "column time_s is empty",
+    ),
     "all zero force": (
         "X",
         FORCE,
