@@ -13,8 +13,10 @@ arbitrary history with that protocol:
   with half the step from the last committed state (nothing to undo);
 * a step that overshoots a target (the zero-force point of an unloading
   branch) is undone with ``restore``;
-* at a reversal the tangent predictor (a loading tangent) is dropped: the
-  first step of a new branch starts from the last equilibrium.
+* Newton starts from an extrapolation of the branch's last converged states
+  (quadratic through three; no factorisation for a tangent predictor); the
+  first step after a reversal starts from the last equilibrium (a model with
+  memory unloads with another tangent than it loaded).
 
 :func:`cycle_history` solves the laboratory protocol: load to each level,
 unload until the reaction crosses zero (found by regula falsi on the solver's
@@ -31,6 +33,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from .linear import SingularTangentError
 from .newton import PathSolver
 from .result import ConvergenceError, PathResult
 
@@ -152,7 +155,8 @@ class _Walker:
         self.z = red.z0()
         self.lam = np.zeros(solver.n_mult)
         self.u = 0.0
-        self.dz_du: np.ndarray | None = None
+        self.dz_du: np.ndarray | None = None  # slope at the reference state (first step)
+        self.pts: list[tuple[float, np.ndarray]] = [(0.0, self.z)]  # states of this branch
         self.direction = 0  # sign of the last accepted step
         self.state = None  # last converged _State
         self.travel = 0.0
@@ -165,14 +169,22 @@ class _Walker:
         self.rec_dir = 0  # direction of the current recorded branch
         s0 = solver._state(self.z, self.lam, 0.0)
         self.state = s0
+        try:  # slope at the reference state: the first step's predictor
+            solve0, _ = solver._factor(s0)
+            self.dz_du = solver._tangent_direction(s0, solve0)
+        except SingularTangentError:
+            self.dz_du = None
 
     # -- snapshots (for overshoot) ---------------------------------------------
     def snapshot(self) -> tuple:
         hist = self.model.history() if self.has_history else None
-        return (hist, self.z, self.lam, self.u, self.dz_du, self.direction, self.state, self.travel)
+        return (hist, self.z, self.lam, self.u, list(self.pts), self.direction, self.state) + (
+            self.travel,
+        )
 
     def rewind(self, snap: tuple) -> None:
-        hist, self.z, self.lam, self.u, self.dz_du, self.direction, self.state, self.travel = snap
+        hist, self.z, self.lam, self.u, pts, self.direction, self.state, self.travel = snap
+        self.pts = list(pts)
         if self.has_history:
             self.model.restore(hist)
 
@@ -186,10 +198,8 @@ class _Walker:
         while abs(ut - self.u) > 1e-12 * max(1.0, abs(ut)):
             du = h if abs(ut - self.u) > abs(h) * (1 + 1e-12) else ut - self.u
             sign = 1 if du > 0 else -1
-            guess = self.z
-            if self.dz_du is not None and sign == self.direction and o.predictor != "none":
-                guess = self.z + du * self.dz_du
-            ok, s, it, hh, solve = sv.newton(guess, self.lam, self.u + du)
+            guess = self._predict(self.u + du, sign)
+            ok, s, it, hh, _ = sv.newton(guess, self.lam, self.u + du)
             its += it
             hist.extend(hh)
             if ok and guess is not self.z and o.max_correction > 0 and cuts < o.max_cuts:
@@ -198,12 +208,11 @@ class _Walker:
                 ok = corr <= o.max_correction * max(incr, 1e-300)
             if ok:
                 self.travel += abs(du)
+                if sign != self.direction and self.direction != 0:
+                    self.pts = [(self.u, self.z)]  # a reversal starts a new branch
+                self.pts = [*self.pts[-2:], (s.u, s.z)]
                 self.z, self.lam, self.u, self.state = s.z, s.lam, s.u, s
-                if solve is None:
-                    solve, _ = sv._factor(s)
-                # the tangent of the converged trial (loading) state, before commit:
-                # the slope of a path that keeps going the same way
-                self.dz_du = sv._tangent_direction(s, solve)
+                self.dz_du = None
                 if self.has_history:
                     self.model.commit(s.q)
                 self.direction = sign
@@ -220,6 +229,28 @@ class _Walker:
                 )
                 raise ConvergenceError(msg, self.u, self.u + du, s.res, self.result(msg))
         return its, cuts, hist
+
+    def _predict(self, ut: float, sign: int) -> np.ndarray:
+        """Start of Newton at ``ut``: extrapolation of this branch's converged states.
+
+        Quadratic (Lagrange) through the last three states of the branch, linear
+        through two; the first step of a branch starts from the last equilibrium
+        (after a reversal a model with memory responds with another tangent),
+        the first step of the path from the slope at the reference state.
+        """
+        if self.solver.opt.predictor == "none" or (self.direction and sign != self.direction):
+            return self.z
+        pts = self.pts
+        if len(pts) == 1:
+            return self.z if self.dz_du is None else self.z + (ut - self.u) * self.dz_du
+        if len(pts) == 2:
+            (u0, z0), (u1, z1) = pts
+            return z1 + (ut - u1) * (z1 - z0) / (u1 - u0)
+        (u0, z0), (u1, z1), (u2, z2) = pts
+        l0 = (ut - u1) * (ut - u2) / ((u0 - u1) * (u0 - u2))
+        l1 = (ut - u0) * (ut - u2) / ((u1 - u0) * (u1 - u2))
+        l2 = (ut - u0) * (ut - u1) / ((u2 - u0) * (u2 - u1))
+        return l0 * z0 + l1 * z1 + l2 * z2
 
     @property
     def force(self) -> float:
