@@ -44,7 +44,7 @@ from bipanto.experiments.presets import EPS
 from bipanto.experiments.recordings import Recording
 from bipanto.io.atomic import write_text
 from bipanto.model import SpringModel
-from bipanto.solver import PathSolver
+from bipanto.solver import NewtonOptions, PathSolver
 from bipanto.solver.history import cycle_history
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -153,7 +153,11 @@ class BoucWenModel(SpringModel):
 def record(name: str, truth: Truth, rng: np.random.Generator) -> tuple[Recording, dict]:
     exp = preset(name)
     model = BoucWenModel(exp.network, dict(truth.base), truth.plastic)
-    res = cycle_history(PathSolver(model, exp.reduction()), LEVELS, STEP_MM, name)
+    # equilibria and zero-force points far tighter than the rounding of the record, so
+    # that solver round-off (another predictor, another linear solver) cannot flip a digit
+    opts = NewtonOptions(rtol=1e-12, atol=1e-11)
+    sv = PathSolver(model, exp.reduction(), opts)
+    res = cycle_history(sv, LEVELS, STEP_MM, name, zero_tol=1e-11)
     t_end = float(res.time[-1]) / SPEED_MM_S
     gaps = rng.uniform(0.1, 0.3, int(t_end / 0.1) + 2)
     t = np.r_[0.0, np.cumsum(gaps)]

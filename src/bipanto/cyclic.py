@@ -224,6 +224,10 @@ def run_cli(args: argparse.Namespace, exp: Experiment, params: dict[str, float])
             title=f"{exp.name}: loading–unloading",
         )
         files.append("force.png")
+    if args.export and res.n_steps:
+        from .io.mesh import export_result
+
+        files += [p.name for p in export_result(args.out, exp.network, res, args.export)]
     print(res.report())
     print(f"  wall time {wall:.3f} s; wrote {', '.join(str(args.out / f) for f in files)}")
     if status != "complete":

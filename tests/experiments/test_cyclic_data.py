@@ -39,3 +39,40 @@ def test_cyclic_set_loads_with_ten_branches(name: str) -> None:
             assert max(resid) < 0.05
         else:
             assert np.all(np.diff(resid) > 0) and resid[-1] > 2.0
+
+
+def _generator():
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("make_cyclic", ROOT / "scripts" / "make_cyclic.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["make_cyclic"] = mod  # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_generators_bouc_wen_law_is_close_to_but_not_the_fitted_law() -> None:
+    """Bouc–Wen (n = 6) vs the return mapping: same asymptote, rounded yield, FD tangent."""
+    from bipanto.physics.plasticity import PlasticLaw
+
+    gen = _generator()
+    k, sy, hh = 4.0, 1.0, 2.0
+    bw, pl = gen.BoucWenLaw(sy, hh, k, 1), PlasticLaw(sy, hh, 1)
+    s = np.r_[np.linspace(0.0, 0.8, 81)[1:], np.linspace(0.8, -0.8, 161)[1:]]
+    K = np.array([k])
+    a, b = [], []
+    for x in s:
+        xs = np.array([x])
+        a.append(bw(xs, K)[1][0])
+        b.append(pl(xs, K)[1][0])
+        bw.commit(xs)
+        pl.commit(xs, K)
+    a, b = np.array(a), np.array(b)
+    dev = np.abs(a - b) / np.abs(b).max()
+    assert dev.max() > 0.02  # a different law: the yield is rounded
+    assert dev[79] < 0.01 and dev[-1] < 0.01  # far past yield both follow σ_y ± E_t (s ∓ s_y)
+    # its tangent is the derivative of its force (forward differentiation of the sub-steps)
+    xs, h = np.array([0.5]), 1e-7
+    f = lambda v: bw(np.array([v]), K)[1][0]  # noqa: E731
+    assert bw(xs, K)[2][0] == pytest.approx((f(0.5 + h) - f(0.5 - h)) / (2 * h), rel=1e-5)

@@ -26,7 +26,7 @@ from bipanto.solver.history import (
     solve_history,
 )
 
-PLASTIC = {**PAPER_PARAMS, "M_y": 1.0, "H_p": 3.0}
+PLASTIC = {**PAPER_PARAMS, "M_y": 1.0, "H_p": 3.0, "N_y": 0.3, "H_e": 4.0}
 
 
 @pytest.fixture(scope="module")
@@ -34,8 +34,12 @@ def exp():
     return build("T", "extension", 3, 4)
 
 
-def _solver(exp, plastic: bool, **opts) -> PathSolver:
-    m = plastic_model(exp.network, PLASTIC) if plastic else SpringModel(exp.network, PAPER_PARAMS)
+def _solver(exp, plastic: bool, families=("pin",), **opts) -> PathSolver:
+    m = (
+        plastic_model(exp.network, PLASTIC, families)
+        if plastic
+        else SpringModel(exp.network, PAPER_PARAMS)
+    )
     return PathSolver(m, exp.reduction(), NewtonOptions(**opts))
 
 
@@ -51,8 +55,9 @@ def test_elastic_history_is_path_independent(exp) -> None:
     assert res.branch.max() == 2 and res.dissipated_energy.max() == 0.0
 
 
-def test_plastic_cycles_balance_energy_and_end_at_zero_force(exp) -> None:
-    sv = _solver(exp, True)
+@pytest.mark.parametrize("families", [("pin",), ("bar",)])
+def test_plastic_cycles_balance_energy_and_end_at_zero_force(exp, families) -> None:
+    sv = _solver(exp, True, families)
     assert isinstance(sv.model, HistoryModel)
     res = cycle_history(sv, [4.0, 8.0, 12.0], step=0.1, name="T")
     assert res.complete and len(res.cycles) == 3

@@ -391,6 +391,7 @@ def cycle_history(
     levels: Sequence[float] | np.ndarray,
     step: float = CYCLE_STEP_MM,
     name: str = "",
+    zero_tol: float = ZERO_FORCE_RTOL,
 ) -> HistoryResult:
     """Load to each level, unload until the reaction crosses zero, reload to the next.
 
@@ -404,12 +405,14 @@ def cycle_history(
         Displacement step between recorded states, mm.
     name
         Experiment name for messages.
+    zero_tol
+        Tolerance of the zero-force point, relative to the level's force.
 
     Returns
     -------
     HistoryResult
         The recorded states; each unloading branch ends at the zero-force
-        displacement (to :data:`ZERO_FORCE_RTOL` of the level's force), or at
+        displacement (to ``zero_tol`` of the level's force), or at
         u = 0 when the force does not cross zero before (an elastic model).
     """
     lv = check_levels(levels)
@@ -421,15 +424,15 @@ def cycle_history(
         n = max(1, math.ceil((level - start) / step - 1e-9))
         for ut in start + (level - start) * np.arange(1, n + 1) / n:
             w.record(*w.advance(float(ut)))
-        _unload_to_zero_force(w, step)
+        _unload_to_zero_force(w, step, zero_tol)
     return w.result(requested=lv)
 
 
-def _unload_to_zero_force(w: _Walker, step: float) -> None:
+def _unload_to_zero_force(w: _Walker, step: float, zero_tol: float) -> None:
     """Unload in steps of ``step`` until the reaction changes sign (regula falsi)."""
     F_peak = w.force
     sgn = 1.0 if F_peak >= 0 else -1.0
-    ftol = ZERO_FORCE_RTOL * abs(F_peak)
+    ftol = zero_tol * abs(F_peak)
     while w.u > 0:
         before = w.snapshot()
         u0, F0 = w.u, sgn * w.force
