@@ -123,6 +123,7 @@ PLUGINS = (
     "bipanto.identification.cli",
     "bipanto.io.cli",
     "bipanto.diagnosis.cli",
+    "bipanto.importers.command",
 )
 
 
