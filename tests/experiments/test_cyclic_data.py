@@ -45,7 +45,8 @@ def _generator():
     import importlib.util
     import sys
 
-    spec = importlib.util.spec_from_file_location("make_cyclic", ROOT / "scripts" / "make_cyclic.py")
+    path = ROOT / "scripts" / "make_cyclic.py"
+    spec = importlib.util.spec_from_file_location("make_cyclic", path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules["make_cyclic"] = mod  # dataclasses look their module up
     spec.loader.exec_module(mod)
