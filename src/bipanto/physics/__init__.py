@@ -4,6 +4,7 @@
   penalty), :mod:`~bipanto.physics.crossings` — crossing bars and gaps;
 * :mod:`~bipanto.physics.laws` — nonlinear spring laws with a fitted coefficient;
 * :mod:`~bipanto.physics.clamp` — compliant clamp in series with the specimen;
+* :mod:`~bipanto.physics.plasticity` — elastoplastic pins and bars (history variables);
 * :mod:`~bipanto.physics.specs` — one :class:`~bipanto.modelspec.ModelSpec` per
   candidate and the registry :data:`CANDIDATES`.
 """
@@ -13,6 +14,7 @@ from .contact import ContactSettings, ContactTerm, PairRule
 from .crossings import CrossingReport, crossings
 from .laws import NonlinearLaw, ParametricLaw
 from .model import PhysicsModel
+from .plasticity import PlasticLaw, PlasticModel, plastic_model
 from .potentials import ContactSettingsError, contact_potential
 from .specs import (
     CANDIDATES,
@@ -43,10 +45,13 @@ __all__ = [
     "ParametricLaw",
     "PhysicsModel",
     "PhysicsSpec",
+    "PlasticLaw",
+    "PlasticModel",
     "SelfContactSpec",
     "candidate",
     "compliant_clamp",
     "contact_potential",
     "crossings",
+    "plastic_model",
     "start_parameters",
 ]
