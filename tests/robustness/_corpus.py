@@ -366,10 +366,18 @@ CASES: dict[str, tuple] = {
     "header extra column": (
         "X",
         FORCE,
-        line(1, "displacement_mm,force_N,time_s"),
+        line(1, "displacement_mm,force_N,temperature_C"),
         FORCE,
         "line 1",
-        "extra column(s) time_s",
+        "extra column(s) temperature_C",
+    ),
+    "time_s in the header only": (  # time_s is a valid column since cyclic records
+        "X",
+        FORCE,
+        line(1, "displacement_mm,force_N,time_s"),
+        FORCE,
+        "line 2",
+        "every row needs a time_s cell",
     ),
     # -- force.csv: cells
     "non-numeric cell": ("X", FORCE, line(5, "1.2,abc"), FORCE, "line 5", "'abc' is not a number"),

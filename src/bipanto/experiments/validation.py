@@ -302,12 +302,15 @@ def read_table(
     data, n0 = [], len(P)
     for ln, row in lines[1:]:
         if len(row) != len(columns):
-            hint = (
-                f" (a {absent[0]} column on some rows only? name it in the header "
-                "and give it on every row)"
-                if len(row) == len(columns) + 1 and absent
-                else ""
-            )
+            present = [c for c in optional if c in columns]
+            hint = ""
+            if len(row) == len(columns) + 1 and absent:
+                hint = (
+                    f" (a {absent[0]} column on some rows only? name it in the header "
+                    "and give it on every row)"
+                )
+            elif len(row) == len(columns) - 1 and present:
+                hint = f" (the header names {present[0]}: every row needs a {present[0]} cell)"
             P.append(Problem(fn, f"expected {len(columns)} cells, got {len(row)}{hint}", line=ln))
             continue
         vals = []
