@@ -110,3 +110,12 @@ def test_bad_levels_and_histories_are_refused() -> None:
         check_levels([10, 5])
     with pytest.raises(ValueError, match="finite"):
         solve_history(None, [1.0, float("nan")])
+
+
+def test_elastic_cycles_unload_to_the_reference(exp) -> None:
+    """Without memory the force reaches zero only at u = 0: no residual, nothing dissipated."""
+    res = cycle_history(_solver(exp, False), [4.0, 8.0], step=0.5)
+    assert [c.residual_mm for c in res.cycles] == [0.0, 0.0]
+    assert abs(res.force[-1]) < 1e-9 * np.abs(res.force).max()
+    assert res.dissipated_energy.max() == 0.0
+    np.testing.assert_allclose(res.work[-1], 0.0, atol=1e-3 * res.work.max())
