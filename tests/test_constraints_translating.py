@@ -53,10 +53,34 @@ def test_translating_jacobian_matches_finite_differences():
     np.testing.assert_allclose(red.JT(v, w), J.T @ v, atol=1e-12)
 
 
+def test_translating_components_leave_the_others_free():
+    """Only x follows the amplitude: y of the middle node stays a free dof, so a
+    transverse load path is the same series pair (the y equilibrium is at y = 0)."""
+    net = chain(2, length=3.0)
+    exp = Experiment(
+        "roller",
+        net,
+        (Fixed("first"), Translating([1], (1.0, 0.0), (0,)), Prescribed("last", (1.0, 0.0))),
+    )
+    red = exp.reduction()
+    assert red.nz == 2 and 3 in red.free  # the amplitude and y of node 1
+    model = bipanto.SpringModel(
+        net, {"k_e": 7.0, "k_b": 1.0}, family_parameters={"bar": "k_e", "bend": "k_b"}
+    )
+    u = np.array([0.1, 0.3])
+    res = bipanto.simulate(exp, model.params, u, model=model)
+    np.testing.assert_allclose(res.force, 7.0 * u / 2, rtol=1e-9)
+    np.testing.assert_allclose(res.positions[:, 1, 1], 0.0, atol=1e-12)
+
+
 def test_translating_rejects_zero_direction_and_overlap():
     net = chain(2)
     with pytest.raises(ConstraintError, match="direction"):
         Reduction(net, [Translating([1], (0.0, 0.0))])
+    with pytest.raises(ConstraintError, match="direction"):
+        Reduction(net, [Translating([1], (0.0, 1.0), (0,))])  # zero on its only component
+    with pytest.raises(ConstraintError, match="components"):
+        Reduction(net, [Translating([1], (1.0, 0.0), (2,))])
     with pytest.raises(ConstraintError, match="already"):
         Reduction(net, [Fixed([1]), Translating([1])])
 

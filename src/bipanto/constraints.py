@@ -69,14 +69,17 @@ class PivotedRigidBody:
 
 @dataclass(frozen=True)
 class Translating:
-    """Nodes moving together by a free amplitude: ``x_a = X_a + v · direction``.
+    """Nodes moving together by a free amplitude: ``x_a,c = X_a,c + v · direction_c``.
 
     ``v`` (mm) is a reduced coordinate found by equilibrium — e.g. a clamp body
     that slides along the loading axis, attached to the machine by a spring.
+    Only the listed ``components`` follow ``v``; omitted ones are free (as for
+    :class:`Prescribed`). ``direction`` must not vanish on the listed components.
     """
 
     nodes: NodeSpec
     direction: tuple[float, float] = (1.0, 0.0)
+    components: tuple[int, ...] = (0, 1)
 
 
 @dataclass(frozen=True)
@@ -152,7 +155,7 @@ class Reduction:
             ids = network.nodes(c.nodes)
             if ids.size == 0:
                 raise ConstraintError(f"condition #{k} ({type(c).__name__}) has no nodes")
-            if isinstance(c, (Fixed, Prescribed)):
+            if isinstance(c, (Fixed, Prescribed, Translating)):
                 comps = np.asarray(c.components, dtype=np.int64)
                 if comps.size == 0 or np.any((comps < 0) | (comps > 1)):
                     raise ConstraintError(f"condition #{k}: components must be 0 and/or 1")
@@ -160,24 +163,25 @@ class Reduction:
                 claim(dofs, k, type(c).__name__)
                 if isinstance(c, Fixed):
                     fixed_idx.append(dofs)
-                else:
-                    d = np.asarray(c.direction, dtype=float)
-                    if d.shape != (2,) or not np.all(np.isfinite(d)):
-                        raise ConstraintError(f"condition #{k}: direction must be 2 numbers")
+                    continue
+                d = np.asarray(c.direction, dtype=float)
+                if d.shape != (2,) or not np.all(np.isfinite(d)):
+                    raise ConstraintError(f"condition #{k}: direction must be 2 numbers")
+                dirs = np.broadcast_to(d[comps], (ids.size, comps.size)).ravel()
+                if isinstance(c, Prescribed):
                     pres_idx.append(dofs)
-                    pres_val.append(np.broadcast_to(d[comps], (ids.size, comps.size)).ravel())
-            elif isinstance(c, PivotedRigidBody):
+                    pres_val.append(dirs)
+                elif not np.any(d[comps]):
+                    raise ConstraintError(
+                        f"condition #{k}: Translating direction must not be 0 on its components"
+                    )
+                else:
+                    translating.append((dofs, dirs))
+            else:
                 dofs = (2 * ids[:, None] + np.arange(2)[None, :]).ravel()
                 claim(dofs, k, "PivotedRigidBody")
                 p = np.asarray(c.pivot, dtype=float)
                 self.rigid.append((dofs, network.X[ids] - p, p))
-            elif isinstance(c, Translating):
-                dofs = (2 * ids[:, None] + np.arange(2)[None, :]).ravel()
-                claim(dofs, k, "Translating")
-                d = np.asarray(c.direction, dtype=float)
-                if d.shape != (2,) or not np.all(np.isfinite(d)) or not np.any(d):
-                    raise ConstraintError(f"condition #{k}: direction must be 2 numbers, not 0")
-                translating.append((dofs, np.tile(d, ids.size)))
         self.prescribed = np.concatenate(pres_idx) if pres_idx else np.zeros(0, np.int64)
         self.prescribed_dir = np.concatenate(pres_val) if pres_val else np.zeros(0)
         self.fixed = np.concatenate(fixed_idx) if fixed_idx else np.zeros(0, np.int64)

@@ -2,7 +2,8 @@
 
 Reference: springs in series. For a linear specimen of stiffness k_spec (small
 u), the machine sees 1/k_total = 1/k_spec + 1/k_clamp, and
-dF/dk_clamp = k_spec² u / (k_spec + k_clamp)².
+dF/dk_clamp = k_spec² u / (k_spec + k_clamp)². The clamp is eliminated
+(``Translating``), so the reduced tangent is symmetric positive definite.
 """
 
 from __future__ import annotations
@@ -11,13 +12,16 @@ import numpy as np
 import pytest
 
 from bipanto import PAPER_PARAMS, NewtonOptions, preset
+from bipanto.constraints import Fixed, Prescribed
+from bipanto.experiments import Experiment
 from bipanto.modelspec import BaseSpec
-from bipanto.physics import ClampComplianceSpec
+from bipanto.physics import ClampComplianceSpec, compliant_clamp
+from bipanto.solver.newton import PathSolver
 
 TIGHT = NewtonOptions(rtol=1e-10, atol=1e-11)  # saddle-point residual floor ≈ 1e-12 N
 
 
-@pytest.mark.parametrize("name", ["B1", "A2"])
+@pytest.mark.parametrize("name", ["B1", "A2", "A3"])
 def test_series_spring_small_u(name):
     exp = preset(name)
     u = np.array([1e-3, 2e-3])
@@ -62,3 +66,31 @@ def test_specimen_lags_the_machine():
     # the force is the baseline force at the specimen displacement
     base = BaseSpec().simulate(exp, PAPER_PARAMS, v)
     np.testing.assert_allclose(res.force, base.force, rtol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["A1", "A2", "A3"])
+def test_clamp_is_eliminated_with_an_spd_tangent(name):
+    """No multipliers; the reduced tangent at an equilibrium is symmetric positive definite."""
+    spec = ClampComplianceSpec()
+    params = {**PAPER_PARAMS, "k_clamp": 12.0}
+    sim, model, setup = spec.prepare(preset(name), params)
+    red = sim.reduction()
+    assert red.n_multipliers == 0 and len(red.translating) == 1
+    solver = PathSolver(model.with_params(params), red)
+    ok, state, _, _, _ = solver.newton(red.z0(), np.zeros(0), 5.0)
+    assert ok
+    K = solver.reduced_tangent(state).toarray()
+    np.testing.assert_allclose(K, K.T, atol=1e-9 * np.abs(K).max())
+    np.linalg.cholesky(K)  # raises unless positive definite
+
+
+def test_clamp_needs_one_drive():
+    exp = preset("A1")
+    net = exp.network
+    mixed = Experiment(
+        "mixed",
+        net,
+        (Fixed("left"), Prescribed("right", (1.0, 0.0)), Prescribed("centre_right", (0.0, 1.0))),
+    )
+    with pytest.raises(ValueError, match="2 different ways"):
+        compliant_clamp(mixed)

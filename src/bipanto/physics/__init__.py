@@ -11,7 +11,7 @@
 from .clamp import ClampSetup, MachineSpring, compliant_clamp
 from .contact import ContactSettings, ContactTerm, PairRule
 from .crossings import CrossingReport, crossings
-from .laws import NonlinearLaw, ParametricLaw
+from .laws import FORMS, ParametricLaw
 from .model import PhysicsModel
 from .potentials import ContactSettingsError, contact_potential
 from .specs import (
@@ -28,6 +28,7 @@ from .specs import (
 
 __all__ = [
     "CANDIDATES",
+    "FORMS",
     "ClampComplianceSpec",
     "ClampSetup",
     "Combined",
@@ -37,7 +38,6 @@ __all__ = [
     "CrossingReport",
     "MachineSpring",
     "NonlinearExtensionSpec",
-    "NonlinearLaw",
     "NonlinearRotationSpec",
     "PairRule",
     "ParametricLaw",

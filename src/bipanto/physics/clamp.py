@@ -7,14 +7,16 @@ specimen's driven clamp moves by only ``v``::
     u = v + F(v) / k_clamp,    F = k_clamp (u - v).
 
 This is solved exactly, as one augmented equilibrium problem: two nodes are
-appended to the network — the clamp body ``C`` (its coordinate along the
-loading direction is the free specimen displacement ``v``) and the machine
-point ``P`` (prescribed, ``x_P = X_P + u``) — joined by a linear spring of
-stiffness ``k_clamp`` (:class:`MachineSpring`). Every driven dof of the
-original experiment is tied to ``C`` by a linear bilateral constraint
-``q_i - X_i = d_i v`` (the clamp stays rigid). The solver's reported force
-``f · q_u`` is then the machine force ``k_clamp (u - v)``, at the machine
-displacement ``u``, and its implicit sensitivities include ``k_clamp``.
+appended to the network — the clamp body ``C`` and the machine point ``P``
+(prescribed, ``x_P = X_P + u d``) — joined by a linear spring of stiffness
+``k_clamp`` along the loading direction ``d`` (:class:`MachineSpring`). The
+driven nodes of the original experiment and ``C`` form one rigid
+:class:`~bipanto.constraints.Translating` set, ``x_a = X_a + v d``: ``v`` is
+one reduced coordinate, eliminated like every other clamp, so the reduced
+tangent stays symmetric positive definite at stable equilibria (Cholesky, no
+saddle point). The solver's reported force ``f · q_u`` is then the machine force
+``k_clamp (u - v)``, at the machine displacement ``u``, and its implicit
+sensitivities include ``k_clamp``.
 """
 
 from __future__ import annotations
@@ -23,9 +25,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.sparse as sp
 
-from ..constraints import Bilateral, Fixed, Prescribed
+from ..constraints import Fixed, Prescribed, Translating
 from ..elements.springs import ElementValues
 from ..experiments import Experiment
 
@@ -34,18 +35,24 @@ from ..experiments import Experiment
 class MachineSpring:
     """Series spring between the machine point and the clamp body (an extra term).
 
-    Energy ``½ k ((q_P - X_P) - (q_C - X_C))²`` on the x dofs of ``P`` and ``C``.
+    Energy ``½ k δ²`` with the elongation ``δ = ((q_P - X_P) - (q_C - X_C)) / d``
+    read on one component of ``P`` and ``C`` (the amplitudes ``u - v`` of two
+    nodes moving along the same direction, of component ``d`` there).
 
     Parameters
     ----------
     machine, body
         Node ids of ``P`` and ``C``.
     X_machine, X_body
-        Their reference x coordinates, mm.
+        Their reference coordinates on ``component``, mm.
     k
         Stiffness, N/mm.
     parameter
         Name of the stiffness parameter.
+    component
+        Which coordinate (0: x, 1: y) the elongation is read on.
+    d
+        The loading direction's component there (non-zero).
     """
 
     machine: int
@@ -54,6 +61,8 @@ class MachineSpring:
     X_body: float
     k: float = 1.0
     parameter: str = "k_clamp"
+    component: int = 0
+    d: float = 1.0
 
     def with_params(self, params: Mapping[str, float]) -> MachineSpring:
         """A copy with ``k`` read from ``params[parameter]``."""
@@ -63,11 +72,13 @@ class MachineSpring:
         return replace(self, k=k)
 
     def _values(self, q: np.ndarray, k: float, order: int) -> ElementValues:
-        P, C = 2 * self.machine, 2 * self.body
-        delta = (q[P] - self.X_machine) - (q[C] - self.X_body)
+        P, C = 2 * self.machine + self.component, 2 * self.body + self.component
+        delta = ((q[P] - self.X_machine) - (q[C] - self.X_body)) / self.d
         dofs = np.array([[P, C]])
-        force = k * delta * np.array([[1.0, -1.0]])
-        tangent = k * np.array([[[1.0, -1.0], [-1.0, 1.0]]]) if order >= 2 else None
+        force = (k * delta / self.d) * np.array([[1.0, -1.0]])
+        tangent = None
+        if order >= 2:
+            tangent = (k / self.d**2) * np.array([[[1.0, -1.0], [-1.0, 1.0]]])
         return ElementValues(np.array([0.5 * k * delta * delta]), force, tangent, dofs)
 
     def evaluate(self, q: np.ndarray, order: int = 2) -> ElementValues:
@@ -77,27 +88,6 @@ class MachineSpring:
     def parameter_forces(self, q: np.ndarray) -> dict[str, ElementValues]:
         """``∂f/∂k_clamp`` at fixed ``q`` (the energy is linear in ``k``)."""
         return {self.parameter: self._values(np.asarray(q, dtype=float), 1.0, 1)}
-
-
-@dataclass(frozen=True)
-class _Tie:
-    """Linear constraints ``q[dofs] - X[dofs] - d (q[v] - X[v]) = 0``."""
-
-    dofs: np.ndarray
-    d: np.ndarray
-    X: np.ndarray
-    v: int
-    n_dof: int
-
-    def g(self, q: np.ndarray) -> np.ndarray:
-        return q[self.dofs] - self.X[self.dofs] - self.d * (q[self.v] - self.X[self.v])
-
-    def g_q(self, q: np.ndarray) -> sp.csr_matrix:
-        k = len(self.dofs)
-        rows = np.r_[np.arange(k), np.arange(k)]
-        cols = np.r_[self.dofs, np.full(k, self.v)]
-        vals = np.r_[np.ones(k), -self.d]
-        return sp.csr_matrix((vals, (rows, cols)), shape=(k, self.n_dof))
 
 
 @dataclass(frozen=True)
@@ -113,7 +103,8 @@ class ClampSetup:
     n_nodes
         Number of nodes of the original specimen (strip the rest from results).
     body
-        Node id of the clamp body ``C``; ``x_C - X_C`` is the specimen displacement.
+        Node id of the clamp body ``C``; its displacement on the spring's
+        component over ``d`` is the specimen displacement ``v``.
     """
 
     experiment: Experiment
@@ -123,8 +114,29 @@ class ClampSetup:
 
     def specimen_displacement(self, positions: np.ndarray) -> np.ndarray:
         """Specimen clamp displacement ``v`` ``(n,)`` mm from augmented positions ``(n, nn, 2)``."""
-        X = self.experiment.network.X[self.body, 0]
-        return np.asarray(positions)[:, self.body, 0] - X
+        c = self.spring.component
+        X = self.experiment.network.X[self.body, c]
+        return (np.asarray(positions)[:, self.body, c] - X) / self.spring.d
+
+
+def _driven(experiment: Experiment) -> tuple[list, np.ndarray, np.ndarray, tuple[int, ...]]:
+    """Other conditions, driven node ids, the direction and components of the drive."""
+    net = experiment.network
+    others, nodes, drives = [], [], set()
+    for c in experiment.conditions:
+        if isinstance(c, Prescribed):
+            nodes.append(net.nodes(c.nodes))
+            drives.add((tuple(map(float, c.direction)), tuple(map(int, c.components))))
+        else:
+            others.append(c)
+    if len(drives) != 1:
+        raise ValueError(
+            f"compliant_clamp: experiment {experiment.name!r} drives its nodes in "
+            f"{len(drives)} different ways (directions/components {sorted(drives)}); "
+            "one rigid clamp needs one direction and one set of components"
+        )
+    ((direction, components),) = drives
+    return others, np.concatenate(nodes), np.asarray(direction), components
 
 
 def compliant_clamp(experiment: Experiment, parameter: str = "k_clamp") -> ClampSetup:
@@ -134,7 +146,8 @@ def compliant_clamp(experiment: Experiment, parameter: str = "k_clamp") -> Clamp
     ----------
     experiment
         Any experiment whose driven dofs are :class:`~bipanto.constraints.Prescribed`
-        (all of them move with the one load parameter ``u``).
+        with one direction and one set of components (all of them move with the
+        one load parameter ``u``).
     parameter
         Name of the clamp stiffness parameter (N/mm).
 
@@ -144,32 +157,24 @@ def compliant_clamp(experiment: Experiment, parameter: str = "k_clamp") -> Clamp
     """
     net = experiment.network
     n = net.n_nodes
-    others, dofs, dirs, driven_nodes = [], [], [], []
-    for c in experiment.conditions:
-        if not isinstance(c, Prescribed):
-            others.append(c)
-            continue
-        ids = net.nodes(c.nodes)
-        comps = np.asarray(c.components, dtype=np.int64)
-        d = np.asarray(c.direction, dtype=float)
-        dofs.append((2 * ids[:, None] + comps[None, :]).ravel())
-        dirs.append(np.broadcast_to(d[comps], (ids.size, comps.size)).ravel())
-        driven_nodes.append(ids)
+    others, driven, d, comps = _driven(experiment)
     body, machine = n, n + 1
-    xc = net.X[np.concatenate(driven_nodes)].mean(axis=0)
+    xc = net.X[driven].mean(axis=0)
     aug = replace(
         net,
         X=np.vstack([net.X, xc, xc]),
         node_sets={**net.node_sets, "clamp_body": np.array([body]), "machine": np.array([machine])},
         meta={**net.meta, "compliant_clamp": True},
     )
-    tie = _Tie(np.concatenate(dofs), np.concatenate(dirs), aug.q0, 2 * body, aug.n_dof)
+    # the spring reads the amplitudes on the drive's largest component
+    comp = max(comps, key=lambda c: abs(d[c]))
+    held = tuple(c for c in (0, 1) if c not in comps)
     conds = (
         *others,
-        Fixed([body], (1,)),
-        Fixed([machine], (1,)),
-        Prescribed([machine], (1.0, 0.0), (0,)),
-        Bilateral(tie.g, tie.g_q, name="rigid compliant clamp"),
+        Translating(np.r_[driven, body], tuple(d), comps),
+        *([Fixed([body], held)] if held else []),
+        Prescribed([machine], tuple(d), (comp,)),
+        Fixed([machine], (1 - comp,)),
     )
     exp = Experiment(
         experiment.name,
@@ -179,5 +184,6 @@ def compliant_clamp(experiment: Experiment, parameter: str = "k_clamp") -> Clamp
         f"{experiment.description}; driven clamp through a series spring {parameter}",
         {**experiment.settings, "compliant_clamp": parameter},
     )
-    spring = MachineSpring(machine, body, float(xc[0]), float(xc[0]), 1.0, parameter)
+    X = float(xc[comp])
+    spring = MachineSpring(machine, body, X, X, 1.0, parameter, comp, float(d[comp]))
     return ClampSetup(exp, spring, n, body)

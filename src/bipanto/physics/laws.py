@@ -1,22 +1,34 @@
-"""Nonlinear spring laws with one fitted, dimensionless coefficient ``c``.
+"""Spring-law families with one fitted, dimensionless coefficient ``c``.
 
-For a spring of stiffness ``k`` and strain measure ``s`` (``l - l0`` in mm or
-``phi - phi0`` in rad) with a reference strain ``s0`` (same unit as ``s``):
+The laws themselves (energy, force, tangent and coefficient derivatives) are
+those of :mod:`bipanto.elements.laws`; a :class:`ParametricLaw` only says how a
+model parameter ``c`` and a reference strain ``s0`` (same unit as the strain
+measure ``s``: mm for ``l - l0``, rad for ``phi - phi0``) set their coefficients:
 
-* ``"cubic"`` — symmetric: ``psi_s = k s (1 + c (s/s0)²)``; stiffening in
-  tension and compression for ``c > 0``, softening for ``c < 0``;
-* ``"quadratic"`` — asymmetric: ``psi_s = k s (1 + c s/s0)``; for ``c > 0``
-  stiffer in tension (``s > 0``), softer in compression;
-* ``"exponential"`` — ``psi_s = k sinh(a s)/a`` with ``a = c/s0``; stiffening
-  for any ``c ≠ 0`` (only ``|c|`` matters).
+===============  ===================================  ======================================
+form             force ``psi_s``                      law
+===============  ===================================  ======================================
+``cubic``        ``k s (1 + c (s/s0)²)``              ``Polynomial(c3 = c/s0²)``
+``quadratic``    ``k s (1 + c s/s0)``                 ``Polynomial(c2 = c/s0)``
+``exponential``  ``k sinh(a s)/a``, ``a = c/s0``      ``Exponential(s_c = s0/|c|)``
+``saturating``   ``k s / sqrt(1 - c (s/s0)²)``        ``Saturating(c3 = c/s0²)``
+===============  ===================================  ======================================
+
+* cubic — symmetric, stiffening in tension and compression for ``c > 0``,
+  softening for ``c < 0`` (with a limit point at ``(s/s0)² = -1/(3c)``);
+* quadratic — asymmetric: for ``c > 0`` stiffer in tension, softer in compression;
+* exponential — stiffening for any ``c ≠ 0`` (only ``|c|`` matters);
+* saturating — ``c < 0`` softens towards the force ``k s0/sqrt(-c)`` with a
+  positive tangent throughout (no limit point), ``c > 0`` hardens and locks at
+  ``|s| = s0/sqrt(c)``; ``k s (1 + c (s/s0)²/2)`` to third order.
 
 For cubic and quadratic, ``c`` is the relative change of the secant stiffness
 at ``s = s0``: ``psi_s(s0) = k s0 (1 + c)``. ``c = 0`` is the Hookean law
 exactly: :meth:`ParametricLaw.law` then returns ``None`` so the model uses the
 core's own Hookean arithmetic (bit-identical to the baseline). Every law is
-linear in ``k`` (the core's convention), and linear-in-``c`` derivatives
-``∂(psi, psi_s, psi_ss)/∂c`` are themselves laws (:meth:`ParametricLaw.derivative`),
-so the model can give ``∂f/∂c`` for sensitivities.
+linear in ``k``, and ``∂(psi, psi_s, psi_ss)/∂c`` is itself a law-like triple
+(:meth:`ParametricLaw.derivative`, the chain rule through the law's own
+coefficient derivative), so the model can give ``∂f/∂c`` for sensitivities.
 """
 
 from __future__ import annotations
@@ -25,75 +37,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FORMS = ("cubic", "quadratic", "exponential")
+from ..elements.laws import (
+    Exponential,
+    ExponentialDerivative,
+    Law,
+    Polynomial,
+    PolynomialDerivative,
+    Saturating,
+    SaturatingDerivative,
+)
+
+FORMS = ("cubic", "quadratic", "exponential", "saturating")
 
 
 class LawError(ValueError):
     """Unknown law form or a bad reference strain."""
-
-
-@dataclass(frozen=True)
-class NonlinearLaw:
-    """One of :data:`FORMS` with coefficient ``c`` and reference strain ``s0``."""
-
-    form: str
-    c: float
-    s0: float
-
-    def __call__(self, s: np.ndarray, k: np.ndarray):
-        """``psi``, ``psi_s``, ``psi_ss`` of strains ``s`` ``(m,)`` with stiffness ``k``."""
-        c, z = self.c, s / self.s0
-        if self.form == "cubic":
-            return (
-                k * s * s * (0.5 + 0.25 * c * z * z),
-                k * s * (1.0 + c * z * z),
-                k * (1.0 + 3.0 * c * z * z),
-            )
-        if self.form == "quadratic":
-            return (k * s * s * (0.5 + c * z / 3.0), k * s * (1.0 + c * z), k * (1.0 + 2.0 * c * z))
-        a = c / self.s0
-        return (
-            2.0 * k * np.sinh(0.5 * a * s) ** 2 / (a * a),
-            k * np.sinh(a * s) / a,
-            k * np.cosh(a * s),
-        )
-
-
-@dataclass(frozen=True)
-class NonlinearLawDerivative:
-    """``∂/∂c`` of :class:`NonlinearLaw` (a law-like triple, linear in ``k``)."""
-
-    form: str
-    c: float
-    s0: float
-
-    def __call__(self, s: np.ndarray, k: np.ndarray):
-        """``∂psi/∂c``, ``∂psi_s/∂c``, ``∂psi_ss/∂c`` at strains ``s`` ``(m,)``."""
-        z = s / self.s0
-        if self.form == "cubic":
-            return 0.25 * k * s * s * z * z, k * s * z * z, 3.0 * k * z * z
-        if self.form == "quadratic":
-            return k * s * s * z / 3.0, k * s * z, 2.0 * k * z
-        # exponential, a = c/s0: d/dc = (1/s0) d/da
-        a = self.c / self.s0
-        x = a * s
-        small = np.abs(x) < 1e-2
-        xs = np.where(small, 1.0, x)
-        a_safe = a if a != 0.0 else 1.0
-        # d psi_s / da = k (x cosh x - sinh x) / a²; series a s³ (1/3 + x²/30) for small x
-        dps = np.where(
-            small,
-            k * a * s**3 * (1.0 / 3.0 + x * x / 30.0),
-            k * (xs * np.cosh(xs) - np.sinh(xs)) / a_safe**2,
-        )
-        # d psi / da = k (x sinh x - 2 (cosh x - 1)) / a³; series a s⁴ (1/12 + x²/180)
-        dp = np.where(
-            small,
-            k * a * s**4 * (1.0 / 12.0 + x * x / 180.0),
-            k * (xs * np.sinh(xs) - 4.0 * np.sinh(0.5 * xs) ** 2) / a_safe**3,
-        )
-        dpss = k * s * np.sinh(x)
-        return dp / self.s0, dps / self.s0, dpss / self.s0
 
 
 @dataclass(frozen=True)
@@ -120,13 +78,35 @@ class ParametricLaw:
         if not (np.isfinite(self.s0) and self.s0 > 0):
             raise LawError(f"reference strain s0 must be > 0, got {self.s0!r}")
 
-    def law(self, c: float) -> NonlinearLaw | None:
-        """The law at coefficient ``c``; ``None`` (Hookean) when ``c == 0``."""
+    def _coefficient(self, c: float) -> float:
         c = float(c)
         if not np.isfinite(c):
             raise LawError(f"law coefficient {self.parameter} must be finite, got {c}")
-        return None if c == 0.0 else NonlinearLaw(self.form, c, self.s0)
+        return c
 
-    def derivative(self, c: float) -> NonlinearLawDerivative:
-        """``∂(psi, psi_s, psi_ss)/∂c`` at coefficient ``c``."""
-        return NonlinearLawDerivative(self.form, float(c), self.s0)
+    def law(self, c: float) -> Law | None:
+        """The law at coefficient ``c``; ``None`` (Hookean) when ``c == 0``."""
+        c = self._coefficient(c)
+        if c == 0.0:
+            return None
+        s0 = self.s0
+        if self.form == "cubic":
+            return Polynomial(c3=c / s0**2)
+        if self.form == "quadratic":
+            return Polynomial(c2=c / s0)
+        if self.form == "exponential":
+            return Exponential(s_c=s0 / abs(c))
+        return Saturating(c3=c / s0**2)
+
+    def derivative(self, c: float) -> Law:
+        """``∂(psi, psi_s, psi_ss)/∂c`` at coefficient ``c`` (a law-like triple)."""
+        c = self._coefficient(c)
+        s0 = self.s0
+        if self.form == "cubic":
+            return PolynomialDerivative(3, 1.0 / s0**2)
+        if self.form == "quadratic":
+            return PolynomialDerivative(2, 1.0 / s0)
+        if self.form == "exponential":
+            # the law is even in a = c/s0: d/dc = (1/s0) d/da at the signed rate
+            return ExponentialDerivative(c / s0, 1.0 / s0)
+        return SaturatingDerivative(c / s0**2, 1.0 / s0**2)
