@@ -2,10 +2,13 @@
 
 * :mod:`~bipanto.physics.contact` — bar self-contact (point–edge barrier or
   penalty), :mod:`~bipanto.physics.crossings` — crossing bars and gaps;
-* :mod:`~bipanto.physics.laws` — nonlinear spring laws with a fitted coefficient;
+* :mod:`~bipanto.physics.laws` — nonlinear spring-law families with a fitted coefficient,
+  :mod:`~bipanto.physics.spring_laws` — a law on one spring family (bars, pins, bending);
 * :mod:`~bipanto.physics.clamp` — compliant clamp in series with the specimen;
 * :mod:`~bipanto.physics.specs` — one :class:`~bipanto.modelspec.ModelSpec` per
-  candidate and the registry :data:`CANDIDATES`.
+  candidate, the registry :data:`CANDIDATES` and all named extensions :data:`EXTENSIONS`;
+* :mod:`~bipanto.physics.instrument` — grip slack and load-cell offset of a test,
+  applied to a simulated record (with derivatives).
 """
 
 from .clamp import ClampSetup, MachineSpring, compliant_clamp
@@ -16,12 +19,16 @@ from .model import PhysicsModel
 from .potentials import ContactSettingsError, contact_potential
 from .specs import (
     CANDIDATES,
+    EXTENSIONS,
     ClampComplianceSpec,
     Combined,
+    NonlinearBendingSpec,
     NonlinearExtensionSpec,
+    NonlinearPinsSpec,
     NonlinearRotationSpec,
     PhysicsSpec,
     SelfContactSpec,
+    SpringLawSpec,
     candidate,
     start_parameters,
 )
@@ -36,14 +43,18 @@ __all__ = [
     "ContactSettingsError",
     "ContactTerm",
     "CrossingReport",
+    "EXTENSIONS",
     "MachineSpring",
+    "NonlinearBendingSpec",
     "NonlinearExtensionSpec",
+    "NonlinearPinsSpec",
     "NonlinearRotationSpec",
     "PairRule",
     "ParametricLaw",
     "PhysicsModel",
     "PhysicsSpec",
     "SelfContactSpec",
+    "SpringLawSpec",
     "candidate",
     "compliant_clamp",
     "contact_potential",

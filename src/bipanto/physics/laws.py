@@ -33,6 +33,7 @@ coefficient derivative), so the model can give ``∂f/∂c`` for sensitivities.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +47,7 @@ from ..elements.laws import (
     Saturating,
     SaturatingDerivative,
 )
+from ..lattice.network import SpringNetwork
 
 FORMS = ("cubic", "quadratic", "exponential", "saturating")
 
@@ -110,3 +112,42 @@ class ParametricLaw:
             # the law is even in a = c/s0: d/dc = (1/s0) d/da at the signed rate
             return ExponentialDerivative(c / s0, 1.0 / s0)
         return SaturatingDerivative(c / s0**2, 1.0 / s0**2)
+
+
+def family_laws(
+    network: SpringNetwork,
+    families: Sequence[str],
+    form: str,
+    parameter: str,
+    scale: float,
+    required: bool = False,
+) -> dict[str, ParametricLaw]:
+    """One :class:`ParametricLaw` per spring family of ``network``, sharing ``parameter``.
+
+    Parameters
+    ----------
+    network
+        The spring network (its ``bar_family`` and ``hinge_family`` labels).
+    families
+        Spring families that follow the law (bar and/or hinge families).
+    form
+        One of :data:`FORMS`.
+    parameter
+        Name of the shared coefficient.
+    scale
+        Reference strain: for a bar family a relative strain ``(l - l0)/l0``
+        (``s0`` = ``scale`` × the family's median rest length, mm); for a hinge
+        family a rotation (``s0 = scale``, rad).
+    required
+        Raise if a listed family has no springs (else it is skipped).
+    """
+    out = {}
+    for fam in families:
+        bars = network.bar_family == fam
+        if bars.any():
+            out[fam] = ParametricLaw(form, parameter, scale * float(np.median(network.l0[bars])))
+        elif np.any(network.hinge_family == fam):
+            out[fam] = ParametricLaw(form, parameter, scale)
+        elif required:
+            raise ValueError(f"no springs of family {fam!r}")
+    return out

@@ -11,6 +11,10 @@ name                        physics                                            e
 ``"clamp_compliance"``      machine drives the clamp through a series spring   ``k_clamp``
 ==========================  =================================================  ===========
 
+These four are :data:`CANDIDATES` (the diagnosis's list). :data:`EXTENSIONS`
+adds the per-family laws of :mod:`~bipanto.physics.spring_laws`,
+``"nonlinear_rotation_pins"`` (``c_r1``) and ``"nonlinear_bending"`` (``c_r2``).
+
 Specs are frozen dataclasses holding settings only (picklable); models are
 built inside :meth:`PhysicsSpec.simulate`. Missing extras in ``params`` take
 their start values. :class:`Combined` stacks several candidates;
@@ -28,24 +32,32 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..experiments import Experiment
 from ..modelspec import BASE_PARAMETERS
 from .clamp import ClampSetup, compliant_clamp
 from .contact import ContactSettings, ContactTerm
-from .laws import ParametricLaw
+from .laws import ParametricLaw, family_laws
 from .model import PhysicsModel
 from .spec_base import Bounds, Combined, PhysicsSpec
+from .spring_laws import (
+    FAMILY_LAW_BOUNDS,
+    NonlinearBendingSpec,
+    NonlinearPinsSpec,
+    SpringLawSpec,
+)
 
 __all__ = [
     "CANDIDATES",
+    "EXTENSIONS",
     "ClampComplianceSpec",
     "Combined",
+    "NonlinearBendingSpec",
     "NonlinearExtensionSpec",
+    "NonlinearPinsSpec",
     "NonlinearRotationSpec",
     "PhysicsSpec",
     "SelfContactSpec",
+    "SpringLawSpec",
     "candidate",
     "start_parameters",
 ]
@@ -102,16 +114,10 @@ class SelfContactSpec(PhysicsSpec):
         return [ContactTerm.build(experiment.network, self.settings)]
 
 
-#: default (start, lower, upper) of the law coefficient per form. Softening
-#: bounds keep the bars' tangent positive up to strain ≈ 3.3 × strain_scale
-#: (cubic, c ≥ -0.03; A1 at 50 mm reaches 2 ×), hinges up to ≈ 1.8 × angle_scale;
-#: beyond, a softening spring has a limit point and the path solver fails.
-LAW_BOUNDS: dict[str, Bounds] = {
-    "cubic": (0.0, -0.03, 20.0),
-    "quadratic": (0.0, -0.5, 0.5),
-    "exponential": (1.0, 0.0, 5.0),
-}
-ROTATION_LAW_BOUNDS: dict[str, Bounds] = {**LAW_BOUNDS, "cubic": (0.0, -0.1, 20.0)}
+#: default (start, lower, upper) of the law coefficient per form, for bars and for
+#: hinges (the reasons: :data:`~.spring_laws.FAMILY_LAW_BOUNDS`)
+LAW_BOUNDS: dict[str, Bounds] = FAMILY_LAW_BOUNDS["bars"]
+ROTATION_LAW_BOUNDS: dict[str, Bounds] = FAMILY_LAW_BOUNDS["pins"]
 
 
 @dataclass(frozen=True)
@@ -121,7 +127,7 @@ class NonlinearExtensionSpec(PhysicsSpec):
     Attributes
     ----------
     form
-        ``"cubic"``, ``"quadratic"`` or ``"exponential"``.
+        One of :data:`~bipanto.physics.laws.FORMS`.
     strain_scale
         Reference strain ``(l - l0)/l0``; the law's ``s0`` is this times the
         median rest length of the family's bars (mm).
@@ -143,16 +149,12 @@ class NonlinearExtensionSpec(PhysicsSpec):
         return {"c_e": tuple(self.c_e or LAW_BOUNDS[self.form])}
 
     def parametric_laws(self, experiment: Experiment) -> dict[str, ParametricLaw]:
-        net = experiment.network
-        out = {}
-        for fam in self.families:
-            mask = net.bar_family == fam
-            if not mask.any():
-                raise ValueError(f"{self.name}: no bars of family {fam!r}")
-            out[fam] = ParametricLaw(
-                self.form, "c_e", self.strain_scale * float(np.median(net.l0[mask]))
+        try:
+            return family_laws(
+                experiment.network, self.families, self.form, "c_e", self.strain_scale, True
             )
-        return out
+        except ValueError as err:
+            raise ValueError(f"{self.name}: {err}") from None
 
 
 #: hinge selections of :class:`NonlinearRotationSpec`
@@ -170,7 +172,7 @@ class NonlinearRotationSpec(PhysicsSpec):
     Attributes
     ----------
     form
-        ``"cubic"``, ``"quadratic"`` or ``"exponential"``.
+        One of :data:`~bipanto.physics.laws.FORMS`.
     angle_scale
         Reference rotation ``s0``, rad.
     hinges
@@ -192,12 +194,9 @@ class NonlinearRotationSpec(PhysicsSpec):
     def parametric_laws(self, experiment: Experiment) -> dict[str, ParametricLaw]:
         if self.hinges not in HINGE_SETS:
             raise ValueError(f"hinges must be one of {tuple(HINGE_SETS)}, got {self.hinges!r}")
-        fams = set(experiment.network.hinge_family.tolist())
-        return {
-            f: ParametricLaw(self.form, "c_r", self.angle_scale)
-            for f in HINGE_SETS[self.hinges]
-            if f in fams
-        }
+        return family_laws(
+            experiment.network, HINGE_SETS[self.hinges], self.form, "c_r", self.angle_scale
+        )
 
 
 @dataclass(frozen=True)
@@ -240,11 +239,23 @@ CANDIDATES: dict[str, type[PhysicsSpec]] = {
 }
 
 
+#: every named model extension: the candidates and the per-family laws
+EXTENSIONS: dict[str, type[PhysicsSpec]] = {
+    **CANDIDATES,
+    "nonlinear_rotation_pins": NonlinearPinsSpec,
+    "nonlinear_bending": NonlinearBendingSpec,
+}
+
+
 def candidate(name: str, **settings) -> PhysicsSpec:
-    """A candidate spec by name and settings, e.g. ``candidate("self_contact", thickness=0.8)``."""
-    if name not in CANDIDATES:
-        raise KeyError(f"unknown candidate {name!r}; known: {', '.join(CANDIDATES)}")
-    return CANDIDATES[name](**settings)
+    """A spec of :data:`EXTENSIONS` by name and settings.
+
+    E.g. ``candidate("self_contact", thickness=0.8)`` or
+    ``candidate("nonlinear_bending", form="saturating")``.
+    """
+    if name not in EXTENSIONS:
+        raise KeyError(f"unknown model extension {name!r}; known: {', '.join(EXTENSIONS)}")
+    return EXTENSIONS[name](**settings)
 
 
 def start_parameters(spec: PhysicsSpec, baseline: Mapping[str, float]) -> dict[str, float]:
