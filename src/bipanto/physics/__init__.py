@@ -14,6 +14,7 @@
 from .clamp import ClampSetup, MachineSpring, compliant_clamp
 from .contact import ContactSettings, ContactTerm, PairRule
 from .crossings import CrossingReport, crossings
+from .instrument import INSTRUMENT_PARAMETERS, Instrument, InstrumentError, InstrumentResponse
 from .laws import FORMS, ParametricLaw
 from .model import PhysicsModel
 from .potentials import ContactSettingsError, contact_potential
@@ -36,6 +37,7 @@ from .specs import (
 __all__ = [
     "CANDIDATES",
     "FORMS",
+    "INSTRUMENT_PARAMETERS",
     "ClampComplianceSpec",
     "ClampSetup",
     "Combined",
@@ -44,6 +46,9 @@ __all__ = [
     "ContactTerm",
     "CrossingReport",
     "EXTENSIONS",
+    "Instrument",
+    "InstrumentError",
+    "InstrumentResponse",
     "MachineSpring",
     "NonlinearBendingSpec",
     "NonlinearExtensionSpec",
