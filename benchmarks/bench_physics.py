@@ -5,8 +5,12 @@
    broad phase (k-d tree) and the rest; optionally the same work with ipctk
    (``pip install ipctk``: collisions build + barrier value, gradient, Hessian).
 2. B1 and A1 extension curves (paper parameters) without contact, with contact
-   (barrier and penalty, several ``k_c``) and with a compliant clamp: wall time,
-   Newton iterations, step cuts, forces at a few displacements.
+   (barrier and penalty, several ``k_c``), with a compliant clamp (eliminated:
+   one ``Translating`` amplitude, Cholesky) and with a law on one spring family
+   (pins, bending; hardening and softening): wall time, Newton iterations, step
+   cuts, forces at a few displacements.
+3. The instrument map (grip slack, load-cell offset) of a simulated record with
+   its derivatives: time per call on the 20-point cost path.
 
 Usage: ``python benchmarks/bench_physics.py [--repeats 5] [--cells 40]``.
 """
@@ -22,7 +26,15 @@ from _timing import median_time
 import bipanto
 from bipanto.experiments import build
 from bipanto.modelspec import BaseSpec
-from bipanto.physics import ClampComplianceSpec, ContactSettings, ContactTerm, SelfContactSpec
+from bipanto.physics import (
+    ClampComplianceSpec,
+    ContactSettings,
+    ContactTerm,
+    Instrument,
+    NonlinearBendingSpec,
+    NonlinearPinsSpec,
+    SelfContactSpec,
+)
 from bipanto.physics.geometry import candidate_pairs
 
 
@@ -125,6 +137,18 @@ def main() -> None:
                 u,
                 opts,
             )
+        for label, spec, c in (
+            ("pins cubic c_r1=2", NonlinearPinsSpec(), 2.0),
+            ("pins saturating c_r1=-3", NonlinearPinsSpec(form="saturating"), -3.0),
+            ("bending cubic c_r2=2", NonlinearBendingSpec(), 2.0),
+            ("bending saturating c_r2=0.1", NonlinearBendingSpec(form="saturating"), 0.1),
+        ):
+            curve(f"{name} {label}", spec, exp, {**P, spec.parameter: c}, u, opts)
+    print("== instrument map on the 20-point cost path (A1, with sensitivities) ==")
+    inst = Instrument(u_slack=0.8, f_offset=0.05)
+    path = bipanto.simulate(bipanto.preset("A1"), P, inst.simulation_path(u), sensitivities=True)
+    t_inst = median_time(lambda: inst.response(u, path), args.repeats)[0]
+    print(f"{'Instrument.response':>34}: {1e6 * t_inst:8.1f} µs per call")
 
 
 if __name__ == "__main__":
