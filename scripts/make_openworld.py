@@ -31,11 +31,9 @@ pins hardening     power law ``M = k s (1 + β|s/s1|^p)``  cubic / quadratic / e
                    with ``p = 2.5``, pins only           saturating forms
 pins softening     ``M = k s1 tanh(s/s1)``, pins only     saturating ``k s/√(1 − c (s/s0)²)``
                                                           or cubic
-bending            stiffness rising from ``k`` to         same forms, bending family only
-                   ``k(1 + β)``: ``M = k s (1 + β z²/
-                   (1 + z²))``, ``z = s/s1``, on the
-                   fibre-bending springs (cell and
-                   vertex)
+bending            ``M = k s (1 + β (cosh(s/s1) − 1))``   same forms, bending family only
+                   on the fibre-bending springs (cell
+                   and vertex)
 grip slack         smooth engagement: the specimen       a sharp toe, ``v = max(u − u_slack, 0)``
                    moves ``v = w ln(1 + e^{(u−u_s)/w})``,  (``physics/instrument.py``)
                    ``w`` = 0.12 mm, ``u_s`` per test
@@ -123,17 +121,20 @@ class TanhSoftening:
 
 
 @dataclass(frozen=True)
-class StiffnessTransition:
-    """``psi_s = k s (1 + β z²/(1 + z²))``, ``z = s/s1``: tangent from ``k`` to ``k (1 + β)``."""
+class CoshHardening:
+    """``psi_s = k s (1 + β (cosh(s/s1) − 1))``: hardening by a hyperbolic cosine."""
 
     beta: float
     s1: float
 
     def __call__(self, s, k):
-        z2 = (s / self.s1) ** 2
-        g = z2 / (1.0 + z2)
-        psi = k * (0.5 * s * s + self.beta * self.s1**2 * 0.5 * (z2 - np.log1p(z2)))
-        return psi, k * s * (1.0 + self.beta * g), k * (1.0 + self.beta * (g + 2.0 * g / (1 + z2)))
+        z = s / self.s1
+        b = self.beta
+        # s s1 sinh z − s1² (cosh z − 1) = s1² (z sinh z − 2 sinh²(z/2)), no cancellation
+        extra = self.s1**2 * (z * np.sinh(z) - 2.0 * np.sinh(0.5 * z) ** 2)
+        psi = k * ((1.0 - b) * 0.5 * s * s + b * extra)
+        psi_s = k * s * (1.0 + b * (np.cosh(z) - 1.0))
+        return psi, psi_s, k * (1.0 - b + b * (np.cosh(z) + z * np.sinh(z)))
 
 
 # -- self-contact of sampled points against bars -------------------------------------------
@@ -415,8 +416,8 @@ def _tests(name: str, base: dict[str, float]) -> tuple[list[Test], dict]:
         s = {"pins": {"law": "k s1 tanh(s/s1)", "s1": law.s1}}
         return [Test(n, base, laws={"pin": law}) for n in EXPERIMENTS], s
     if name == "bending":
-        law = StiffnessTransition(beta=1.5, s1=0.3)
-        s = {"bending": {"law": "k s (1 + beta z^2/(1 + z^2)), z = s/s1", "beta": 1.5, "s1": 0.3}}
+        law = CoshHardening(beta=0.8, s1=0.5)
+        s = {"bending": {"law": "k s (1 + beta (cosh(s/s1) - 1))", "beta": 0.8, "s1": 0.5}}
         return [Test(n, base, laws={f: law for f in bend}) for n in EXPERIMENTS], s
     if name == "slack-offset":
         slack = dict(zip(EXPERIMENTS, (0.9, 0.5, 1.2)))

@@ -88,13 +88,13 @@ def test_the_event_is_a_force_drop_in_one_test():
     assert np.polyval(line, r.displacement[i]) - r.force[i] > 0.5 * drop
 
 
-@pytest.mark.parametrize("law", ["power", "tanh", "transition"])
+@pytest.mark.parametrize("law", ["power", "tanh", "cosh"])
 def test_generator_laws_are_consistent(law):
     gen = _generator()
     f = {
         "power": gen.PowerHardening(beta=0.6, s1=0.5),
         "tanh": gen.TanhSoftening(s1=0.45),
-        "transition": gen.StiffnessTransition(beta=1.5, s1=0.3),
+        "cosh": gen.CoshHardening(beta=0.8, s1=0.5),
     }[law]
     s = np.linspace(-1.2, 1.1, 41)
     k = np.full(s.size, 2.0)

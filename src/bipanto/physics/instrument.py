@@ -32,6 +32,7 @@ spline instead, whose slope at the path's displacements is that exact one.
 
 Example::
 
+    import numpy as np
     from bipanto import PAPER_PARAMS, preset, simulate
     from bipanto.physics.instrument import Instrument
     inst = Instrument(u_slack=0.8, f_offset=0.05)
