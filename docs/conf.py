@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import re
 import sys
+import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -91,6 +92,8 @@ def setup(app) -> None:
 TUTORIALS = HERE / "tutorials"
 GALLERY = "auto_tutorials"
 os.environ.setdefault("MPLBACKEND", "Agg")
+# files the tutorials write go to one directory outside the source tree
+os.environ.setdefault("BIPANTO_TUTORIAL_OUT", tempfile.mkdtemp(prefix="bipanto_docs_tutorials_"))
 
 try:
     import sphinx_gallery  # noqa: F401
@@ -103,7 +106,8 @@ if sphinx_gallery is not None:
         "examples_dirs": str(TUTORIALS),
         "gallery_dirs": str(HERE / GALLERY),
         "filename_pattern": r"tutorial_",  # execute every tutorial
-        "ignore_pattern": r"(__init__|conftest)\.py",
+        # _settings.py is what the tutorials share, not a tutorial
+        "ignore_pattern": r"(__init__|conftest|_settings)\.py$",
         "within_subsection_order": "FileNameSortKey",
         "abort_on_example_error": True,
         "download_all_examples": False,

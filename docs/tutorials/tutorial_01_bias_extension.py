@@ -15,41 +15,17 @@ N·mm/rad.
 # Settings
 # --------
 # Run as a script (or in the documentation) the tutorial uses 20 equilibria;
-# when pytest imports it, a shorter path keeps the test fast.
-import atexit
-import os
-import shutil
-import tempfile
+# the tests run it with a shorter path (``BIPANTO_TUTORIAL_FAST=1``). Files go
+# to ``OUT``; ``show`` displays a saved figure (both from ``_settings.py``).
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from _settings import FAST, OUT, show
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import bipanto
+from bipanto.plotting import figures
 
-import bipanto  # noqa: E402
-from bipanto.plotting import figures  # noqa: E402
-
-FAST = __name__ != "__main__" or os.environ.get("BIPANTO_TUTORIAL_FAST") == "1"
 STEPS = 4 if FAST else 20
-if os.environ.get("BIPANTO_TUTORIAL_OUT"):
-    OUT = Path(os.environ["BIPANTO_TUTORIAL_OUT"])
-else:  # a fresh directory; removed at exit when pytest runs the tutorial
-    OUT = Path(tempfile.mkdtemp(prefix="bipanto_t1_"))
-    if FAST:
-        atexit.register(shutil.rmtree, OUT, True)
-OUT.mkdir(parents=True, exist_ok=True)
-
-
-def show(png):
-    """Display a saved PNG (in the documentation gallery)."""
-    if FAST:
-        return
-    img = plt.imread(png)
-    fig, ax = plt.subplots(figsize=(img.shape[1] / 150, img.shape[0] / 150), dpi=150)
-    ax.imshow(img)
-    ax.axis("off")
 
 
 # %%
@@ -125,44 +101,3 @@ show(files[0])
 # reaction force, ``E(u) = ∫ F du`` (here with the trapezoidal rule).
 work = np.trapezoid(np.r_[0.0, res.force], np.r_[0.0, res.displacement])
 print(f"stored energy {res.energy[-1]:.1f} N·mm, work of the clamp force {work:.1f} N·mm")
-
-
-# %%
-# Checks (run by pytest)
-# ----------------------
-def test_force_at_25_and_50_mm():
-    """Reference values of the project's model spec: about 15.3 N and 58.6 N."""
-    f = dict(zip(np.round(res.displacement, 6), res.force))
-    assert abs(f[25.0] - 15.3) < 0.2
-    assert abs(f[50.0] - 58.6) < 0.5
-
-
-def test_sheet_stays_mirror_symmetric():
-    """A1 is symmetric about its horizontal mid-line, and so is its deformed shape."""
-    n_rows = net.vertex_ids.shape[0] - 1
-    x = res.positions[-1]
-    top = x[net.vertex_ids[n_rows]]
-    bottom = x[net.vertex_ids[0]]
-    mid = 0.5 * n_rows * np.sqrt(2.0) * (17.0 / np.sqrt(2.0))
-    np.testing.assert_allclose(top[:, 0], bottom[:, 0], atol=1e-6)
-    np.testing.assert_allclose(top[:, 1] - mid, mid - bottom[:, 1], atol=1e-6)
-
-
-def test_matches_the_synthetic_record():
-    """The record was made with this model: only load-cell noise (25 mN) remains."""
-    if K is None:
-        import pytest
-
-        pytest.skip("data/paper-synthetic is not next to the package")
-    assert K < 2e-3
-
-
-def test_energy_equals_work():
-    """∫F du matches the stored energy (trapezoid error shrinks with more steps)."""
-    fine = bipanto.simulate(exp, params, np.linspace(2.5, 25.0, 10))
-    w = np.trapezoid(np.r_[0.0, fine.force], np.r_[0.0, fine.displacement])
-    assert abs(w - fine.energy[-1]) < 0.01 * fine.energy[-1]
-
-
-if __name__ == "__main__":
-    print(f"figures in {OUT}")

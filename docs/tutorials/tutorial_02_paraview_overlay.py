@@ -16,47 +16,22 @@ small one from the simulation itself (shifted points and a line drawing as the
 # %%
 # Settings
 # --------
-import atexit
+# Files go to ``OUT`` (``_settings.py``); the tests use a shorter path. The
+# renders need an off-screen OpenGL (on Debian the ``libosmesa6`` package).
 import json
-import os
-import shutil
-import subprocess
-import sys
-import tempfile
-from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from _settings import FAST, OUT, show
+from matplotlib.collections import LineCollection
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
+import bipanto
+from bipanto.io.mesh import write_path, write_state
+from bipanto.io.shapes import read_shapes
+from bipanto.io.xdmf import read_xdmf_series
+from bipanto.plotting.render import deformed_shapes, render_overlay
 
-import bipanto  # noqa: E402
-from bipanto.io.mesh import write_path, write_state  # noqa: E402
-from bipanto.io.xdmf import read_xdmf_series  # noqa: E402
-
-FAST = __name__ != "__main__" or os.environ.get("BIPANTO_TUTORIAL_FAST") == "1"
-# renders need an off-screen OpenGL; pytest runs them in a subprocess (see the tests below)
-RENDER = __name__ == "__main__"
 STEPS = 4 if FAST else 20
-if os.environ.get("BIPANTO_TUTORIAL_OUT"):
-    OUT = Path(os.environ["BIPANTO_TUTORIAL_OUT"])
-else:  # a fresh directory; removed at exit when pytest runs the tutorial
-    OUT = Path(tempfile.mkdtemp(prefix="bipanto_t2_"))
-    if FAST:
-        atexit.register(shutil.rmtree, OUT, True)
-OUT.mkdir(parents=True, exist_ok=True)
-
-
-def show(png):
-    """Display a saved PNG (in the documentation gallery)."""
-    if __name__ != "__main__":
-        return
-    img = plt.imread(png)
-    fig, ax = plt.subplots(figsize=(img.shape[1] / 150, img.shape[0] / 150), dpi=150)
-    ax.imshow(img)
-    ax.axis("off")
 
 
 # %%
@@ -119,26 +94,22 @@ plt.close(fig)
 # --------------------
 # Bars coloured by stored energy (N·mm), tracked points as red markers, the
 # photograph behind them.
-if RENDER:
-    from bipanto.io.shapes import read_shapes
-    from bipanto.plotting.render import deformed_shapes, render_overlay
-
-    tracked = read_shapes(rec / "shapes.csv")[50.0]
-    info = render_overlay(
-        net,
-        res.positions[-1],
-        OUT / "overlay_50.png",
-        field="energy",
-        params=res.params,
-        image=rec / "image_50.png",
-        tracked=tracked,
-        size=(1200, 900),
-    )
-    print(
-        f"rendered {info.path.name} in {info.seconds:.2f} s; RMS distance of the tracked "
-        f"points to the simulated vertices {info.panels[0]['rms_mm']:.3f} mm"
-    )
-    show(info.path)
+tracked = read_shapes(rec / "shapes.csv")[50.0]
+info = render_overlay(
+    net,
+    res.positions[-1],
+    OUT / "overlay_50.png",
+    field="energy",
+    params=res.params,
+    image=rec / "image_50.png",
+    tracked=tracked,
+    size=(1200, 900),
+)
+print(
+    f"rendered {info.path.name} in {info.seconds:.2f} s; RMS distance of the tracked "
+    f"points to the simulated vertices {info.panels[0]['rms_mm']:.3f} mm"
+)
+show(info.path)
 
 # %%
 # Fig. 10: deformed shapes against the experiment
@@ -146,45 +117,14 @@ if RENDER:
 # One row per experiment, one column per displacement; the recording of each
 # experiment is looked up as ``data/<name>/``. B1 has no recording here, so
 # its panels show the simulation only.
-if RENDER:
-    grid = deformed_shapes(
-        ["A1", "B1"],
-        [25.0, 50.0],
-        OUT / "fig10.png",
-        data=OUT / "data",
-        results={"A1": res},
-        panel_size=(560, 420),
-    )
-    for p in grid.panels:
-        print(f"{p['title']}: F = {p['force_N']:.2f} N, {p['points']} tracked points")
-    show(grid.path)
-
-
-# %%
-# Checks (run by pytest)
-# ----------------------
-def test_export_round_trip():
-    """The exported series carries the imposed displacement and the spring energies."""
-    assert times[0] == 0.0 and times[-1] == 50.0
-    np.testing.assert_allclose(disp[right, 0], 50.0, atol=1e-9)
-    np.testing.assert_allclose(disp[:, 2], 0.0)
-    _, _, _, hsteps = read_xdmf_series(OUT / "A1_hinges.xdmf")
-    e = np.nansum(steps[-1][1]["energy"][0]) + np.nansum(hsteps[-1][1]["energy"][0])
-    assert abs(e - res.energy[-1]) < 1e-8 * res.energy[-1]
-    assert (OUT / "A1.h5").is_file()  # beside the .xdmf, not in the working directory
-
-
-def test_renders_in_a_subprocess(tmp_path):
-    """Run this tutorial as a plain script (renders included) and check its pictures."""
-    env = dict(os.environ, BIPANTO_TUTORIAL_FAST="1", BIPANTO_TUTORIAL_OUT=str(tmp_path))
-    if not env.get("DISPLAY"):
-        env.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkOSOpenGLRenderWindow")
-    p = subprocess.run(
-        [sys.executable, __file__], env=env, capture_output=True, text=True, timeout=600
-    )
-    assert p.returncode == 0, p.stderr[-2000:]
-    img = plt.imread(tmp_path / "overlay_50.png")
-    assert img.shape[:2] == (900, 1200)
-    assert np.ptp(img[..., :3]) > 0.5  # not blank
-    assert plt.imread(tmp_path / "fig10.png").shape[:2] == (840, 1120)
-    assert "RMS distance" in p.stdout and "0.300 mm" in p.stdout  # the 0.3 mm shift
+grid = deformed_shapes(
+    ["A1", "B1"],
+    [25.0, 50.0],
+    OUT / "fig10.png",
+    data=OUT / "data",
+    results={"A1": res},
+    panel_size=(560, 420),
+)
+for p in grid.panels:
+    print(f"{p['title']}: F = {p['force_N']:.2f} N, {p['points']} tracked points")
+show(grid.path)

@@ -15,44 +15,18 @@ a plain pantographic sheet from :func:`bipanto.lattice.pantographic`.
 # %%
 # Settings
 # --------
-import atexit
-import os
-import shutil
-import tempfile
-from pathlib import Path
+# Files go to ``OUT`` (``_settings.py``); the tests use shorter paths.
+import numpy as np
+from _settings import FAST, OUT, show
 
-import matplotlib
+import bipanto
+from bipanto.constraints import Fixed, Prescribed, Reduction
+from bipanto.io.mesh import write_state
+from bipanto.lattice import SpringNetwork, pantographic
+from bipanto.plotting import figures
+from bipanto.solver import PathSolver
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-import bipanto  # noqa: E402
-from bipanto.constraints import Fixed, Prescribed, Reduction  # noqa: E402
-from bipanto.io.mesh import write_state  # noqa: E402
-from bipanto.lattice import SpringNetwork, pantographic  # noqa: E402
-from bipanto.plotting import figures  # noqa: E402
-from bipanto.solver import PathSolver  # noqa: E402
-
-FAST = __name__ != "__main__" or os.environ.get("BIPANTO_TUTORIAL_FAST") == "1"
 STEPS = 5 if FAST else 20
-if os.environ.get("BIPANTO_TUTORIAL_OUT"):
-    OUT = Path(os.environ["BIPANTO_TUTORIAL_OUT"])
-else:  # a fresh directory; removed at exit when pytest runs the tutorial
-    OUT = Path(tempfile.mkdtemp(prefix="bipanto_t3_"))
-    if FAST:
-        atexit.register(shutil.rmtree, OUT, True)
-OUT.mkdir(parents=True, exist_ok=True)
-
-
-def show(png):
-    """Display a saved PNG (in the documentation gallery)."""
-    if FAST:
-        return
-    img = plt.imread(png)
-    fig, ax = plt.subplots(figsize=(img.shape[1] / 150, img.shape[0] / 150), dpi=150)
-    ax.imshow(img)
-    ax.axis("off")
 
 
 # %%
@@ -120,28 +94,3 @@ files = figures.spring_maps(
 show(files[0])
 files = write_state(OUT / "sheet.vtu", sheet, res_sheet.positions[-1], model=sheet_model)
 print("wrote", *files)
-
-
-# %%
-# Checks (run by pytest)
-# ----------------------
-def test_chain_force_is_k_e_u_over_n():
-    """Bars in series: each stretches by u / n, so F = k_e u / n exactly."""
-    np.testing.assert_allclose(res_chain.force, k_e * u_chain / n, rtol=1e-9)
-    np.testing.assert_allclose(res_chain.positions[-1][:, 1], 0.0, atol=1e-12)
-
-
-def test_sheet_energy_equals_work():
-    """Conservative springs: E(u) = ∫ F du along the path."""
-    work = np.trapezoid(np.r_[0.0, res_sheet.force], np.r_[0.0, res_sheet.displacement])
-    assert res_sheet.force[-1] > res_sheet.force[0] > 0
-    assert abs(work - res_sheet.energy[-1]) < 0.01 * res_sheet.energy[-1]
-
-
-def test_exported_energy_matches_the_model(tmp_path):
-    import meshio
-
-    f = write_state(tmp_path / "s.vtu", sheet, res_sheet.positions[-1], model=sheet_model)
-    m = meshio.read(f[0])
-    total = sum(np.nansum(b) for b in m.cell_data["energy"])
-    assert abs(total - res_sheet.energy[-1]) < 1e-9 * res_sheet.energy[-1]

@@ -20,40 +20,19 @@ predicts the others.
 # Settings
 # --------
 # As a script: all five experiments, the paper's Nelder–Mead as well as the
-# gradient-based least-squares fit, and a loss surface. Under pytest: the
-# least-squares fit on three experiments only.
-import atexit
-import os
-import shutil
-import tempfile
+# gradient-based least-squares fit, and a loss surface. In the tests
+# (``BIPANTO_TUTORIAL_FAST=1``): the least-squares fit on three experiments
+# only. Files go to ``OUT`` (``_settings.py``).
 from pathlib import Path
 
-import matplotlib
+from _settings import FAST, OUT, show
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import bipanto
+from bipanto.experiments.recordings import load_dataset
+from bipanto.identification import Evaluator, fit, loss_surface, train_test
+from bipanto.plotting.fit import plot_fit_curves, plot_loss_surface
 
-import bipanto  # noqa: E402
-from bipanto.experiments.recordings import load_dataset  # noqa: E402
-from bipanto.identification import Evaluator, fit, loss_surface, train_test  # noqa: E402
-from bipanto.plotting.fit import plot_fit_curves, plot_loss_surface  # noqa: E402
-
-FAST = __name__ != "__main__" or os.environ.get("BIPANTO_TUTORIAL_FAST") == "1"
-OUT = Path(os.environ.get("BIPANTO_TUTORIAL_OUT") or tempfile.mkdtemp(prefix="bipanto_t4_"))
-if FAST and not os.environ.get("BIPANTO_TUTORIAL_OUT"):
-    atexit.register(shutil.rmtree, OUT, True)
-OUT.mkdir(parents=True, exist_ok=True)
 DATA = Path(bipanto.__file__).resolve().parents[2] / "data" / "paper-synthetic"
-
-
-def show(png):
-    """Display a saved PNG (in the documentation gallery)."""
-    if FAST:
-        return
-    img = plt.imread(png)
-    fig, ax = plt.subplots(figsize=(img.shape[1] / 150, img.shape[0] / 150), dpi=150)
-    ax.imshow(img)
-    ax.axis("off")
 
 
 # %%
@@ -131,23 +110,3 @@ if not FAST:
     surf = loss_surface(Evaluator(data), ls.params, span=0.3, n=5)
     files = plot_loss_surface(surf, OUT / "loss_surface.png")
     show(files[0])
-
-
-# %%
-# Checks (run by pytest)
-# ----------------------
-def test_recovers_the_generating_stiffnesses():
-    """data/paper-synthetic was generated at (15.03, 14.53, 22.10) with 25 mN noise
-    (its README): the fit recovers them within 2 %."""
-    for name, true in bipanto.PAPER_PARAMS.items():
-        assert abs(ls.params[name] / true - 1) < 0.02, (name, ls.params[name])
-
-
-def test_prediction_cost_is_at_noise_level():
-    """The records differ from the model only by noise, so a fit on two tests predicts
-    the others almost as well as it fits (K of the same order, well below 1 %)."""
-    assert tt.test["cost"] < 0.01
-
-
-if __name__ == "__main__":
-    print(f"figures in {OUT}")

@@ -16,47 +16,24 @@ Units throughout: mm, N; ``k_e`` in N/mm, ``k_r1`` and ``k_r2`` in N·mm/rad.
 # %%
 # Settings
 # --------
-# When pytest imports the tutorial it uses B1 and B2 and a coarser
-# path; run as a script (or in the documentation) it uses A1 and B1.
-import atexit
-import os
-import shutil
-import tempfile
+# The tests (``BIPANTO_TUTORIAL_FAST=1``) use B1 and B2 and a coarser path;
+# run as a script (or in the documentation) the tutorial uses A1 and B1.
+# Files go to ``OUT`` (``_settings.py``).
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+from _settings import FAST, OUT, show
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import bipanto
+from bipanto.diagnosis import candidate_specs, dense, diagnose, locate
+from bipanto.experiments.recordings import load_dataset
+from bipanto.identification import fit
+from bipanto.modelspec import BaseSpec
+from bipanto.physics import ContactSettings
+from bipanto.plotting import diagnosis as plots
 
-import bipanto  # noqa: E402
-from bipanto.diagnosis import candidate_specs, dense, diagnose, locate  # noqa: E402
-from bipanto.experiments.recordings import load_dataset  # noqa: E402
-from bipanto.identification import fit  # noqa: E402
-from bipanto.modelspec import BaseSpec  # noqa: E402
-from bipanto.physics import ContactSettings  # noqa: E402
-from bipanto.plotting import diagnosis as plots  # noqa: E402
-
-FAST = __name__ != "__main__" or os.environ.get("BIPANTO_TUTORIAL_FAST") == "1"
 NAMES = ["B1", "B2"] if FAST else ["A1", "B1"]
 STEPS = 40 if FAST else 60
-if os.environ.get("BIPANTO_TUTORIAL_OUT"):
-    OUT = Path(os.environ["BIPANTO_TUTORIAL_OUT"])
-else:  # a fresh directory; removed at exit when pytest runs the tutorial
-    OUT = Path(tempfile.mkdtemp(prefix="bipanto_tdiag_"))
-    if FAST:
-        atexit.register(shutil.rmtree, OUT, True)
-OUT.mkdir(parents=True, exist_ok=True)
-
-
-def show(png):
-    """Display a saved PNG (in the documentation gallery)."""
-    if FAST:
-        return
-    img = plt.imread(png)
-    fig, ax = plt.subplots(figsize=(img.shape[1] / 150, img.shape[0] / 150), dpi=150)
-    ax.imshow(img)
-    ax.axis("off")
 
 
 # %%
@@ -161,29 +138,3 @@ if shape is not None:
 # In words
 # --------
 print(d.conclusion)
-
-
-# %%
-# Checks (run by pytest)
-# ----------------------
-# The generating truth is kept out of the data directory, in
-# ``tests/diagnosis/truth/contact.json``: penalty contact with a 0.7 mm contact
-# distance at base stiffnesses k_e = 13.8 N/mm, k_r1 = 16.2 and k_r2 = 19.6 N·mm/rad.
-def test_contact_is_named_and_fits_to_noise():
-    assert d.verdict == ["self_contact"]
-    assert d.baseline.stats.rms_ratio > 10  # the baseline misses by far
-    assert d.improved.stats.rms_ratio < 1.3  # the refit is at the noise floor
-
-
-def test_the_refit_recovers_the_sheet():
-    p = d.improved.params
-    assert abs(p["k_e"] / 13.8 - 1) < 0.05
-    assert abs(p["t_c"] / 0.7 - 1) < 0.15  # penalty generator vs barrier candidate
-
-
-def test_bars_cross_in_the_baseline():
-    assert crossing["B1"] is not None and 20 < crossing["B1"] < 45
-
-
-if __name__ == "__main__":
-    print(f"figures in {OUT}")
