@@ -3,7 +3,8 @@
 Each tutorial is a plain script; it runs exactly once here (one module-scoped
 fixture each), with its short settings (``BIPANTO_TUTORIAL_FAST=1``), in a
 subprocess (``run_tutorial.py``: a GL crash in a render fails a test, not the
-run), writing into a temporary directory. The fixture returns the script's
+run; where pyvista cannot render off-screen, the tests of the rendering tutorial
+are skipped), writing into a temporary directory. The fixture returns the script's
 globals; the tests check the physical quantities each tutorial computes
 against a reference whose source is named in the test.
 """
@@ -11,7 +12,6 @@ against a reference whose source is named in the test.
 from __future__ import annotations
 
 import json
-import os
 import pickle
 import subprocess
 import sys
@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from tests._system import needs_offscreen_gl, offscreen_env
 
 ROOT = Path(__file__).resolve().parents[2]
 TUTORIALS = ROOT / "docs" / "tutorials"
@@ -28,10 +30,8 @@ RUNNER = Path(__file__).with_name("run_tutorial.py")
 def run_tutorial(name: str, out: Path) -> dict:
     """Run ``docs/tutorials/<name>.py`` as a script; its globals, plus ``OUT`` and ``stdout``."""
     env = dict(
-        os.environ, BIPANTO_TUTORIAL_FAST="1", BIPANTO_TUTORIAL_OUT=str(out), MPLBACKEND="Agg"
+        offscreen_env(), BIPANTO_TUTORIAL_FAST="1", BIPANTO_TUTORIAL_OUT=str(out), MPLBACKEND="Agg"
     )
-    if not env.get("DISPLAY"):
-        env.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkOSOpenGLRenderWindow")
     results = out / "globals.pickle"
     p = subprocess.run(
         [sys.executable, str(RUNNER), str(TUTORIALS / f"{name}.py"), str(results)],
@@ -118,7 +118,8 @@ def test_01_energy_equals_work(t01):
     assert abs(w - fine.energy[-1]) < 0.01 * fine.energy[-1]
 
 
-# -- 02: export and renders -------------------------------------------------------
+# -- 02: export and renders (the tutorial renders: skipped without off-screen GL) ----
+@needs_offscreen_gl
 def test_02_export_round_trip(t02):
     """The physical quantity: the right clamp's displacement read back from the XDMF
     series is the imposed u = 50 mm (the load case, docs/model.rst), and the spring
@@ -137,6 +138,7 @@ def test_02_export_round_trip(t02):
     assert (out / "A1.h5").is_file()  # beside the .xdmf, not in the working directory
 
 
+@needs_offscreen_gl
 def test_02_renders(t02):
     """The overlay has the requested size and content; the tracked points were the
     simulated vertices shifted by 0.3 mm (the tutorial's synthetic recording), so
