@@ -2,34 +2,44 @@
 
 * :mod:`~bipanto.physics.contact` — bar self-contact (point–edge barrier or
   penalty), :mod:`~bipanto.physics.crossings` — crossing bars and gaps;
-* :mod:`~bipanto.physics.laws` — nonlinear spring laws with a fitted coefficient;
+* :mod:`~bipanto.physics.laws` — nonlinear spring-law families with a fitted coefficient,
+  :mod:`~bipanto.physics.spring_laws` — a law on one spring family (bars, pins, bending);
 * :mod:`~bipanto.physics.clamp` — compliant clamp in series with the specimen;
 * :mod:`~bipanto.physics.plasticity` — elastoplastic pins and bars (history variables);
 * :mod:`~bipanto.physics.specs` — one :class:`~bipanto.modelspec.ModelSpec` per
-  candidate and the registry :data:`CANDIDATES`.
+  candidate, the registry :data:`CANDIDATES` and all named extensions :data:`EXTENSIONS`;
+* :mod:`~bipanto.physics.instrument` — grip slack and load-cell offset of a test,
+  applied to a simulated record (with derivatives).
 """
 
 from .clamp import ClampSetup, MachineSpring, compliant_clamp
 from .contact import ContactSettings, ContactTerm, PairRule
 from .crossings import CrossingReport, crossings
-from .laws import NonlinearLaw, ParametricLaw
+from .instrument import INSTRUMENT_PARAMETERS, Instrument, InstrumentError, InstrumentResponse
+from .laws import FORMS, ParametricLaw
 from .model import PhysicsModel
 from .plasticity import PlasticLaw, PlasticModel, plastic_model
 from .potentials import ContactSettingsError, contact_potential
 from .specs import (
     CANDIDATES,
+    EXTENSIONS,
     ClampComplianceSpec,
     Combined,
+    NonlinearBendingSpec,
     NonlinearExtensionSpec,
+    NonlinearPinsSpec,
     NonlinearRotationSpec,
     PhysicsSpec,
     SelfContactSpec,
+    SpringLawSpec,
     candidate,
     start_parameters,
 )
 
 __all__ = [
     "CANDIDATES",
+    "FORMS",
+    "INSTRUMENT_PARAMETERS",
     "ClampComplianceSpec",
     "ClampSetup",
     "Combined",
@@ -37,9 +47,14 @@ __all__ = [
     "ContactSettingsError",
     "ContactTerm",
     "CrossingReport",
+    "EXTENSIONS",
+    "Instrument",
+    "InstrumentError",
+    "InstrumentResponse",
     "MachineSpring",
+    "NonlinearBendingSpec",
     "NonlinearExtensionSpec",
-    "NonlinearLaw",
+    "NonlinearPinsSpec",
     "NonlinearRotationSpec",
     "PairRule",
     "ParametricLaw",
@@ -48,6 +63,7 @@ __all__ = [
     "PlasticLaw",
     "PlasticModel",
     "SelfContactSpec",
+    "SpringLawSpec",
     "candidate",
     "compliant_clamp",
     "contact_potential",
