@@ -282,6 +282,8 @@ class ArcLengthSolver:
 
         def record(q: _Point, its: int, cuts: int, hist: list[float]) -> None:
             s = q.s
+            if hasattr(ps.model, "commit"):  # history variables (plasticity), as solve_path
+                ps.model.commit(s.q)
             rec["u"].append(s.u)
             rec["F"].append(ps.reaction(s))
             rec["x"].append(s.q.reshape(-1, 2).copy())
