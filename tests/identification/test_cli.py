@@ -161,7 +161,7 @@ def test_an_interrupt_in_any_wrapping_stops_cleanly(tmp_path: Path, capsys, body
     """SIGTERM raises KeyboardInterrupt in the handler; wherever C code wraps it (seen in CI:
     a SystemError from numba), the command still ends as interrupted (exit 130, one line
     naming the checkpoint), not with a traceback."""
-    from bipanto.identification.cli import _guarded
+    from bipanto.cli.run import guarded as _guarded
 
     assert _guarded("fit", tmp_path, "checkpoint.jsonl", body) == 130
     err = capsys.readouterr().err
@@ -169,7 +169,7 @@ def test_an_interrupt_in_any_wrapping_stops_cleanly(tmp_path: Path, capsys, body
 
 
 def test_other_errors_are_not_taken_for_interrupts(tmp_path: Path) -> None:
-    from bipanto.identification.cli import _guarded
+    from bipanto.cli.run import guarded as _guarded
 
     def body() -> int:
         raise SystemError("a genuine bug")

@@ -1,8 +1,7 @@
 """Command-line sweeps: ``bipanto multistart`` and ``bipanto bootstrap``.
 
-Registered by :func:`bipanto.identification.cli.register`. Both validate the
-whole data set and every argument before writing anything, run their fits
-serially, on ``--workers`` processes or on Dask (``--dask local|ADDRESS``),
+Both validate the whole data set and every argument before writing anything,
+run their fits serially, on ``--workers`` processes or on Dask (``--dask local|ADDRESS``),
 checkpoint every finished fit (and every evaluation of the fits in progress)
 in ``--out`` and resume from there when rerun with the same command.
 """
@@ -11,43 +10,32 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from pathlib import Path
 
-from ..cli import CLIError
-from .cli import _common, _guarded, _names, _numbers, _prepare, _share, make_out
+from ..experiments import PAPER_START
+from ..identification.optimize import METHODS
+from .args import CLIError, integer, listing, split_names, stiffnesses
+from .fit import common_args
+from .run import guarded, make_out, prepare, share, show_progress, wrote
 
 MULTISTART_CHECKPOINT = "multistart.checkpoint.jsonl"
 BOOTSTRAP_CHECKPOINT = "bootstrap.checkpoint.jsonl"
 FIT_CHECKPOINT = "fit.checkpoint.jsonl"
 
 
-def _int(name: str, low: int):
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if v < low:
-            raise argparse.ArgumentTypeError(f"{name} must be >= {low}, got {v}")
-        return v
-
-    return conv
-
-
 def _fit_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--n", type=_int("--n", 1), default=None, help="number of fits")
-    p.add_argument("--seed", type=_int("--seed", 0), default=0, help="random seed (default 0)")
+    p.add_argument("--n", type=integer("--n", 1), default=None, help="number of fits")
+    p.add_argument("--seed", type=integer("--seed", 0), default=0, help="random seed (default 0)")
     p.add_argument(
         "--method",
-        choices=("nelder-mead", "least-squares"),
+        choices=METHODS,
         default="least-squares",
         help="optimiser of every fit",
     )
     p.add_argument("--fix", default="", help="parameters held fixed, e.g. k_r2")
     p.add_argument(
         "--max-evaluations",
-        type=_int("--max-evaluations", 1),
+        type=integer("--max-evaluations", 1),
         default=None,
         help="evaluation budget of each fit",
     )
@@ -56,12 +44,12 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
 def register(subparsers) -> dict:
     """Add ``multistart`` and ``bootstrap``; returns ``{name: handler}``."""
     m = subparsers.add_parser("multistart", help="fits from random starts (local minima)")
-    _common(m)
+    common_args(m)
     _fit_options(m)
     m.add_argument(
         "--center",
-        default="20,10,50",
-        help="centre of the start box k_e,k_r1,k_r2 (default: paper start 20,10,50)",
+        default=listing(PAPER_START),
+        help="centre of the start box k_e,k_r1,k_r2 (default: paper start)",
     )
     m.add_argument(
         "--box",
@@ -71,7 +59,7 @@ def register(subparsers) -> dict:
     )
     m.add_argument("--out", type=Path, default=Path("multistart-out"), help="output directory")
     b = subparsers.add_parser("bootstrap", help="parametric noise bootstrap of a fit")
-    _common(b)
+    common_args(b)
     _fit_options(b)
     b.add_argument(
         "--params",
@@ -80,8 +68,8 @@ def register(subparsers) -> dict:
     )
     b.add_argument(
         "--start",
-        default="20,10,50",
-        help="start of the first fit when --params is not given (default 20,10,50)",
+        default=listing(PAPER_START),
+        help="start of the first fit when --params is not given (default: paper start)",
     )
     b.add_argument(
         "--noise",
@@ -89,11 +77,11 @@ def register(subparsers) -> dict:
         help="'estimated' (each record's noise) or a standard deviation in N",
     )
     b.add_argument("--out", type=Path, default=Path("bootstrap-out"), help="output directory")
-    return {"multistart": _run_multistart, "bootstrap": _run_bootstrap}
+    return {"multistart": run_multistart, "bootstrap": run_bootstrap}
 
 
 def _fixed(args, names: tuple[str, ...], cmd: str) -> list[str]:
-    fixed = _names(args.fix)
+    fixed = split_names(args.fix)
     bad = [n for n in fixed if n not in names]
     if bad:
         raise CLIError(
@@ -108,23 +96,23 @@ def _write(args, result, stem: str, plot) -> list[str]:
     result.to_csv(args.out / f"{stem}.csv")
     files = [f"{stem}.json", f"{stem}.csv"]
     files += plot(result, args.out / f"{stem}.png", (".svg",) if args.svg else ())
-    _share(args.out, files)
+    share(args.out, files)
     return files
 
 
-def _run_multistart(args: argparse.Namespace) -> int:
+def run_multistart(args: argparse.Namespace) -> int:
+    from ..identification.sweeps import multistart
     from ..modelspec import BaseSpec
     from ..plotting.sweeps import plot_multistart
-    from .sweeps import multistart
 
     spec = BaseSpec()
     n = args.n or 8
     if not (math.isfinite(args.box) and args.box > 1):
         raise CLIError(f"bipanto multistart: --box must be a finite factor > 1, got {args.box}")
-    center = _numbers(args.center, spec.parameters, "--center")
+    center = stiffnesses(args.center, spec.parameters, "--center")
     fixed = _fixed(args, spec.parameters, "multistart")
-    ds, settings = _prepare(args, "multistart")
-    show = not args.quiet and sys.stderr.isatty()
+    ds, settings = prepare(args, "multistart")
+    show = show_progress(args)
 
     def body() -> int:
         make_out(args.out, "multistart")
@@ -150,10 +138,10 @@ def _run_multistart(args: argparse.Namespace) -> int:
             raise CLIError(f"bipanto multistart: {err}") from None
         files = _write(args, res, "multistart", plot_multistart)
         print(res.report())
-        print(f"wrote {', '.join(str(args.out / Path(f).name) for f in files)}")
+        print(wrote(args.out, files))
         return 0 if any(f is not None and f.success for f in res.fits) else 1
 
-    return _guarded("multistart", args.out, MULTISTART_CHECKPOINT, body)
+    return guarded("multistart", args.out, MULTISTART_CHECKPOINT, body)
 
 
 def _noise(text: str) -> str | float:
@@ -171,29 +159,29 @@ def _noise(text: str) -> str | float:
     return v
 
 
-def _run_bootstrap(args: argparse.Namespace) -> int:
+def run_bootstrap(args: argparse.Namespace) -> int:
+    from ..identification.executors import make_executor
+    from ..identification.optimize import fit
+    from ..identification.sweeps import bootstrap
     from ..modelspec import BaseSpec
     from ..plotting.sweeps import plot_bootstrap
-    from .executors import make_executor
-    from .optimize import fit
-    from .sweeps import bootstrap
 
     spec = BaseSpec()
     n = args.n or 20
     noise = _noise(args.noise)
-    params = _numbers(args.params, spec.parameters, "--params") if args.params else None
+    params = stiffnesses(args.params, spec.parameters, "--params") if args.params else None
     if params is not None and len(params) != len(spec.parameters):
         missing = [p for p in spec.parameters if p not in params]
         raise CLIError(f"bipanto bootstrap: --params lacks {', '.join(missing)}")
-    start = _numbers(args.start, spec.parameters, "--start")
+    start = stiffnesses(args.start, spec.parameters, "--start")
     fixed = _fixed(args, spec.parameters, "bootstrap")
     if args.shape_weight:
         raise CLIError(
             "bipanto bootstrap: the bootstrap resamples force records only; "
             "--shape-weight must be 0"
         )
-    ds, settings = _prepare(args, "bootstrap")
-    show = not args.quiet and sys.stderr.isatty()
+    ds, settings = prepare(args, "bootstrap")
+    show = show_progress(args)
 
     def body() -> int:
         make_out(args.out, "bootstrap")
@@ -215,7 +203,7 @@ def _run_bootstrap(args: argparse.Namespace) -> int:
                     progress=show,
                 )
                 first.save(args.out / "fit.json")
-                _share(args.out, ["fit.json"])
+                share(args.out, ["fit.json"])
                 print(first.report())
                 centre = first.params
             res = bootstrap(
@@ -240,7 +228,7 @@ def _run_bootstrap(args: argparse.Namespace) -> int:
             ex.close()
         files = _write(args, res, "bootstrap", plot_bootstrap)
         print(res.report())
-        print(f"wrote {', '.join(str(args.out / Path(f).name) for f in files)}")
+        print(wrote(args.out, files))
         return 0 if not any(res.errors) and len(res.used) >= 2 else 1
 
-    return _guarded("bootstrap", args.out, BOOTSTRAP_CHECKPOINT, body)
+    return guarded("bootstrap", args.out, BOOTSTRAP_CHECKPOINT, body)

@@ -1,44 +1,19 @@
-"""Command-line plugin: ``bipanto diagnose DATASET --out DIR``.
+"""``bipanto diagnose DATASET --out DIR``.
 
-Registered by :mod:`bipanto.cli` (``PLUGINS``). Validates the data set, runs
-:func:`~bipanto.diagnosis.pipeline.diagnose` with one progress line per stage
-on stderr, writes ``diagnosis.json``, ``report.md`` and figures into ``--out``
-and prints the report. Exit 0 when the diagnosis ran (also when the baseline
-already fits to noise, which it says), 2 for user errors.
+Validates the data set, runs :func:`~bipanto.diagnosis.pipeline.diagnose` with
+one progress line per stage on stderr, writes ``diagnosis.json``, ``report.md``
+and figures into ``--out`` and prints the report. Exit 0 when the diagnosis
+ran (also when the baseline already fits to noise, which it says), 2 for user
+errors.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
-from ..cli import CLIError
-
-
-def _names(text: str) -> list[str]:
-    return [t.strip() for t in text.split(",") if t.strip()]
-
-
-def _workers(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--workers must be an integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"--workers must be >= 1, got {v}")
-    return v
-
-
-def _alpha(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--alpha must be a number, got {text!r}") from None
-    if not (math.isfinite(v) and 0 < v < 1):
-        raise argparse.ArgumentTypeError(f"--alpha must lie in (0, 1), got {text}")
-    return v
+from .args import CLIError, dataset_args, number, split_names
 
 
 def register(subparsers) -> dict:
@@ -51,7 +26,7 @@ def register(subparsers) -> dict:
         description="Fit the baseline, locate the mismatch, screen and refit candidate "
         "physics, accept only improvements beyond noise.",
     )
-    p.add_argument("dataset", type=Path, help="data set directory (one subdirectory per test)")
+    dataset_args(p, "Dask scheduler address (tcp://host:port)")
     p.add_argument(
         "--out",
         type=Path,
@@ -63,8 +38,6 @@ def register(subparsers) -> dict:
         default=",".join(CANDIDATES),
         help=f"comma-separated candidate physics (default all: {', '.join(CANDIDATES)})",
     )
-    p.add_argument("--workers", type=_workers, default=1, help="worker processes (default 1)")
-    p.add_argument("--dask", metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)")
     p.add_argument(
         "--method",
         choices=("least-squares", "nelder-mead"),
@@ -74,7 +47,7 @@ def register(subparsers) -> dict:
     )
     p.add_argument(
         "--alpha",
-        type=_alpha,
+        type=number("--alpha", 0.0, 1.0, open_high=True),
         default=0.01,
         help="family-wise significance level (default 0.01, Bonferroni)",
     )
@@ -85,12 +58,12 @@ def register(subparsers) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``bipanto diagnose``."""
+    from ..diagnosis.pipeline import DiagnosisError, diagnose
+    from ..diagnosis.result import NO_PHYSICS_NEEDED
     from ..experiments.recordings import RecordingError, load_dataset
     from ..physics import CANDIDATES
-    from .pipeline import DiagnosisError, diagnose
-    from .result import NO_PHYSICS_NEEDED
 
-    names = _names(args.candidates)
+    names = split_names(args.candidates)
     unknown = [n for n in names if n not in CANDIDATES]
     if unknown or not names:
         raise CLIError(
