@@ -15,19 +15,29 @@ import pytest
 
 from bipanto.diagnosis import dense, states
 from bipanto.diagnosis.concealed import ConcealedError, Concealment, make_dataset
-from bipanto.diagnosis.contact_fit import FittedThicknessContactSpec
-from bipanto.diagnosis.refit import levenberg_marquardt
 from bipanto.diagnosis.screening import score
-from bipanto.diagnosis.selection import ModelStats, compare, null_z
+from bipanto.diagnosis.selection import compare, null_z
 from bipanto.experiments import PAPER_PARAMS, preset
 from bipanto.experiments.recordings import load_dataset
+from bipanto.identification.evaluation import Evaluation
+from bipanto.identification.optimize import LMOptions, levenberg_marquardt
 from bipanto.identification.parameters import Parameter, Parameters
-from bipanto.identification.stats import estimate_noise
+from bipanto.identification.stats import MAD_TO_SD, estimate_noise
+from bipanto.identification.stats import FitStatistics as ModelStats
 from bipanto.identification.synthetic import jittered_grid
 from bipanto.modelspec import BaseSpec
+from bipanto.physics.contact_fit import FittedThicknessContactSpec
 from bipanto.simulate import simulate
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "paper-synthetic"
+
+
+def _mad_noise(u, f):
+    """Reference estimate: MAD of each sample against the linear interpolation of its
+    neighbours, whose variance is σ²(1 + w² + (1−w)²) for white noise."""
+    w = (u[2:] - u[1:-1]) / (u[2:] - u[:-2])
+    e = (f[1:-1] - (w * f[:-2] + (1 - w) * f[2:])) / np.sqrt(1 + w**2 + (1 - w) ** 2)
+    return float(MAD_TO_SD * np.median(np.abs(e)))
 
 
 def test_record_noise_is_unbiased_and_more_efficient_than_mad():
@@ -38,8 +48,8 @@ def test_record_noise_is_unbiased_and_more_efficient_than_mad():
         rng = np.random.default_rng(seed)
         u = jittered_grid(50.0, 240, 0.4, rng)
         f = 0.02 * u**2 + np.sin(u / 5.0) + rng.normal(0, sig, u.size)
-        ours.append(dense.record_noise(u, f))
-        mad.append(estimate_noise(u, f))
+        ours.append(estimate_noise(u, f))
+        mad.append(_mad_noise(u, f))
     assert abs(np.mean(ours) / sig - 1) < 0.02
     assert np.std(ours) < np.std(mad)
     assert max(abs(np.array(ours) / sig - 1)) < 0.2
@@ -50,7 +60,7 @@ def test_record_noise_ignores_an_outlier():
     u = np.linspace(0, 50, 240)
     f = 0.01 * u**2 + rng.normal(0, 0.025, u.size)
     f[100] += 5.0
-    assert abs(dense.record_noise(u, f) / 0.025 - 1) < 0.15
+    assert abs(estimate_noise(u, f) / 0.025 - 1) < 0.15
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +70,7 @@ def b2():
 
 def test_dense_evaluation_matches_direct_solve_and_noise(b2):
     """Spline through a 100-step path = solve at the recorded displacements (< 1 mN)."""
-    sigma = {"B2": dense.record_noise(b2["B2"].displacement, b2["B2"].force)}
+    sigma = {"B2": estimate_noise(b2["B2"].displacement, b2["B2"].force)}
     ev = dense.evaluate(b2, BaseSpec(), PAPER_PARAMS, sigma, names=("k_e", "k_r1", "k_r2"))
     e = ev.experiments["B2"]
     u = e.u[1:40]
@@ -160,19 +170,9 @@ def test_null_z_of_a_clamp_is_on_the_compliance():
 
 def _linear_eval(params, u, y, sigma):
     a, b = params["a"], params["b"]
-    e = dense.ExperimentDense(
-        "X",
-        u,
-        y,
-        a * u + b * u * u,
-        sigma,
-        np.column_stack([u, u * u]),
-        u,
-        a * u + b * u * u,
-        True,
-        "",
-    )
-    return dense.DenseEval("lin", dict(params), ["a", "b"], {"X": e})
+    r = (a * u + b * u * u - y) / sigma
+    J = np.column_stack([u, u * u]) / sigma
+    return Evaluation(dict(params), {"X": r}, {"X": J}, ("a", "b"), kind="dense")
 
 
 def test_levenberg_marquardt_reaches_the_least_squares_solution():
@@ -180,18 +180,15 @@ def test_levenberg_marquardt_reaches_the_least_squares_solution():
     u = np.linspace(0, 10, 100)
     y = 1.5 * u + 0.2 * u * u + rng.normal(0, 0.1, u.size)
     P = Parameters([Parameter("a", 0.5, -10, 10), Parameter("b", 0.0, -10, 10)])
-    ev, res = levenberg_marquardt(
-        lambda p: _linear_eval(p, u, y, 0.1), P, max_iterations=30, min_gain=1e-9, rtol=1e-14
-    )
+    opts = LMOptions(max_iterations=30, min_gain=1e-9, rtol=1e-14)
+    ev, res = levenberg_marquardt(lambda p: _linear_eval(p, u, y, 0.1), P, opts)
     ref = np.linalg.lstsq(np.column_stack([u, u * u]), y, rcond=None)[0]
     assert res.success
     assert ev.params["a"] == pytest.approx(ref[0], rel=1e-4)
     assert ev.params["b"] == pytest.approx(ref[1], rel=1e-4)
     # with b bounded below its optimum the fit ends on the bound, χ² still decreasing
     Pb = Parameters([Parameter("a", 0.5, -10, 10), Parameter("b", 0.0, -1, 0.1)])
-    evb, resb = levenberg_marquardt(
-        lambda p: _linear_eval(p, u, y, 0.1), Pb, max_iterations=30, min_gain=1e-9, rtol=1e-14
-    )
+    evb, resb = levenberg_marquardt(lambda p: _linear_eval(p, u, y, 0.1), Pb, opts)
     assert evb.params["b"] == pytest.approx(0.1)
     assert resb.history == sorted(resb.history, reverse=True)
 

@@ -12,14 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bipanto.diagnosis import (
-    block_chi2,
-    lag1_test,
-    locate,
-    noise_sigma,
-    onset,
-    runs_test,
-)
+from bipanto.diagnosis import block_chi2, lag1_test, locate, onset, runs_test
+from bipanto.identification.stats import estimate_noise
 
 U = np.linspace(0.1, 50.0, 400)  # mm, a dense recording
 SIGMA = 0.025  # N, the load cell's ±25 mN (model.md, Table 1 notes)
@@ -32,11 +26,13 @@ def _recording(rng, sigma=SIGMA):
 
 
 def test_noise_sigma_from_recording():
-    est = [noise_sigma(_recording(np.random.default_rng(s))[1]) for s in range(20)]
+    est = [estimate_noise(U, _recording(np.random.default_rng(s))[1]) for s in range(20)]
     np.testing.assert_allclose(np.mean(est), SIGMA, rtol=0.05)
-    # first differences are biased by the curve's changing slope on a coarse record
-    rec = _recording(np.random.default_rng(0))[1][::8]
-    assert noise_sigma(rec, "diff") > 1.5 * noise_sigma(rec, "diff2")
+    # on a coarse record (every 8th sample) the curve's changing slope does not bias it
+    coarse = [
+        estimate_noise(U[::8], _recording(np.random.default_rng(s))[1][::8]) for s in range(20)
+    ]
+    np.testing.assert_allclose(np.mean(coarse), SIGMA, rtol=0.1)
 
 
 def test_runs_and_lag1_known_cases():
@@ -58,7 +54,7 @@ def test_white_noise_false_alarm_rate():
     for seed in range(n):
         rng = np.random.default_rng(seed)
         clean, rec = _recording(rng)
-        sigma = noise_sigma(rec)
+        sigma = estimate_noise(U, rec)
         alarms += bool(locate("A1", U, rec - clean, sigma, alpha=0.01))
         onsets += onset(U, rec - clean, sigma) is not None
     # family-wise level 1 %: allow sampling scatter and the ±5 % error of sigma
@@ -74,7 +70,7 @@ def test_hidden_ramp_found_with_onset(u0):
         clean, rec = _recording(rng)
         # the model misses a force growing by 3 σ per 10 mm beyond u0 (contact-like)
         measured = rec + np.where(U > u0, 0.3 * SIGMA * (U - u0), 0.0)
-        found = locate("A1", U, measured - clean, noise_sigma(measured))
+        found = locate("A1", U, measured - clean, estimate_noise(U, measured))
         on = [m for m in found if m.signal.startswith("onset")]
         assert on, f"seed {seed}: no onset found"
         hits.append(on[0].from_mm)

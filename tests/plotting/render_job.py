@@ -35,7 +35,7 @@ def main(out: Path) -> None:
 
     import bipanto
     from bipanto.experiments import build
-    from bipanto.io.shapes import read_shapes
+    from bipanto.experiments.recordings import read_shapes
     from bipanto.plotting import render
 
     exp = build("S23", "extension", 2, 3)
@@ -68,7 +68,7 @@ def main(out: Path) -> None:
     (rec / "image_4.png").write_bytes((rec / "image_8.png").read_bytes())  # no sidecar
 
     size = (640, 480)
-    tracked = read_shapes(rec / "shapes.csv")[8.0]
+    tracked = read_shapes(rec / "shapes.csv").at(8.0)
     t0 = time.perf_counter()
     info = render.render_overlay(
         net,

@@ -1,38 +1,40 @@
 """Diagnosis: locate where simulation and recording disagree, and name the missing physics.
 
+Owns the tests on residuals, the unphysical-state checks, the candidate
+screening, the model-choice tests and the diagnosis pipeline; a client of
+:mod:`bipanto.identification` (every fit and evaluation goes through its
+evaluator and :func:`~bipanto.identification.fit`). May import
+``identification``, ``physics``, ``experiments``, ``modelspec``, ``solver``,
+``lattice``, ``elements`` and ``io``; ``plotting`` only lazily, for figures.
+
 * :mod:`~bipanto.diagnosis.residuals` — tests on force residual series (runs,
-  lag-1 correlation, block chi-square, onset) and node-wise position residuals;
+  lag-1 correlation, block chi-square, onset); :mod:`~.positions` —
+  node-wise position residuals;
 * :mod:`~bipanto.diagnosis.states` — unphysical simulated states (crossing
-  bars, near-zero gaps, extreme strains or rotations) along a path;
-* :mod:`~bipanto.diagnosis.dense` — a model against every recorded sample,
-  noise from the record itself;
+  bars (:mod:`~.crossings`), near-zero gaps, extreme strains or rotations);
+* :mod:`~bipanto.diagnosis.dense` — what the diagnosis reads from a dense-χ²
+  evaluation, per experiment;
 * :mod:`~bipanto.diagnosis.screening`, :mod:`~bipanto.diagnosis.selection` —
-  candidate signatures, information criteria, tests and hold-outs;
+  candidate signatures and the tests of a candidate against the baseline;
+* :mod:`~bipanto.diagnosis.models` — fitting the baseline and each candidate;
 * :mod:`~bipanto.diagnosis.pipeline` — :func:`diagnose`: baseline fit, locate,
   screen, refit each candidate, rank, accept only beyond noise;
+* :mod:`~bipanto.diagnosis.result` — the records (:class:`Mismatch`,
+  :class:`Diagnosis` ...) and their JSON round trip;
 * :mod:`~bipanto.diagnosis.concealed` — synthetic data sets with one concealed effect.
 """
 
+from .crossings import CrossingReport, crossings
 from .pipeline import DiagnosisError, candidate_specs, diagnose
-from .residuals import (
-    Mismatch,
-    PositionMismatch,
-    block_chi2,
-    cell_index,
-    lag1_test,
-    locate,
-    noise_sigma,
-    onset,
-    position_residuals,
-    runs_test,
-    scan,
-)
-from .result import NO_PHYSICS_NEEDED, CandidateResult, Diagnosis, ModelFit
+from .positions import PositionMismatch, cell_index, position_residuals
+from .residuals import block_chi2, lag1_test, locate, onset, runs_test, scan
+from .result import NO_PHYSICS_NEEDED, CandidateResult, Diagnosis, Mismatch, ModelFit
 from .states import StateFlag, StateMeasures, flag_states, state_measures
 
 __all__ = [
     "NO_PHYSICS_NEEDED",
     "CandidateResult",
+    "CrossingReport",
     "Diagnosis",
     "DiagnosisError",
     "Mismatch",
@@ -43,11 +45,11 @@ __all__ = [
     "block_chi2",
     "candidate_specs",
     "cell_index",
+    "crossings",
     "diagnose",
     "flag_states",
     "lag1_test",
     "locate",
-    "noise_sigma",
     "onset",
     "position_residuals",
     "runs_test",

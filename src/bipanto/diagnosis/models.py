@@ -11,21 +11,23 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 
 from ..experiments import PAPER_PARAMS
 from ..experiments.recordings import DataSet
-from ..identification import Evaluator, fit
+from ..identification.cost import DENSE_STEPS, CostSettings, DenseSettings
+from ..identification.evaluator import Evaluator
 from ..identification.executors import Executor
+from ..identification.optimize import METHODS, FitError, LMOptions, fit
 from ..identification.parameters import Parameters
+from ..identification.stats import dense_statistics
 from ..modelspec import BASE_PARAMETERS, ModelSpec
 from ..physics import CANDIDATES, ClampComplianceSpec, ContactSettings, candidate, start_parameters
+from ..physics.contact_fit import FittedThicknessContactSpec
 from ..physics.spec_base import PhysicsSpec
 from . import dense
-from .contact_fit import FittedThicknessContactSpec
-from .refit import RefitError, levenberg_marquardt
-from .result import CandidateResult, ModelFit
-from .screening import Screening
-from .selection import compare, model_stats
+from .result import CandidateResult, ModelFit, Screening
+from .selection import compare
 
 
 class DiagnosisError(RuntimeError):
@@ -51,6 +53,50 @@ MAX_EVALUATIONS = 25
 SHORT_REFIT = 2
 
 
+@dataclass(frozen=True)
+class DiagnosisOptions:
+    """How the diagnosis fits its models (see :func:`~.pipeline.diagnose`).
+
+    Attributes
+    ----------
+    method
+        Optimiser of the baseline fit on the paper cost.
+    settings
+        Paper-cost settings of the fits.
+    max_evaluations
+        Evaluation budget of the baseline fit.
+    fit_progress
+        A tqdm bar over the baseline fit's evaluations.
+    steps
+        Path increments of the dense evaluations.
+    polish
+        Levenberg–Marquardt steps on the dense χ² after the baseline's paper-cost fit.
+    tail
+        Fraction of each experiment's largest displacements held out.
+    iterations
+        Levenberg–Marquardt steps of each candidate refit (dense χ²).
+    """
+
+    method: str = "least-squares"
+    settings: CostSettings = field(default_factory=CostSettings)
+    max_evaluations: int = MAX_EVALUATIONS
+    fit_progress: bool = False
+    steps: int = DENSE_STEPS
+    polish: int = 6
+    tail: float = 0.25
+    iterations: int = 12
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+        for name in ("max_evaluations", "steps", "polish", "iterations"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 1):
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        if not 0 <= self.tail < 1:
+            raise ValueError(f"tail must lie in [0, 1), got {self.tail!r}")
+
+
 def candidate_bounds(base: Mapping[str, float]) -> dict[str, tuple[float, float]]:
     """Bounds of the base stiffnesses in a candidate refit (see :data:`BASE_RANGE`)."""
     return {
@@ -63,7 +109,7 @@ def candidate_bounds(base: Mapping[str, float]) -> dict[str, tuple[float, float]
 def candidate_specs(candidates: Sequence[str | ModelSpec] | None) -> list[ModelSpec]:
     """Candidate specs from names (default: all of :data:`~bipanto.physics.CANDIDATES`).
 
-    ``"self_contact"`` becomes :class:`~.contact_fit.FittedThicknessContactSpec`
+    ``"self_contact"`` becomes :class:`~bipanto.physics.contact_fit.FittedThicknessContactSpec`
     (contact distance fitted); other names their default spec; spec objects
     are used as given.
     """
@@ -88,7 +134,7 @@ def fit_model(
     start: Mapping[str, float],
     sigma: Mapping[str, float],
     executor: Executor,
-    opts: dict,
+    opts: DiagnosisOptions,
     *,
     baseline: bool = False,
     flag: bool = False,
@@ -99,89 +145,74 @@ def fit_model(
 ) -> tuple[ModelFit, dense.DenseEval]:
     """Fit ``spec`` and summarise it on the dense records.
 
-    The baseline is fitted with :func:`~bipanto.identification.fit` (paper cost)
-    and polished by a few Levenberg–Marquardt steps on the dense χ²; candidates
-    are refitted on the dense χ² directly (:mod:`~.refit`, iterating on a path
-    of half the steps, then evaluated on the full one); ``short`` limits the
-    iterations (candidates the screening finds acting in the wrong direction).
+    The baseline is fitted with :func:`~bipanto.identification.fit` on the
+    paper cost and polished by a few Levenberg–Marquardt steps on the dense
+    χ²; candidates are refitted on the dense χ² directly (``identification.fit``
+    with ``method="levenberg-marquardt"``, iterating on a path of half the
+    steps, then evaluated on the full one); ``short`` limits the iterations
+    (candidates the screening finds acting in the wrong direction).
     """
     t0 = time.perf_counter()
     summary: dict = {}
     if baseline:
         fr = fit(
             ds,
-            opts["method"],
+            opts.method,
             dict(start),
             spec=spec,
-            settings=opts["settings"],
-            workers=opts["workers"],
-            dask=opts["dask"],
-            max_evaluations=opts["max_evaluations"],
-            progress=opts["fit_progress"],
+            settings=opts.settings,
+            executor=executor,
+            max_evaluations=opts.max_evaluations,
+            progress=opts.fit_progress,
             bounds=bounds,
         )
         start = fr.params
         summary = {
-            "params": dict(fr.params),
-            "cost": fr.cost,
-            "evaluations": fr.evaluations,
-            "solves": fr.solves,
-            "success": fr.success,
-            "message": fr.message,
-            "wall_s": fr.wall_s,
-            "stderr": dict(fr.stderr),
-            "method": fr.method,
+            k: getattr(fr, k)
+            for k in ("params", "cost", "evaluations", "solves", "success", "message", "wall_s")
         }
+        summary.update(stderr=dict(fr.stderr), method=fr.method)
     params = Parameters.for_spec(spec, start, bounds=bounds)
-    varied = params.varying
-
-    def ev(p: Mapping[str, float], final: bool = False) -> dense.DenseEval:
-        return dense.evaluate(
-            ds,
-            spec,
-            p,
-            sigma,
-            executor,
-            names=varied,
-            steps=opts["steps"],
-            flag=flag and final,
-            contact=contact,
-            keep=keep if final else None,
-        )
-
+    steps = opts.steps if baseline else max(opts.steps // 2, 20)  # candidates: coarser path
+    its = opts.polish if baseline else (opts.iterations if short is None else short)
+    lm = fit(
+        ds,
+        "levenberg-marquardt",
+        parameters=params,
+        spec=spec,
+        settings=DenseSettings(sigma, steps),
+        lm=LMOptions(max_iterations=its),
+        executor=executor,
+        max_evaluations=None if short is None else short + 1,
+    )
+    lm_summary = {
+        "method": "levenberg-marquardt (dense records)",
+        "start": params.values,
+        "evaluations": lm.evaluations,
+        "success": lm.success,
+        "message": lm.message,
+        "chi2_history": [h["cost"] for h in lm.history],
+        "wall_s": lm.wall_s,
+    }
     if baseline:
-        de, lm = levenberg_marquardt(ev, params, max_iterations=opts["polish"])
-        if flag or keep:
-            de = ev(de.params, final=True)
-    else:  # iterate on a coarser path, then evaluate on the full one
-        coarse = {**opts, "steps": max(opts["steps"] // 2, 20)}
-
-        def ev_coarse(p: Mapping[str, float]) -> dense.DenseEval:
-            return dense.evaluate(ds, spec, p, sigma, executor, names=varied, steps=coarse["steps"])
-
-        its = opts["iterations"] if short is None else short
-        dc, lm = levenberg_marquardt(
-            ev_coarse,
-            params,
-            max_iterations=its,
-            max_evaluations=None if short is None else short + 1,
-        )
-        de = ev(dc.params, final=True)
-        if not de.ok:
-            raise RefitError(
-                f"{spec.name}: the refitted model fails on the full path: "
-                + "; ".join(f"{k}: {v}" for k, v in de.failures.items())
-            )
-    if baseline:
-        summary["polish"] = lm.summary()
+        summary["polish"] = lm_summary
     else:
-        summary = lm.summary()
-    st = model_stats(de, params, opts["tail"])
-    kev = Evaluator(ds, spec, opts["settings"], executor).evaluate(de.params)
+        summary = lm_summary
+    de = dense.evaluate(
+        ds, spec, lm.params, sigma, executor, names=params.varying, steps=opts.steps,
+        flag=flag, contact=contact, keep=keep,
+    )  # fmt: skip
+    if not baseline and not de.ok:
+        raise FitError(
+            f"{spec.name}: the refitted model fails on the full path: "
+            + "; ".join(f"{k}: {v}" for k, v in de.failures.items())
+        )
+    st = dense_statistics(de.evaluation, params, opts.tail)
+    kev = Evaluator(ds, spec, opts.settings, executor).evaluate(de.params)
     model = ModelFit(
         "baseline" if baseline else getattr(spec, "name", "?"),
         dict(de.params),
-        list(varied),
+        list(params.varying),
         kev.cost,
         dict(kev.costs),
         st,
@@ -198,7 +229,7 @@ def refit_candidate(
     base: ModelFit,
     sigma: Mapping[str, float],
     executor: Executor,
-    opts: dict,
+    opts: DiagnosisOptions,
     alpha: float,
     m: int,
 ) -> tuple[CandidateResult, dense.DenseEval | None]:
@@ -219,7 +250,7 @@ def refit_candidate(
             model, de = fit_model(
                 ds, spec, start, sigma, executor, opts, bounds=bounds, short=short
             )
-        except RefitError:
+        except FitError:
             if start == default:
                 raise
             model, de = fit_model(

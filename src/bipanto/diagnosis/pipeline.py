@@ -26,9 +26,10 @@ import numpy as np
 
 from ..experiments import PAPER_START
 from ..experiments.recordings import DataSet, load_dataset
-from ..identification import CostSettings
+from ..identification.cost import DENSE_STEPS, CostSettings
 from ..identification.executors import make_executor
 from ..identification.parameters import Parameters
+from ..identification.stats import estimate_noise
 from ..modelspec import BaseSpec, ModelSpec
 from ..physics import ContactSettings
 from . import dense
@@ -36,13 +37,15 @@ from .models import (
     BASE_RANGE,
     MAX_EVALUATIONS,
     DiagnosisError,
+    DiagnosisOptions,
     candidate_specs,
     fit_model,
     refit_candidate,
 )
-from .residuals import Mismatch, locate, position_residuals
-from .result import Diagnosis, StateRecord
-from .screening import Screening, screen
+from .positions import position_residuals
+from .residuals import locate
+from .result import Diagnosis, Mismatch, Screening, StateRecord
+from .screening import screen
 from .summary import conclusion, rank, select
 
 __all__ = ["DiagnosisError", "candidate_specs", "diagnose"]
@@ -96,12 +99,10 @@ def _locate(
             kept = np.unique(idx)
             meas = np.full((su.size, net.n_nodes, 2), np.nan)
             origin = net.X[net.vertex(0, 0)]
+            nodes = r.shapes.nodes(net)
             for k, u in enumerate(su):
                 m = r.shapes.displacement == u
-                nodes = [
-                    net.vertex(int(i), int(j)) for i, j in zip(r.shapes.row[m], r.shapes.col[m])
-                ]
-                meas[k, nodes] = r.shapes.xy[m] + origin
+                meas[k, nodes[m]] = r.shapes.xy[m] + origin
             sim = e.positions[np.searchsorted(kept, idx)]
             pos.append(position_residuals(net, meas, sim, su, r.name).record)
     return found, pos
@@ -117,7 +118,7 @@ def diagnose(
     progress: bool | Callable[[str], None] = False,
     alpha: float = 0.01,
     tail: float = 0.25,
-    steps: int = dense.DENSE_STEPS,
+    steps: int = DENSE_STEPS,
     polish_steps: int = 6,
     iterations: int = 12,
     settings: CostSettings | None = None,
@@ -182,22 +183,26 @@ def diagnose(
         raise ValueError(f"alpha must lie in (0, 1), got {alpha}")
     settings = settings or CostSettings()
     contact = contact or ContactSettings(thickness=1.0)
-    opts = {
-        "method": method,
-        "settings": settings,
-        "workers": workers,
-        "dask": dask,
-        "max_evaluations": max_evaluations or MAX_EVALUATIONS,
-        "fit_progress": progress is True,
-        "steps": steps,
-        "polish": polish_steps,
-        "tail": tail,
-        "iterations": iterations,
-    }
+    opts = DiagnosisOptions(
+        method,
+        settings,
+        max_evaluations or MAX_EVALUATIONS,
+        progress is True,
+        steps,
+        polish_steps,
+        tail,
+        iterations,
+    )
     stages = _Stages(progress, 4 + len(specs))
     executor = make_executor(workers, dask)
     try:
-        sigma = {r.name: dense.record_noise(r.displacement, r.force) for r in ds}
+        sigma = {r.name: estimate_noise(r.displacement, r.force) for r in ds}
+        bad = [n for n, s in sigma.items() if not (s > 0)]
+        if bad:
+            raise DiagnosisError(
+                f"cannot estimate the noise of {', '.join(bad)} (fewer than 8 samples or "
+                "no scatter): the dense χ² needs it"
+            )
         stages.start("baseline fit")
         keep = {
             r.name: r.shapes.displacement[r.shapes.displacement > 0]
@@ -291,7 +296,7 @@ def diagnose(
                 "candidates": [getattr(s, "name", "?") for s in specs],
                 "contact_gap_mm": contact.thickness,
                 "floor": floor,
-                "max_evaluations": opts["max_evaluations"],
+                "max_evaluations": opts.max_evaluations,
                 "base_range": BASE_RANGE,
             },
             dict(stages.times),

@@ -8,7 +8,7 @@ import numpy as np
 from scipy import stats
 
 from ..lattice.network import SpringNetwork
-from .residuals import Mismatch
+from .result import Mismatch
 
 
 @dataclass(frozen=True)

@@ -5,52 +5,24 @@ is white noise of standard deviation ``σ`` if the model is right. A missing
 piece of physics leaves a *systematic* residual: long runs of one sign, lag-1
 correlation, block means beyond ``σ/√w`` — usually from some displacement on.
 
-* :func:`noise_sigma` — ``σ`` from the recording itself (robust scale of the
-  second differences of a dense force record, which removes the curve's slope);
+* ``σ`` comes from the recording itself
+  (:func:`~bipanto.identification.stats.estimate_noise`);
 * :func:`runs_test` (Wald–Wolfowitz), :func:`lag1_test`, :func:`block_chi2`;
 * :func:`onset` — where the residual departs beyond ``k σ`` for good, refined
   by a least-squares change point (step or ramp);
 * :func:`scan` (all tests, whole range and windows), :func:`locate` (the
   significant ones, Bonferroni-corrected, plus the onset);
-* :func:`~.positions.position_residuals` — node-wise mismatch of positions
-  (DIC), by specimen row and column (in :mod:`~.positions`, re-exported here).
+* node-wise mismatch of positions (DIC) is in :mod:`~.positions`.
 
-Every finding is a :class:`Mismatch` record.
+Every finding is a :class:`~.result.Mismatch` record.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy import stats
 
-MAD_TO_SD = 1.482602218505602  # 1 / Φ⁻¹(3/4)
-
-
-@dataclass(frozen=True)
-class Mismatch:
-    """One located disagreement (or test result) between model and recording.
-
-    Attributes
-    ----------
-    experiment : str
-    from_mm, to_mm : float
-        Displacement range the finding refers to, mm.
-    signal : str
-        What was found, in words.
-    statistic : float
-        The test statistic (see ``signal``).
-    p_value : float
-        Probability of a statistic at least as extreme under white noise.
-    """
-
-    experiment: str
-    from_mm: float
-    to_mm: float
-    signal: str
-    statistic: float
-    p_value: float
+from .result import Mismatch
 
 
 def _series(displacement: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -63,29 +35,6 @@ def _series(displacement: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray,
         raise ValueError("need at least 3 finite residuals")
     order = np.argsort(u[ok], kind="stable")
     return u[ok][order], e[ok][order]
-
-
-def noise_sigma(force: np.ndarray, method: str = "diff2", robust: bool = True) -> float:
-    """Noise standard deviation of a dense force record, N.
-
-    Parameters
-    ----------
-    force
-        Recorded force samples in recording order ``(n,)``, N.
-    method
-        ``"diff"``: ``σ = sd(Δf)/√2``; ``"diff2"``: ``σ = sd(Δ²f)/√6``
-        (insensitive to a linear trend over three samples).
-    robust
-        Use ``1.4826 · MAD`` instead of the standard deviation.
-    """
-    f = np.asarray(force, dtype=float).ravel()
-    f = f[np.isfinite(f)]
-    order, scale = {"diff": (1, np.sqrt(2.0)), "diff2": (2, np.sqrt(6.0))}[method]
-    d = np.diff(f, n=order)
-    if d.size < 2:
-        raise ValueError("noise_sigma needs a record of at least 4 samples")
-    s = MAD_TO_SD * np.median(np.abs(d - np.median(d))) if robust else np.std(d, ddof=1)
-    return float(s / scale)
 
 
 def runs_test(residual: np.ndarray) -> tuple[float, float]:
@@ -288,7 +237,3 @@ def locate(
                 )
             )
     return sorted(found, key=lambda m: (m.from_mm, m.p_value))
-
-
-# node-wise position residuals live in positions.py (re-exported here)
-from .positions import PositionMismatch, cell_index, position_residuals  # noqa: E402, F401

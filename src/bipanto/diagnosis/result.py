@@ -1,20 +1,85 @@
-"""The outcome of :func:`~bipanto.diagnosis.pipeline.diagnose` and its JSON round trip."""
+"""The records of a diagnosis: findings, screenings, fits, and the :class:`Diagnosis`
+with its JSON round trip (imports no other diagnosis module but :mod:`.selection`)."""
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
-from ..io.atomic import write_text
-from .residuals import Mismatch
-from .screening import Screening
-from .selection import Comparison, ModelStats
+from ..identification.stats import FitStatistics
+from ..io.serial import json_ready, load_json, restore, save_json
+from .selection import Comparison
 
 FORMAT = "bipanto-diagnosis/1"
 NO_PHYSICS_NEEDED = "the baseline model fits to noise — no missing physics is needed"
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """One located disagreement (or test result) between model and recording.
+
+    Attributes
+    ----------
+    experiment : str
+    from_mm, to_mm : float
+        Displacement range the finding refers to, mm.
+    signal : str
+        What was found, in words.
+    statistic : float
+        The test statistic (see ``signal``).
+    p_value : float
+        Probability of a statistic at least as extreme under white noise.
+    """
+
+    experiment: str
+    from_mm: float
+    to_mm: float
+    signal: str
+    statistic: float
+    p_value: float
+
+
+@dataclass
+class Screening:
+    """Screening evidence for one candidate.
+
+    Attributes
+    ----------
+    physics
+        Candidate name.
+    signature
+        How ``g`` was obtained (``"dF/dc_e at c_e = 0"`` ...).
+    statistic, p_value
+        Score statistic ``S`` and its ``χ²(1)`` p-value.
+    correlation
+        Partial correlation of the residual with the signature (sign: +1 means
+        adding the physics with a positive ``β`` reduces the residual).
+    implied
+        Implied value of the extra parameter from ``β`` (may be empty).
+    start
+        Start of the refit suggested by the screening.
+    evidence
+        Further observations in words (e.g. onset vs contact).
+    direction_ok
+        ``False`` when the physics can act in one direction only (contact adds
+        force, a clamp compliance is positive) and the residual asks for the
+        other: to first order no amount of it improves on the baseline.
+    failure
+        Why the screening could not be done (empty when it was).
+    """
+
+    physics: str
+    signature: str
+    statistic: float
+    p_value: float
+    correlation: float
+    implied: dict[str, float] = field(default_factory=dict)
+    start: dict[str, float] = field(default_factory=dict)
+    evidence: list[str] = field(default_factory=list)
+    direction_ok: bool = True
+    failure: str = ""
 
 
 @dataclass
@@ -47,7 +112,7 @@ class ModelFit:
     varied: list[str]
     cost: float
     cost_per_experiment: dict[str, float]
-    stats: ModelStats
+    stats: FitStatistics
     fit: dict[str, Any] = field(default_factory=dict)
     wall_s: float = 0.0
 
@@ -59,7 +124,7 @@ class ModelFit:
     @classmethod
     def from_dict(cls, d: dict) -> ModelFit:
         kw = {f.name: d[f.name] for f in fields(cls) if f.name in d}
-        kw["stats"] = ModelStats(**d["stats"])
+        kw["stats"] = FitStatistics(**d["stats"])
         return cls(**kw)
 
 
@@ -245,12 +310,12 @@ class Diagnosis:
         d["candidates"] = [c.to_dict() for c in self.candidates]
         for k in ("mismatches", "positions", "states", "screening"):
             d[k] = [asdict(x) for x in d[k]]
-        return {"format": FORMAT, **_clean(d)}
+        return {"format": FORMAT, **json_ready(d)}
 
     @classmethod
     def from_dict(cls, d: dict) -> Diagnosis:
         """Inverse of :meth:`to_dict`."""
-        d = _num(d)
+        d = restore(d)
         kw = {f.name: d[f.name] for f in fields(cls) if f.name in d}
         kw["baseline"] = ModelFit.from_dict(d["baseline"])
         kw["improved"] = ModelFit.from_dict(d["improved"])
@@ -263,43 +328,15 @@ class Diagnosis:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write JSON atomically."""
-        write_text(path, json.dumps(self.to_dict(), indent=1, ensure_ascii=False) + "\n")
+        save_json(path, FORMAT, self.to_dict())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Diagnosis:
         """Read a file written by :meth:`save`."""
-        with open(path, encoding="utf-8") as fh:
-            d = json.load(fh)
-        if d.get("format") != FORMAT:
-            raise ValueError(f"{path}: not a bipanto diagnosis (format {d.get('format')!r})")
-        return cls.from_dict(d)
+        return cls.from_dict(load_json(path, FORMAT, "diagnosis"))
 
     def report(self) -> str:
         """Human-readable summary."""
         from .report import text_report
 
         return text_report(self)
-
-
-def _clean(v: Any) -> Any:
-    """Non-finite floats as strings, tuples as lists (strict JSON)."""
-    if isinstance(v, float):
-        return v if math.isfinite(v) else str(v)
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if hasattr(v, "item") and callable(v.item):  # numpy scalars
-        return _clean(v.item())
-    return v
-
-
-def _num(v: Any) -> Any:
-    """Undo :func:`_clean`'s strings for non-finite floats."""
-    if isinstance(v, str) and v in ("nan", "inf", "-inf"):
-        return float(v)
-    if isinstance(v, dict):
-        return {k: _num(x) for k, x in v.items()}
-    if isinstance(v, list):
-        return [_num(x) for x in v]
-    return v

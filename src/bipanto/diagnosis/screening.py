@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import stats
@@ -39,54 +38,13 @@ from ..modelspec import BASE_PARAMETERS, ModelSpec
 from ..physics import start_parameters
 from ..physics.spec_base import PhysicsSpec
 from .dense import DenseEval, evaluate
-from .residuals import Mismatch
-from .selection import NULLS, _jacobian
+from .result import Mismatch, Screening
+from .selection import NULLS
 
 SCREEN_STEPS = 50
 #: implied clamp stiffnesses (N/mm) taken as a refit start; outside, the signature
 #: is aliasing something else and the refit starts near the null, at the upper value
 PLAUSIBLE_CLAMP = (3.0, 1000.0)
-
-
-@dataclass
-class Screening:
-    """Screening evidence for one candidate.
-
-    Attributes
-    ----------
-    physics
-        Candidate name.
-    signature
-        How ``g`` was obtained (``"dF/dc_e at c_e = 0"`` ...).
-    statistic, p_value
-        Score statistic ``S`` and its ``χ²(1)`` p-value.
-    correlation
-        Partial correlation of the residual with the signature (sign: +1 means
-        adding the physics with a positive ``β`` reduces the residual).
-    implied
-        Implied value of the extra parameter from ``β`` (may be empty).
-    start
-        Start of the refit suggested by the screening.
-    evidence
-        Further observations in words (e.g. onset vs contact).
-    direction_ok
-        ``False`` when the physics can act in one direction only (contact adds
-        force, a clamp compliance is positive) and the residual asks for the
-        other: to first order no amount of it improves on the baseline.
-    failure
-        Why the screening could not be done (empty when it was).
-    """
-
-    physics: str
-    signature: str
-    statistic: float
-    p_value: float
-    correlation: float
-    implied: dict[str, float] = field(default_factory=dict)
-    start: dict[str, float] = field(default_factory=dict)
-    evidence: list[str] = field(default_factory=list)
-    direction_ok: bool = True
-    failure: str = ""
 
 
 def score(r: np.ndarray, J: np.ndarray, g: np.ndarray) -> tuple[float, float, float]:
@@ -152,7 +110,9 @@ def screen(
 ) -> Screening:
     """Screening evidence of one candidate spec at the baseline fit ``base``."""
     name = getattr(spec, "name", type(spec).__name__)
-    r, J = _jacobian(base, parameters)
+    bev = base.evaluation
+    r = bev.vector()
+    J = bev.matrix(parameters.varying) * parameters.chain_factors(bev.params)[None, :]
     extras = [p for p in spec.parameters if p not in BASE_PARAMETERS]
     bp = {k: base.params[k] for k in BASE_PARAMETERS}
     start = (
@@ -180,7 +140,7 @@ def screen(
         p = nested[0]
         ev = evaluate(dataset, spec, {**start, p: 0.0}, sigma, executor, names=(p,), steps=steps)
         _raise_failed(ev)
-        g = np.concatenate([e.jacobian[:, 0] / e.sigma for e in ev.experiments.values()])
+        g = ev.evaluation.matrix((p,))[:, 0]
         sig = f"dF/d{p} at {p} = 0"
         S, beta, rho = score(r, J, g)
         implied[p] = beta

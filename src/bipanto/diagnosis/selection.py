@@ -1,35 +1,26 @@
-"""Statistics of model choice on dense records: criteria, tests, hold-outs.
+"""Tests of model choice on dense records: a candidate against the baseline.
 
-All quantities use the whitened residual ``r = (F_sim − F_meas)/σ_i`` over
-every recorded sample (σ_i: the record's own noise, :func:`~.dense.record_noise`):
+The statistics of each fit (χ², AIC, BIC, standard errors, hold-outs) are
+:class:`~bipanto.identification.stats.FitStatistics`; the ranking uses BIC.
+Here, on the whitened residuals ``r = (F_sim − F_meas)/σ_i``:
 
-* ``χ² = Σ r²`` — ``−2 ln L`` up to a constant for Gaussian load-cell noise;
-* ``AIC = χ² + 2k`` (Akaike 1974) and ``BIC = χ² + k ln n`` (Schwarz 1978), ``k``
-  varied parameters, ``n`` samples; the criterion used for ranking is BIC;
 * nested F test (e.g. Seber & Wild, *Nonlinear Regression*, 1989, §5.3):
   ``F = ((χ²₀ − χ²₁)/q) / (χ²₁/(n − k₁))`` against ``F(q, n − k₁)`` — the
   common noise scale cancels, so a biased σ estimate cannot fake an improvement;
 * Wald z of an extra parameter against its null value (``c = 0``, compliance
-  ``1/k_clamp = 0``, contact distance ``t_c = 0``), standard errors from
-  ``(JᵀJ)⁻¹`` inflated by ``max(1, χ²/(n − k))``;
-* hold-outs by one Gauss–Newton step from the full fit on the training rows
-  (approximate cross-validation, cf. Rad & Maleki, JRSS-B 82 (2020) 965):
-  the largest displacements of every experiment, and each experiment in turn.
-
-Parameters move in the fit's coordinates (``ln p`` for stiffnesses).
+  ``1/k_clamp = 0``, contact distance ``t_c = 0``);
+* the gain in the held-out prediction of the largest displacements.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-import numpy as np
 from scipy import stats
 
-from ..identification.parameters import Parameters
-from .dense import DenseEval
+from ..identification.stats import FitStatistics
 
 #: extra parameter -> (transform to the scale with a finite null, null value)
 NULLS: dict[str, tuple[str, float]] = {
@@ -39,111 +30,6 @@ NULLS: dict[str, tuple[str, float]] = {
     "t_c": ("linear", 0.0),
     "k_c": ("linear", 0.0),
 }
-
-
-@dataclass
-class ModelStats:
-    """Dense-record statistics of one fitted model.
-
-    Attributes
-    ----------
-    chi2, n, k
-        ``Σ r²``, samples, varied parameters.
-    aic, bic
-        Information criteria (lower is better).
-    rms_ratio
-        ``sqrt(χ²/n)``: RMS residual over noise (≈ 1 at the noise floor).
-    per_experiment
-        Name -> ``{"chi2", "rms_N", "sigma_N", "rms_ratio", "n"}``.
-    stderr
-        Standard error of each varied parameter (model units).
-    holdout_tail
-        Mean ``r²`` of the largest displacements predicted from the rest.
-    holdout_experiments
-        Mean ``r²`` of each experiment predicted from the others (name -> value).
-    """
-
-    chi2: float
-    n: int
-    k: int
-    aic: float
-    bic: float
-    rms_ratio: float
-    per_experiment: dict[str, dict[str, float]]
-    stderr: dict[str, float] = field(default_factory=dict)
-    holdout_tail: float = math.nan
-    holdout_experiments: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def holdout_loeo(self) -> float:
-        """Mean of :attr:`holdout_experiments` (leave one experiment out)."""
-        v = list(self.holdout_experiments.values())
-        return float(np.mean(v)) if v else math.nan
-
-
-def _jacobian(ev: DenseEval, parameters: Parameters) -> tuple[np.ndarray, np.ndarray]:
-    r, Jp = ev.whitened()
-    names = parameters.varying
-    idx = [ev.names.index(n) for n in names]
-    return r, Jp[:, idx] * parameters.chain_factors(ev.params)[None, :]
-
-
-def _gn_predict(r: np.ndarray, J: np.ndarray, train: np.ndarray) -> np.ndarray:
-    """Residuals of the held-out rows after a Gauss–Newton refit on ``train`` rows."""
-    step, *_ = np.linalg.lstsq(J[train], -r[train], rcond=None)
-    test = ~train
-    return r[test] + J[test] @ step
-
-
-def model_stats(ev: DenseEval, parameters: Parameters, tail: float = 0.25) -> ModelStats:
-    """:class:`ModelStats` of a (polished) dense evaluation."""
-    n, k = ev.n, len(parameters.varying)
-    chi2 = ev.chi2
-    per = {
-        name: {
-            "chi2": e.chi2,
-            "rms_N": e.rms,
-            "sigma_N": e.sigma,
-            "rms_ratio": e.rms / e.sigma,
-            "n": int(e.u.size),
-        }
-        for name, e in ev.experiments.items()
-    }
-    out = ModelStats(
-        chi2,
-        n,
-        k,
-        chi2 + 2 * k,
-        chi2 + k * math.log(n),
-        math.sqrt(chi2 / n) if math.isfinite(chi2) else math.inf,
-        per,
-    )
-    if not ev.ok:
-        return out
-    r, J = _jacobian(ev, parameters)
-    scale = max(1.0, chi2 / max(n - k, 1))
-    try:
-        cov = np.linalg.inv(J.T @ J) * scale
-    except np.linalg.LinAlgError:
-        cov = np.full((k, k), np.nan)
-    se_theta = np.sqrt(np.clip(np.diag(cov), 0, None))
-    out.stderr = {
-        nm: float(s * parameters[nm].derivative_factor(ev.params[nm]))
-        for nm, s in zip(parameters.varying, se_theta)
-    }
-    if tail > 0:
-        train = np.concatenate([e.u <= (1 - tail) * e.u[-1] for e in ev.experiments.values()])
-        if train.any() and (~train).any():
-            out.holdout_tail = float(np.mean(_gn_predict(r, J, train) ** 2))
-    names = list(ev.experiments)
-    if len(names) > 1:
-        owner = np.concatenate(
-            [np.full(e.u.size, i) for i, e in enumerate(ev.experiments.values())]
-        )
-        out.holdout_experiments = {
-            nm: float(np.mean(_gn_predict(r, J, owner != i) ** 2)) for i, nm in enumerate(names)
-        }
-    return out
 
 
 @dataclass
@@ -204,8 +90,8 @@ def null_z(
 
 
 def compare(
-    base: ModelStats,
-    cand: ModelStats,
+    base: FitStatistics,
+    cand: FitStatistics,
     params: Mapping[str, float],
     extras: list[str],
     alpha: float,

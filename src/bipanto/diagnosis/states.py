@@ -10,15 +10,15 @@ per kind of trouble, with the displacement at which it begins.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..elements.kinematics import bar_length, turn_angle
 from ..lattice.network import SpringNetwork
 from ..physics.contact import ContactSettings
-from ..physics.crossings import crossings
 from ..solver.result import PathResult
+from .crossings import crossings
 
 KINDS = ("crossing", "near_contact", "strain", "rotation")
 
@@ -236,3 +236,24 @@ def flag_states(
             )
         )
     return sorted(flags, key=lambda f: f.from_mm)
+
+
+@dataclass(frozen=True)
+class StateInspector:
+    """Picklable state check run in the solve's worker (``Task.inspect``).
+
+    Returns ``{"flags", "min_gap", "n_crossing"}`` along the path (NaN / −1
+    beyond the last converged state); the near-contact gap is the touch
+    rule's ``thickness`` (0.05 mm without one).
+    """
+
+    contact: ContactSettings | None = field(default=None)
+
+    def __call__(self, experiment, result: PathResult, n_path: int) -> dict:
+        net, n = experiment.network, result.n_steps
+        m = state_measures(net, result.positions, self.contact)
+        gap_tol = self.contact.thickness if self.contact else 0.05
+        flags = flag_states(net, result, contact=self.contact, measures=m, gap_tol=gap_tol)
+        gap, cross = np.full(n_path, np.nan), np.full(n_path, -1)
+        gap[:n], cross[:n] = m.min_gap, m.n_crossing
+        return {"flags": flags, "min_gap": gap, "n_crossing": cross}

@@ -5,9 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-from .residuals import Mismatch
-from .result import NO_PHYSICS_NEEDED, CandidateResult, ModelFit
-from .screening import Screening
+from .result import NO_PHYSICS_NEEDED, CandidateResult, Mismatch, ModelFit, Screening
 
 #: what each candidate means physically (for the conclusion)
 MEANING = {

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..io.atomic import write_text
+from . import validation
 from .experiment import PAPER_PIVOT, Experiment, build
 from .validation import (  # noqa: F401  (re-exported: the public names of the format)
     EPS_RANGE_MM,
@@ -31,7 +32,6 @@ from .validation import (  # noqa: F401  (re-exported: the public names of the f
     Problem,
     RecordingError,
     read_force,
-    read_shapes,
     read_toml,
 )
 
@@ -55,6 +55,38 @@ class Shapes:
     row: np.ndarray
     col: np.ndarray
     xy: np.ndarray
+
+    def nodes(self, network) -> np.ndarray:
+        """Node id of every entry: the ``(row, col) → node`` map of ``network``, ``(m,)``."""
+        if network.vertex_ids is None:
+            raise ValueError("the network has no cell-vertex map")
+        return network.vertex_ids[self.row, self.col].astype(np.int64)
+
+    def at(self, u: float, tol: float = 1e-6) -> Shapes | None:
+        """The entries recorded at displacement ``u`` (± ``tol`` mm), or ``None``."""
+        m = np.abs(self.displacement - u) <= tol
+        if not m.any():
+            return None
+        return Shapes(self.displacement[m], self.row[m], self.col[m], self.xy[m])
+
+    def position(self, row: int, col: int) -> np.ndarray:
+        """Measured position of vertex ``(row, col)`` (first entry), mm."""
+        hit = np.flatnonzero((self.row == row) & (self.col == col))
+        if not hit.size:
+            raise KeyError(f"vertex ({row}, {col}) is not tracked")
+        return self.xy[hit[0]]
+
+
+def read_shapes(path: str | Path) -> Shapes:
+    """Read and validate one ``shapes.csv`` on its own (no specimen or record checks).
+
+    Raises :class:`RecordingError` naming the file and line of every problem.
+    """
+    P: list[Problem] = []
+    got = validation.read_shapes(Path(path), None, math.inf, P)
+    if got is None:
+        raise RecordingError(P)
+    return Shapes(*got)
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,7 +285,7 @@ def load_recording(path: str | Path) -> Recording:
     u, f = read_force(d / "force.csv", P)
     shapes = None
     if meta is not None and u is not None and (d / "shapes.csv").exists():
-        got = read_shapes(d / "shapes.csv", meta, float(u[-1]), P)
+        got = validation.read_shapes(d / "shapes.csv", meta, float(u[-1]), P)
         shapes = Shapes(*got) if got is not None else None
     images: dict[float, Path] = {}
     for p in sorted(d.glob("image_*.png")):

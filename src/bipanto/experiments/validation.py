@@ -384,8 +384,12 @@ def read_force(path: Path, P: list[Problem]):
     return (u, a[:, 1]) if len(P) == n0 else (None, None)
 
 
-def read_shapes(path: Path, meta: dict, u_max: float, P: list[Problem]) -> tuple | None:
-    """``(displacement, row, col, xy)`` of a ``shapes.csv``, or None (problems added)."""
+def read_shapes(path: Path, meta: dict | None, u_max: float, P: list[Problem]) -> tuple | None:
+    """``(displacement, row, col, xy)`` of a ``shapes.csv``, or None (problems added).
+
+    ``meta`` (the specimen of ``experiment.toml``) bounds row and column; ``None``
+    checks only that they are non-negative.
+    """
     got = read_table(path, SHAPE_COLUMNS, P)
     if got is None:
         return None
@@ -395,7 +399,9 @@ def read_shapes(path: Path, meta: dict, u_max: float, P: list[Problem]) -> tuple
     for ln, (u, i, j, _, _) in zip(lines, a):
         if not (float(i).is_integer() and float(j).is_integer()):
             P.append(Problem(fn, f"row/col must be integers, got {i:g}, {j:g}", line=int(ln)))
-        elif not (0 <= i <= meta["rows"] and 0 <= j <= meta["columns"]):
+        elif i < 0 or j < 0:
+            P.append(Problem(fn, f"row/col must be >= 0, got {i:g}, {j:g}", line=int(ln)))
+        elif meta is not None and not (0 <= i <= meta["rows"] and 0 <= j <= meta["columns"]):
             P.append(
                 Problem(
                     fn,

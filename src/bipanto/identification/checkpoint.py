@@ -11,7 +11,6 @@ deterministic optimiser retraces its steps and continues where it stopped.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -19,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import write_text
+from ..io.serial import json_ready, round_trip
 from .evaluation import Evaluation
 
 FORMAT = "bipanto-checkpoint/1"
@@ -33,22 +33,6 @@ def params_key(params: Mapping[str, float], names: Sequence[str]) -> tuple[str, 
     return tuple(float(params[n]).hex() for n in names)
 
 
-def _clean(obj):
-    """JSON-ready copy: arrays to lists, non-finite floats to strings."""
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        return f if math.isfinite(f) else repr(f)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
-
-
 def _floats(v) -> np.ndarray:
     return np.array(
         [[float(x) for x in row] for row in v]
@@ -60,7 +44,7 @@ def _floats(v) -> np.ndarray:
 
 def evaluation_to_record(ev: Evaluation) -> dict:
     """JSON-ready record of an evaluation."""
-    return _clean(
+    return json_ready(
         {
             "params": {k: float(v) for k, v in ev.params.items()},
             "residuals": ev.residuals,
@@ -134,7 +118,7 @@ class Checkpoint:
     ) -> None:
         self.path = Path(path)
         self.names = tuple(names)
-        self.fingerprint = json.loads(json.dumps(_clean(dict(fingerprint))))
+        self.fingerprint = round_trip(dict(fingerprint))
         self._lines = [json.dumps({"format": FORMAT, "fingerprint": self.fingerprint})]
         self._cache: dict[tuple[str, ...], Evaluation] = {}
         self.loaded = 0
@@ -200,7 +184,7 @@ class ResultCheckpoint:
         self, path: str | Path, fingerprint: Mapping, restart: bool = False, what: str = "sweep"
     ) -> None:
         self.path = Path(path)
-        self.fingerprint = json.loads(json.dumps(_clean(dict(fingerprint))))
+        self.fingerprint = round_trip(dict(fingerprint))
         self._lines = [json.dumps({"format": FORMAT, "fingerprint": self.fingerprint})]
         self._results: dict[str, dict] = {}
         if self.path.exists() and not restart:
@@ -226,7 +210,7 @@ class ResultCheckpoint:
 
     def add(self, key: str, result: Mapping) -> None:
         """Store a finished task's JSON-ready result and rewrite the file atomically."""
-        line = json.dumps({"key": key, "result": _clean(dict(result))})
+        line = json.dumps({"key": key, "result": json_ready(dict(result))})
         self._results[key] = json.loads(line)["result"]
         self._lines.append(line)
         write_text(self.path, "\n".join(self._lines) + "\n")

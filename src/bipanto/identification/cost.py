@@ -1,4 +1,6 @@
-"""The paper's cost function (Harsch et al. 2022, eq. 19–20) and its residual form.
+"""The two residual kinds of the evaluator: the paper's cost and the dense χ².
+
+**Paper cost** (Harsch et al. 2022, eq. 19–20, :class:`CostSettings`, :class:`Target`).
 
 For experiment ``i`` with largest recorded displacement ``u_i,max``, the
 record is interpolated (linearly) at ``u_ij = j·u_i,max/n``, ``j = 1..n``
@@ -16,21 +18,34 @@ Optional full-field term (the paper's outlook): for every ``shapes.csv`` entry
 ``ρ_ik = sqrt(w_i) · (x_ik − x̄_ik) / u_i,max``, appended to ``δ_i``. With
 ``w = 1`` a vertex error of 1 % of the largest displacement weighs like a force
 error of 1 % of the largest force. ``w = 0`` (default) is exactly eq. 20.
+
+**Dense χ²** (:class:`DenseSettings`, :class:`DenseTarget`): every recorded
+sample against the model, whitened by the record's own noise ``σ_i``,
+``r_ik = (F_sim(u_ik) − F_ik)/σ_i`` and ``χ² = Σ r²`` (the maximum-likelihood
+cost for Gaussian load-cell noise, used by the diagnosis). Each experiment is
+solved on a fine path (``steps`` equal increments up to ``u_max`` plus the
+``shapes.csv`` displacements); force and ``dF/dp`` are interpolated at the
+recorded displacements by a cubic spline through ``(0, 0)`` and the path
+(error ``O(h⁴)``, far below load-cell noise for ``h ≈ 0.5 mm``).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from ..experiments.recordings import Recording
 from ..solver.options import NewtonOptions
 
 #: equilibria per experiment in the paper's cost
 PAPER_POINTS = 20
+#: equal path increments per experiment of a dense evaluation
+DENSE_STEPS = 100
 
 
 @dataclass(frozen=True)
@@ -63,6 +78,10 @@ class CostSettings:
     options: NewtonOptions | None = None
     fd_step: float = 1e-6
     fd_scheme: str = "central"
+    #: residual kind (see the module docstring)
+    kind: ClassVar[str] = "paper"
+    #: finite-difference steps are ``fd_step · max(|p|, fd_floor)``
+    fd_floor: ClassVar[float] = 1e-8
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n_points, int) and self.n_points >= 1):
@@ -86,6 +105,10 @@ class CostSettings:
             raise ValueError(
                 f"CostSettings.fd_scheme must be 'forward' or 'central', got {self.fd_scheme!r}"
             )
+
+    def target(self, rec: Recording) -> Target:
+        """The cost target of a recording (:func:`make_target`)."""
+        return make_target(rec, self)
 
     def weight(self, name: str) -> float:
         """Full-field weight of experiment ``name``."""
@@ -162,6 +185,19 @@ class Target:
         """Force residuals plus two per used shape sample."""
         return self.u.size + (2 * self.shape_nodes.size if self.weight > 0 else 0)
 
+    keep = np.zeros(0, int)  # no node positions are needed
+    inspect = None
+
+    def finer(self) -> None:
+        """No finer path to retry a failed solve on (the cost points are the path)."""
+        return None
+
+    def compare(self, force, shape_xy, dforce, dshape, names) -> tuple:
+        """``(model values, residuals δ_i, ∂δ_i/∂p or None)`` of one simulation."""
+        d = experiment_residuals(self, force, shape_xy)
+        jac = experiment_jacobian(self, dforce, dshape, names) if names else None
+        return force[self.force_index], d, jac
+
 
 def make_target(rec: Recording, settings: CostSettings | None = None) -> Target:
     """Cost target of a recording (cost points, interpolated record, solver path)."""
@@ -187,9 +223,7 @@ def make_target(rec: Recording, settings: CostSettings | None = None) -> Target:
         sh = rec.shapes
         keep = sh.displacement > 0
         net = rec.experiment().network
-        nodes = np.array(
-            [net.vertex(int(i), int(j)) for i, j in zip(sh.row[keep], sh.col[keep])], dtype=int
-        )
+        nodes = sh.nodes(net)[keep]
         xy, su = sh.xy[keep], sh.displacement[keep]
         origin = net.X[net.vertex(0, 0)].astype(float)
         base = np.union1d(u, su)
@@ -277,3 +311,139 @@ def residual_vector(deltas: list[np.ndarray]) -> np.ndarray:
 def jacobian_matrix(jacs: list[np.ndarray]) -> np.ndarray:
     """``∂r/∂p`` stacked like :func:`residual_vector`."""
     return np.vstack(jacs) / (2.0 * math.sqrt(len(jacs)))
+
+
+@dataclass(frozen=True)
+class DenseSettings:
+    """The dense χ² residual kind (see the module docstring).
+
+    Attributes
+    ----------
+    sigma
+        Noise σ of each experiment's record, N.
+    steps
+        Equal path increments per experiment; a path that fails is solved
+        once more with ``2·steps + 1`` increments (near a limit point the
+        solver's path can depend on the increments).
+    options
+        Newton options for every simulation (``None``: defaults).
+    fd_step, fd_scheme
+        Finite differences for parameters without analytic sensitivities.
+    keep
+        Experiment -> displacements whose node positions are returned (the
+        path states nearest to them).
+    inspect
+        Picklable ``inspect(experiment, result, n_path) -> dict`` run on
+        every solved path (e.g. :class:`~bipanto.diagnosis.states.StateInspector`).
+    """
+
+    sigma: Mapping[str, float]
+    steps: int = DENSE_STEPS
+    options: NewtonOptions | None = None
+    fd_step: float = 1e-5
+    fd_scheme: str = "forward"
+    keep: Mapping[str, Sequence[float]] | None = None
+    inspect: Callable | None = None
+    kind: ClassVar[str] = "dense"
+    fd_floor: ClassVar[float] = 1e-3
+
+    def target(self, rec: Recording, steps: int | None = None) -> DenseTarget:
+        """The dense target of a recording."""
+        n = self.steps if steps is None else steps
+        path = dense_path(rec, n)
+        want = np.asarray((self.keep or {}).get(rec.name, ()), float)
+        keep = np.unique(np.clip(np.searchsorted(path, want - 1e-9), 0, path.size - 1))
+        return DenseTarget(
+            rec.name,
+            rec.build_args,
+            rec.displacement,
+            rec.force,
+            float(self.sigma[rec.name]),
+            path,
+            keep,
+            self.inspect,
+            rec,
+            self,
+            n,
+        )
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {
+            "kind": self.kind,
+            "sigma": dict(self.sigma),
+            "steps": self.steps,
+            "options": repr(self.options),
+            "fd_step": self.fd_step,
+            "fd_scheme": self.fd_scheme,
+        }
+
+
+def dense_path(rec: Recording, steps: int = DENSE_STEPS) -> np.ndarray:
+    """Fine solver path of a recording: ``steps`` increments and the shape displacements."""
+    u = rec.u_max * np.arange(1, steps + 1) / steps
+    if rec.shapes is not None:
+        su = np.unique(rec.shapes.displacement[rec.shapes.displacement > 0])
+        u = np.union1d(u, su)
+        u = u[np.r_[True, np.diff(u) > 1e-9 * rec.u_max]]
+    return u
+
+
+@dataclass(frozen=True, eq=False)
+class DenseTarget:
+    """What one experiment contributes to the dense χ².
+
+    Attributes
+    ----------
+    name, build_args
+        Experiment name and :func:`~bipanto.experiments.build` arguments.
+    u, measured : (n,)
+        Recorded displacement (mm) and force (N): every sample.
+    sigma
+        Noise σ of the record, N.
+    path : (m,) mm
+        Displacements the solver is asked for.
+    keep : (k,) int
+        Path positions whose node positions are returned.
+    inspect
+        See :class:`DenseSettings`.
+    recording, settings, steps
+        Where the target came from (for :meth:`finer`).
+    """
+
+    name: str
+    build_args: tuple
+    u: np.ndarray
+    measured: np.ndarray
+    sigma: float
+    path: np.ndarray
+    keep: np.ndarray
+    inspect: Callable | None
+    recording: Recording
+    settings: DenseSettings
+    steps: int
+    shape_nodes = np.zeros(0, int)
+    shape_index = np.zeros(0, int)
+    weight = 0.0
+
+    @property
+    def f_max(self) -> float:
+        """Largest measured |force|, N."""
+        return float(np.max(np.abs(self.measured)))
+
+    def finer(self) -> DenseTarget | None:
+        """The same target on a finer path (``2·steps + 1``; once: ``None`` after that)."""
+        if self.steps != self.settings.steps:
+            return None
+        return self.settings.target(self.recording, 2 * self.steps + 1)
+
+    def compare(self, force, shape_xy, dforce, dshape, names) -> tuple:
+        """``(F_sim at u, (F_sim − F)/σ, ∂r/∂p or None)`` of one simulation along ``path``."""
+        Y = np.stack([force] + [dforce[n] for n in names], axis=1)
+        if np.all(np.isfinite(Y)):
+            spline = CubicSpline(np.r_[0.0, self.path], np.vstack([np.zeros((1, Y.shape[1])), Y]))
+            Z = spline(self.u)
+        else:
+            Z = np.full((self.u.size, Y.shape[1]), np.nan)
+        r = -(self.measured - Z[:, 0]) / self.sigma
+        return Z[:, 0], r, (Z[:, 1:] / self.sigma if names else None)

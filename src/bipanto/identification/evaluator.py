@@ -16,7 +16,7 @@ import numpy as np
 from ..experiments.recordings import DataSet
 from ..modelspec import BaseSpec, ModelSpec
 from .checkpoint import Checkpoint
-from .cost import CostSettings, Target, experiment_jacobian, experiment_residuals, make_target
+from .cost import CostSettings, DenseSettings
 from .evaluation import Evaluation
 from .executors import Executor, SerialExecutor
 from .tasks import Simulated, Task, run_task
@@ -32,7 +32,9 @@ class Evaluator:
     spec
         Model specification (default :class:`~bipanto.modelspec.BaseSpec`).
     settings
-        Cost settings (paper: 20 points, force only).
+        Residual kind and its settings: :class:`~.cost.CostSettings` (the
+        paper's cost, default 20 points, force only) or
+        :class:`~.cost.DenseSettings` (χ² over every recorded sample).
     executor
         Where solves run (default serial).
     checkpoint
@@ -43,7 +45,7 @@ class Evaluator:
     Attributes
     ----------
     targets
-        One :class:`~bipanto.identification.cost.Target` per experiment.
+        One target per experiment (:class:`~.cost.Target` or :class:`~.cost.DenseTarget`).
     evaluations, solves, replayed
         Counters: evaluations returned, path solves run, evaluations replayed.
     """
@@ -52,7 +54,7 @@ class Evaluator:
         self,
         dataset: DataSet,
         spec: ModelSpec | None = None,
-        settings: CostSettings | None = None,
+        settings: CostSettings | DenseSettings | None = None,
         executor: Executor | None = None,
         checkpoint: Checkpoint | None = None,
         on_evaluation: Callable[[Evaluation], None] | None = None,
@@ -67,7 +69,7 @@ class Evaluator:
         self.executor = executor or SerialExecutor()
         self.checkpoint = checkpoint
         self.on_evaluation = on_evaluation
-        self.targets: list[Target] = [make_target(r, self.settings) for r in dataset]
+        self.targets = [self.settings.target(r) for r in dataset]
         self.names = tuple(self.spec.parameters)
         self.evaluations = self.solves = self.replayed = 0
 
@@ -85,7 +87,7 @@ class Evaluator:
             )
         return {n: float(params[n]) for n in self.names}
 
-    def _task(self, t: Target, params: dict[str, float], sens: bool) -> Task:
+    def _task(self, t, params: dict[str, float], sens: bool) -> Task:
         return Task(
             self.spec,
             t.build_args,
@@ -95,6 +97,8 @@ class Evaluator:
             self.settings.options,
             t.shape_nodes,
             t.shape_index,
+            t.keep,
+            t.inspect,
         )
 
     def evaluate(self, params: Mapping[str, float], jacobian: Sequence[str] = ()) -> Evaluation:
@@ -119,9 +123,18 @@ class Evaluator:
             else:
                 todo.append(k)
         t0 = time.perf_counter()
-        sims = self._run([(plist[k], t, bool(jac)) for k in todo for t in self.targets])
+        jobs = [(plist[k], t, bool(jac)) for k in todo for t in self.targets]
+        done = list(zip([t for _, t, _ in jobs], self._run(jobs)))
+        # a failed path may depend on the increments: retry once on a finer one
+        retry = [(i, t.finer()) for i, (t, sim) in enumerate(done) if not sim.complete]
+        retry = [(i, t) for i, t in retry if t is not None]
+        if retry:
+            sims = self._run([(jobs[i][0], t, bool(jac)) for i, t in retry])
+            for (i, t), sim in zip(retry, sims):
+                if sim.complete:
+                    done[i] = (t, sim)
         nt = len(self.targets)
-        base = {k: sims[i * nt : (i + 1) * nt] for i, k in enumerate(todo)}
+        base = {k: done[i * nt : (i + 1) * nt] for i, k in enumerate(todo)}
         fd = self._finite_differences({k: plist[k] for k in todo}, base, jac)
         wall = (time.perf_counter() - t0) / max(len(todo), 1)
         for k in todo:
@@ -136,71 +149,73 @@ class Evaluator:
                 self.on_evaluation(ev)
         return out  # type: ignore[return-value]
 
-    def _run(self, jobs: list[tuple[dict[str, float], Target, bool]]) -> list[Simulated]:
+    def _run(self, jobs: list[tuple[dict[str, float], object, bool]]) -> list[Simulated]:
         self.solves += len(jobs)
         return self.executor.map(run_task, [self._task(t, p, s) for p, t, s in jobs])
 
-    def _finite_differences(
-        self,
-        plist: dict[int, dict[str, float]],
-        base: dict[int, list[Simulated]],
-        jac: tuple[str, ...],
-    ):
+    def _finite_differences(self, plist: dict[int, dict[str, float]], base: dict, jac: tuple):
         """``{k: {(experiment, param): (dF (p,), dxy (s, 2))}}`` for derivatives not analytic."""
         s = self.settings
         jobs, keys = [], []
         for k, p in plist.items():
-            for t, sim in zip(self.targets, base[k]):
+            for i, (t, sim) in enumerate(base[k]):
                 need_shape = t.weight > 0 and t.shape_nodes.size > 0
                 for name in jac:
                     if name in sim.dforce and (not need_shape or name in sim.dshape):
                         continue
-                    h = s.fd_step * max(abs(p[name]), 1e-8)
+                    h = s.fd_step * max(abs(p[name]), s.fd_floor)
                     steps = (h, -h) if s.fd_scheme == "central" else (h,)
                     for st in steps:
                         jobs.append(({**p, name: p[name] + st}, t, False))
-                    keys.append((k, t.name, name, h, len(steps)))
+                    keys.append((k, i, name, h, len(steps)))
         sims = self._run(jobs) if jobs else []
         out: dict[int, dict] = {}
-        i = 0
-        for k, exp, name, h, ns in keys:
-            sim0 = base[k][self.experiments.index(exp)]
+        j = 0
+        for k, i, name, h, ns in keys:
+            t, sim0 = base[k][i]
             if ns == 2:
-                a, b = sims[i], sims[i + 1]
+                a, b = sims[j], sims[j + 1]
                 d = ((a.force - b.force) / (2 * h), (a.shape_xy - b.shape_xy) / (2 * h))
             else:
-                a = sims[i]
+                a = sims[j]
                 d = ((a.force - sim0.force) / h, (a.shape_xy - sim0.shape_xy) / h)
-            out.setdefault(k, {})[(exp, name)] = d
-            i += ns
+            out.setdefault(k, {})[(t.name, name)] = d
+            j += ns
         return out
 
     def _assemble(
-        self,
-        params: dict[str, float],
-        sims: list[Simulated],
-        fd: dict,
-        jac: tuple[str, ...],
-        wall: float,
+        self, params: dict[str, float], done: list, fd: dict, jac: tuple[str, ...], wall: float
     ) -> Evaluation:
-        residuals, jacobian, failed = {}, {}, {}
-        for t, sim in zip(self.targets, sims):
-            residuals[t.name] = experiment_residuals(t, sim.force, sim.shape_xy)
+        residuals, jacobian, failed, simulated = {}, {}, {}, {}
+        for t, sim in done:
             if not sim.complete:
                 failed[t.name] = sim.message
+            dF = {n: fd[(t.name, n)][0] if (t.name, n) in fd else sim.dforce[n] for n in jac}
+            dX = {
+                n: fd[(t.name, n)][1]
+                if (t.name, n) in fd
+                else sim.dshape.get(n, np.zeros((t.shape_nodes.size, 2)))
+                for n in jac
+            }
+            simulated[t.name], residuals[t.name], J = t.compare(
+                sim.force, sim.shape_xy, dF, dX, jac
+            )
             if jac:
-                dF = {n: fd[(t.name, n)][0] if (t.name, n) in fd else sim.dforce[n] for n in jac}
-                dX = {
-                    n: fd[(t.name, n)][1]
-                    if (t.name, n) in fd
-                    else sim.dshape.get(n, np.zeros((t.shape_nodes.size, 2)))
-                    for n in jac
-                }
-                jacobian[t.name] = experiment_jacobian(t, dF, dX, jac)
-        nsolve = len(sims) + sum(1 for (e, _n) in fd) * (
-            2 if self.settings.fd_scheme == "central" else 1
+                jacobian[t.name] = J
+        nsolve = len(done) + len(fd) * (2 if self.settings.fd_scheme == "central" else 1)
+        return Evaluation(
+            params,
+            residuals,
+            jacobian if jac else None,
+            jac,
+            failed,
+            nsolve,
+            wall,
+            kind=self.settings.kind,
+            simulated=simulated,
+            simulations={t.name: sim for t, sim in done},
+            targets={t.name: t for t, _ in done},
         )
-        return Evaluation(params, residuals, jacobian if jac else None, jac, failed, nsolve, wall)
 
     def subset(self, names: Sequence[str]) -> Evaluator:
         """An evaluator on some experiments, sharing spec, settings and executor."""

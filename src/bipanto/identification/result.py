@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import asdict, dataclass, field, fields
 
-from ..io.atomic import write_text
-from .checkpoint import _clean
-from .cost import Target
+from ..io.serial import json_ready, load_json, restore, save_json
 from .evaluation import Evaluation
+from .stats import FitStatistics
 
 FORMAT = "bipanto-fit/1"
 
@@ -44,10 +42,11 @@ class ExperimentFit:
     failed: str = ""
 
     @classmethod
-    def from_evaluation(cls, ev: Evaluation, t: Target) -> ExperimentFit:
+    def from_evaluation(cls, ev: Evaluation, t) -> ExperimentFit:
+        """Experiment ``t`` (a target of ``ev``'s evaluator) at ``ev``."""
         d = ev.residuals[t.name]
         n = t.u.size
-        sim = t.measured + d[:n] * t.f_max
+        sim = ev.simulated[t.name] if ev.kind == "dense" else t.measured + d[:n] * t.f_max
         rms = None
         if d.size > n:
             rms = float(math.sqrt(float((d[n:] ** 2).mean()) * 2) * t.length / math.sqrt(t.weight))
@@ -102,6 +101,9 @@ class FitResult:
         experiments not fitted, predicted at ``params``; ``None`` without split.
     dataset, spec, settings, workers
         What was fitted, with which model and cost settings, where it ran.
+    statistics
+        χ², AIC, BIC, standard errors and hold-outs of a dense-χ² fit
+        (:func:`~.stats.dense_statistics`; ``None`` for the paper cost).
     """
 
     method: str
@@ -127,20 +129,20 @@ class FitResult:
     spec: str = "baseline"
     settings: dict = field(default_factory=dict)
     workers: str = "serial"
+    statistics: FitStatistics | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (non-finite numbers as strings)."""
-        d = asdict(self)
-        return {"format": FORMAT, **_clean(d)}
+        return {"format": FORMAT, **json_ready(asdict(self))}
 
     @classmethod
     def from_dict(cls, d: dict) -> FitResult:
         """Inverse of :meth:`to_dict`."""
         known = {f.name for f in fields(cls)}
-        kw = {k: _num(v) for k, v in d.items() if k in known}
-        kw["per_experiment"] = {
-            k: ExperimentFit(**_num(v)) for k, v in kw["per_experiment"].items()
-        }
+        kw = {k: restore(v) for k, v in d.items() if k in known}
+        kw["per_experiment"] = {k: ExperimentFit(**v) for k, v in kw["per_experiment"].items()}
+        if kw.get("statistics"):
+            kw["statistics"] = FitStatistics(**kw["statistics"])
         if kw.get("test"):
             t = kw["test"]
             t["per_experiment"] = {k: ExperimentFit(**v) for k, v in t["per_experiment"].items()}
@@ -148,16 +150,12 @@ class FitResult:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write JSON atomically."""
-        write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
+        save_json(path, FORMAT, asdict(self))
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> FitResult:
         """Read a file written by :meth:`save`."""
-        with open(path, encoding="utf-8") as fh:
-            d = json.load(fh)
-        if d.get("format") != FORMAT:
-            raise ValueError(f"{path}: not a bipanto fit result (format {d.get('format')!r})")
-        return cls.from_dict(d)
+        return cls.from_dict(load_json(path, FORMAT, "fit result"))
 
     def report(self) -> str:
         """Human-readable summary."""
@@ -206,14 +204,3 @@ class FitResult:
 
 def _f(v) -> float:
     return float(v)  # "nan" strings of a loaded result too
-
-
-def _num(v):
-    """Undo :func:`_clean`'s strings for non-finite floats."""
-    if isinstance(v, str) and v in ("nan", "inf", "-inf"):
-        return float(v)
-    if isinstance(v, dict):
-        return {k: _num(x) for k, x in v.items()}
-    if isinstance(v, list):
-        return [_num(x) for x in v]
-    return v

@@ -11,7 +11,6 @@ Dask, or was replayed, and whatever the completion order.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -20,8 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from ..experiments.recordings import DataSet
+from ..io.serial import round_trip
 from ..modelspec import ModelSpec
-from .checkpoint import ResultCheckpoint, _clean
+from .checkpoint import ResultCheckpoint
 from .cost import CostSettings
 from .executors import Executor, completed
 from .optimize import FitError, fit
@@ -78,7 +78,7 @@ def run_tasks(
             checkpoint.add(keys[i], rec)
             rec = checkpoint.get(keys[i])  # the stored (JSON round-tripped) record
         else:  # the same round trip, so results never depend on checkpointing
-            rec = json.loads(json.dumps(_clean(rec)))
+            rec = round_trip(rec)
         out[i] = rec
         if on_result is not None:
             on_result(i, rec, False)

@@ -106,7 +106,7 @@ def noise_levels(dataset: DataSet, noise: str | float) -> tuple[str, dict[str, f
         bad = [n for n, s in sig.items() if not math.isfinite(s)]
         if bad:
             raise ValueError(
-                f"cannot estimate the noise of {', '.join(bad)} (fewer than 5 "
+                f"cannot estimate the noise of {', '.join(bad)} (fewer than 8 "
                 "samples); give the noise level explicitly"
             )
         return "estimated", sig

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -17,10 +16,12 @@ import numpy as np
 
 from ..experiments.recordings import DataSet
 from ..io.atomic import write_text
-from .checkpoint import _clean
+from ..io.serial import save_json
 from .evaluator import Evaluator
 from .optimize import fit
 from .result import FitResult
+
+FORMAT = "bipanto-loss-surface/1"
 
 
 @dataclass
@@ -61,7 +62,7 @@ class LossSurface:
 
     def to_json(self, path: str | os.PathLike) -> None:
         """Write all fields as JSON (atomically)."""
-        write_text(path, json.dumps(_clean(asdict(self)), indent=1) + "\n")
+        save_json(path, FORMAT, asdict(self))
 
     def to_csv(self, path: str | os.PathLike) -> None:
         """Long-format CSV: one row per evaluated point (atomically)."""

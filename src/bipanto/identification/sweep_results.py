@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import os
 from dataclasses import dataclass, field
 
 from ..io.atomic import write_text
-from .checkpoint import _clean
+from ..io.serial import json_ready, save_json
 from .result import FitResult
 
 MULTISTART_FORMAT = "bipanto-multistart/1"
@@ -158,11 +157,11 @@ class MultiStartResult:
             "executor": self.executor,
             "wall_s": self.wall_s,
         }
-        return _clean(d)
+        return json_ready(d)
 
     def save(self, path: str | os.PathLike) -> None:
         """Write :meth:`to_dict` as JSON (atomically)."""
-        write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
+        save_json(path, MULTISTART_FORMAT, self.to_dict())
 
     def to_csv(self, path: str | os.PathLike) -> None:
         """One row per start: start values, end values, cost, status (atomically)."""
@@ -336,11 +335,11 @@ class BootstrapResult:
             "executor": self.executor,
             "wall_s": self.wall_s,
         }
-        return _clean(d)
+        return json_ready(d)
 
     def save(self, path: str | os.PathLike) -> None:
         """Write :meth:`to_dict` as JSON (atomically)."""
-        write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
+        save_json(path, BOOTSTRAP_FORMAT, self.to_dict())
 
     def to_csv(self, path: str | os.PathLike) -> None:
         """One row per replicate: refitted values, cost, status (atomically)."""

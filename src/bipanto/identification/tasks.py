@@ -1,13 +1,16 @@
 """One simulation of one experiment, as a picklable task for any executor.
 
 Workers build each experiment once (cache keyed by its build arguments) and
-return only what the cost needs: forces along the path, positions of the
-tracked vertices and their parameter derivatives.
+return only what the residuals need: forces along the path, positions of the
+tracked vertices and their parameter derivatives; on request all node
+positions at some states and what an ``inspect`` callable finds on the path
+(e.g. the diagnosis's unphysical-state flags), computed in the worker.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,6 +53,11 @@ class Task:
         Newton options.
     shape_nodes, shape_index : (s,) int
         Node ids and path positions of the tracked vertices to return.
+    keep : (k,) int
+        Path positions whose node positions are returned.
+    inspect
+        Picklable ``inspect(experiment, result, n_path) -> dict`` run on the
+        solved path (its output is :attr:`Simulated.extra`).
     """
 
     spec: ModelSpec
@@ -60,6 +68,8 @@ class Task:
     options: NewtonOptions | None = None
     shape_nodes: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     shape_index: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    keep: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    inspect: Callable | None = None
 
 
 @dataclass
@@ -82,6 +92,10 @@ class Simulated:
         Solver message when incomplete.
     wall_s : float
         Time of the solve, s.
+    positions : (k, n_nodes, 2) mm
+        Node positions at the ``keep`` states (NaN where not reached).
+    extra : dict
+        What ``inspect`` returned.
     """
 
     force: np.ndarray
@@ -91,6 +105,8 @@ class Simulated:
     complete: bool
     message: str
     wall_s: float
+    positions: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
 
 
 def run_task(task: Task) -> Simulated:
@@ -110,6 +126,9 @@ def run_task(task: Task) -> Simulated:
     dforce: dict[str, np.ndarray] = {}
     dshape: dict[str, np.ndarray] = {}
     n = 0 if res is None else res.n_steps
+    nn = exp.network.n_nodes
+    positions = np.full((task.keep.size, nn, 2), np.nan)
+    extra: dict = {}
     if res is not None and not res.complete:
         message = message or res.message
     if n:
@@ -124,7 +143,12 @@ def run_task(task: Task) -> Simulated:
             dshape[name] = np.full((s, 2), np.nan)
             if s:
                 dshape[name][ok] = v[task.shape_index[ok], task.shape_nodes[ok]]
+        reached = task.keep < n
+        positions[reached] = res.positions[task.keep[reached], :nn]
+        if task.inspect is not None:
+            extra = task.inspect(exp, res, p)
     complete = n == p
     if not complete and not message:
         message = f"{task.build_args[0]}: the solver stopped after {n} of {p} states"
-    return Simulated(force, xy, dforce, dshape, complete, message, time.perf_counter() - t0)
+    wall = time.perf_counter() - t0
+    return Simulated(force, xy, dforce, dshape, complete, message, wall, positions, extra)

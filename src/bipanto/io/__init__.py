@@ -4,8 +4,11 @@
 * :mod:`~bipanto.io.fields` — per-spring fields of a state (stretch, rotation, energy ...);
 * :mod:`~bipanto.io.mesh` — networks and load paths as meshio meshes, VTU / VTU series;
 * :mod:`~bipanto.io.xdmf` — XDMF time series beside their HDF5 data;
-* :mod:`~bipanto.io.shapes` — ``shapes.csv`` tracked points and photographs;
-* :mod:`~bipanto.io.cli` — the ``bipanto export`` and ``bipanto render`` commands.
+* :mod:`~bipanto.io.shapes` — photographs and their pixel → mm maps;
+* :mod:`~bipanto.io.serial` — the JSON serialiser of result files and checkpoints.
+
+A base layer: imports only ``lattice`` and ``elements`` (never ``solver``,
+``plotting`` or ``cli``).
 
 meshio and h5py are optional (``pip install 'bipanto[io]'``) and imported only
 when a mesh is written. The most used functions are importable from here.
@@ -16,7 +19,7 @@ from __future__ import annotations
 _LAZY = {
     "to_meshio": "mesh", "write_state": "mesh", "write_series": "mesh", "write_path": "mesh",
     "export_result": "mesh", "MeshExportError": "mesh", "spring_fields": "fields",
-    "read_shapes": "shapes", "write_xdmf_series": "xdmf", "read_xdmf_series": "xdmf",
+    "write_xdmf_series": "xdmf", "read_xdmf_series": "xdmf",
 }  # fmt: skip
 
 __all__ = sorted(_LAZY)

@@ -1,8 +1,7 @@
-"""Tracked points (``shapes.csv``) and photographs (``image_<u>.png``) of a recording.
+"""Photographs (``image_<u>.png``) of a recording and their pixel → mm mapping.
 
-File formats: ``../shared/spec/recordings.md``. ``shapes.csv`` has the header
-``displacement_mm,row,col,x_mm,y_mm``: the measured position of cell vertex
-``(row, col)`` at a displacement, in the specimen's reference frame.
+(``shapes.csv``, the tracked vertex positions, is read by
+:func:`bipanto.experiments.recordings.read_shapes`.)
 
 Photographs and their pixel → mm mapping
 ----------------------------------------
@@ -34,90 +33,13 @@ import json
 import math
 import os
 import re
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 
 class ShapesError(ValueError):
-    """A shapes.csv, image or sidecar file is malformed."""
-
-
-@dataclass(frozen=True)
-class TrackedPoints:
-    """Measured vertex positions at one displacement.
-
-    Attributes
-    ----------
-    displacement : float, mm
-    rows, cols : (k,) int
-        Cell-vertex indices ``(row, col)``.
-    xy : (k, 2) mm
-        Measured positions in the specimen's reference frame.
-    """
-
-    displacement: float
-    rows: np.ndarray
-    cols: np.ndarray
-    xy: np.ndarray
-
-    def node_ids(self, network) -> np.ndarray:
-        """Node id of every tracked vertex in ``network`` (via ``network.vertex``)."""
-        return np.array(
-            [network.vertex(int(i), int(j)) for i, j in zip(self.rows, self.cols)], dtype=np.int64
-        )
-
-    def position(self, row: int, col: int) -> np.ndarray:
-        """Measured position of vertex ``(row, col)``, mm."""
-        hit = np.flatnonzero((self.rows == row) & (self.cols == col))
-        if not hit.size:
-            raise KeyError(f"vertex ({row}, {col}) is not tracked at u = {self.displacement:g} mm")
-        return self.xy[hit[0]]
-
-
-def read_shapes(path: str | os.PathLike) -> dict[float, TrackedPoints]:
-    """Read ``shapes.csv`` into tracked points per displacement (sorted by displacement).
-
-    Raises
-    ------
-    ShapesError
-        Wrong header, non-numeric or non-finite values, negative indices.
-    """
-    p = Path(path)
-    with open(p, encoding="utf-8") as fh:
-        header = fh.readline().strip().replace(" ", "")
-    want = "displacement_mm,row,col,x_mm,y_mm"
-    if header != want:
-        raise ShapesError(f"{p}: header must be {want!r}, got {header!r}")
-    try:
-        data = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError as err:
-        raise ShapesError(f"{p}: {err}") from None
-    if data.size == 0:
-        return {}
-    if data.shape[1] != 5:
-        raise ShapesError(f"{p}: expected 5 columns, got {data.shape[1]}")
-    if not np.all(np.isfinite(data)):
-        raise ShapesError(f"{p}: contains NaN or inf")
-    ij = data[:, 1:3]
-    if np.any(ij < 0) or np.any(ij != np.round(ij)):
-        raise ShapesError(f"{p}: row and col must be non-negative integers")
-    out = {}
-    for u in np.unique(data[:, 0]):
-        blk = data[data[:, 0] == u]
-        out[float(u)] = TrackedPoints(
-            float(u), blk[:, 1].astype(np.int64), blk[:, 2].astype(np.int64), blk[:, 3:5].copy()
-        )
-    return out
-
-
-def points_at(shapes: dict[float, TrackedPoints], u: float, tol: float = 1e-6):
-    """The tracked points recorded at displacement ``u`` (± ``tol`` mm), or ``None``."""
-    for key, pts in shapes.items():
-        if math.isclose(key, u, rel_tol=0.0, abs_tol=tol):
-            return pts
-    return None
+    """An image or its sidecar file is malformed."""
 
 
 _IMAGE = re.compile(r"^image_([-+0-9.eE]+)\.png$")
@@ -179,7 +101,7 @@ def affine_from_points(pixels: np.ndarray, mm: np.ndarray) -> np.ndarray:
 
 def image_affine(
     image: str | os.PathLike,
-    tracked: TrackedPoints | None = None,
+    tracked=None,
     extent: tuple[float, float, float, float] | None = None,
 ) -> np.ndarray:
     """Pixel → mm map of a photograph: explicit ``extent``, else its JSON sidecar.
@@ -189,7 +111,9 @@ def image_affine(
     image
         ``image_<u>.png``.
     tracked
-        Measured points at the image's displacement (for a ``"vertices"`` sidecar).
+        Measured points at the image's displacement, anything with
+        ``position(row, col)`` (a :class:`~bipanto.experiments.recordings.Shapes`),
+        for a ``"vertices"`` sidecar.
     extent
         ``(xmin, xmax, ymin, ymax)`` mm; overrides the sidecar.
 

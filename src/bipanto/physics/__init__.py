@@ -1,7 +1,7 @@
 """Candidate missing physics as pluggable model extensions.
 
 * :mod:`~bipanto.physics.contact` — bar self-contact (point–edge barrier or
-  penalty), :mod:`~bipanto.physics.crossings` — crossing bars and gaps;
+  penalty), :mod:`~bipanto.physics.contact_fit` — with a fitted thickness;
 * :mod:`~bipanto.physics.laws` — nonlinear spring laws with a fitted coefficient;
 * :mod:`~bipanto.physics.clamp` — compliant clamp in series with the specimen;
 * :mod:`~bipanto.physics.specs` — one :class:`~bipanto.modelspec.ModelSpec` per
@@ -10,7 +10,6 @@
 
 from .clamp import ClampSetup, MachineSpring, compliant_clamp
 from .contact import ContactSettings, ContactTerm, PairRule
-from .crossings import CrossingReport, crossings
 from .laws import NonlinearLaw, ParametricLaw
 from .model import PhysicsModel
 from .potentials import ContactSettingsError, contact_potential
@@ -34,7 +33,6 @@ __all__ = [
     "ContactSettings",
     "ContactSettingsError",
     "ContactTerm",
-    "CrossingReport",
     "MachineSpring",
     "NonlinearExtensionSpec",
     "NonlinearLaw",
@@ -47,6 +45,5 @@ __all__ = [
     "candidate",
     "compliant_clamp",
     "contact_potential",
-    "crossings",
     "start_parameters",
 ]

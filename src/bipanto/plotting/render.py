@@ -407,7 +407,8 @@ def render_overlay(
         Stiffnesses, for ``field="energy"``.
     dic
         Measured points ``(k, 2)`` mm; or give ``tracked``
-        (:class:`~bipanto.io.shapes.TrackedPoints`), whose positions are used.
+        (:class:`~bipanto.experiments.recordings.Shapes` at one displacement), whose
+        positions are used.
     image
         Photograph; its pixel → mm map is ``image_extent`` or its JSON sidecar.
     size
@@ -450,7 +451,7 @@ def _label(field: str | None) -> str:
 
 def _rms(network: SpringNetwork, positions: np.ndarray, tracked) -> float:
     """RMS distance (mm) between tracked points and the simulated vertices."""
-    ids = tracked.node_ids(network)
+    ids = tracked.nodes(network)
     d = np.asarray(positions)[ids] - tracked.xy
     return float(math.sqrt(np.mean(np.sum(d * d, axis=1)))) if len(ids) else float("nan")
 
@@ -507,7 +508,8 @@ def deformed_shapes(
         Passed to :func:`render_panels`.
     """
     from ..experiments import PAPER_PARAMS
-    from ..io.shapes import ShapesError, image_affine, image_at, points_at, read_shapes
+    from ..experiments.recordings import read_shapes
+    from ..io.shapes import ShapesError, image_affine, image_at
     from ..simulate import as_experiment, simulate
 
     us = np.asarray(sorted(float(u) for u in displacements))
@@ -522,7 +524,7 @@ def deformed_shapes(
             path_u = np.union1d(us[-1] * np.arange(1, steps + 1) / steps, us)
             res = simulate(exp, params, path_u)
         rec = Path(data) / exp.name if data is not None else None
-        shapes = {}
+        shapes = None
         if rec is not None and (rec / "shapes.csv").is_file():
             shapes = read_shapes(rec / "shapes.csv")
         row = []
@@ -534,7 +536,7 @@ def deformed_shapes(
                     f"(the path ends at {res.displacement[-1]:g} mm)"
                 )
             x = res.positions[k[0]]
-            tracked = points_at(shapes, u, tol) if shapes else None
+            tracked = shapes.at(u, tol) if shapes is not None else None
             img = image_at(rec, u, tol) if rec is not None else None
             aff = None
             if img is not None:

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from bipanto import PAPER_PARAMS, SpringNetwork, preset, simulate
-from bipanto.physics import ContactSettings, crossings
+from bipanto.diagnosis.crossings import crossings
+from bipanto.physics import ContactSettings
 
 
 def _net(X, bars, layer=None):

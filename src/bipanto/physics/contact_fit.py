@@ -26,10 +26,10 @@ import numpy as np
 
 from ..elements.springs import ElementValues
 from ..experiments import Experiment
-from ..physics.contact import ContactTerm, point_edge_pairs
-from ..physics.geometry import point_edge_sq_distance, segments_intersect
-from ..physics.potentials import ContactSettingsError
-from ..physics.specs import SelfContactSpec
+from .contact import ContactTerm, point_edge_pairs
+from .geometry import point_edge_sq_distance, segments_intersect
+from .potentials import ContactSettingsError
+from .specs import SelfContactSpec
 
 
 def thickness_derivative(kind: str, d: np.ndarray, t: float) -> np.ndarray:
