@@ -8,15 +8,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..io.atomic import atomic_path
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
+from .backend import pyplot
 
 
 def plot_force_curves(
@@ -46,7 +38,7 @@ def plot_force_curves(
     list of str
         The files written.
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, (name, (u, f)) in enumerate(curves.items()):

@@ -21,14 +21,15 @@ from ..diagnosis.crossings import crossings
 from ..experiments.recordings import DataSet
 from ..modelspec import BaseSpec, ModelSpec
 from ..physics.contact import ContactSettings, ContactTerm
-from .figures import MEAS_COLOR, SIM_COLOR, _grid, _pyplot, save, style
+from .backend import pyplot
+from .figures import MEAS_COLOR, SIM_COLOR, grid_shape, save, style
 
 BEFORE_COLOR = "tab:red"
 
 
 def _axes(n: int):
-    plt = _pyplot()
-    nrows, ncols = _grid(n, None)
+    plt = pyplot()
+    nrows, ncols = grid_shape(n, None)
     fig, axes = plt.subplots(
         nrows, ncols, figsize=(3.4 * ncols, 2.7 * nrows), squeeze=False, layout="constrained"
     )
@@ -171,7 +172,7 @@ def worst_shape(d, ds: DataSet, specs: Sequence[ModelSpec], path: str | os.PathL
     panels = [(t, x) for t, x in panels if x is not None]
     if not panels:
         return None
-    plt = _pyplot()
+    plt = pyplot()
     with style():
         fig, axes = plt.subplots(
             1, len(panels), figsize=(5.2 * len(panels), 3.4), squeeze=False, layout="constrained"

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..io.atomic import atomic_path
 from ..io.fields import FIELD_UNITS, bar_field
+from .backend import pyplot
 
 Curve = tuple[np.ndarray, np.ndarray]
 
@@ -41,19 +42,10 @@ SIM_COLOR = "tab:blue"
 MEAS_COLOR = "0.35"
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 @contextlib.contextmanager
 def style() -> Iterator[None]:
     """Context in which figures get the bipanto style (:data:`STYLE`)."""
-    plt = _pyplot()
+    plt = pyplot()
     with plt.rc_context(STYLE):
         yield
 
@@ -76,7 +68,7 @@ def save(fig, path: str | os.PathLike, formats: Sequence[str] = ("png", "svg")) 
     list of pathlib.Path
         The files written.
     """
-    plt = _pyplot()
+    plt = pyplot()
     base = Path(path)
     if base.suffix.lower().lstrip(".") in {f.lower() for f in formats} | {"png", "svg", "pdf"}:
         base = base.with_suffix("")
@@ -126,14 +118,14 @@ def normalised_residuals(simulated, measured) -> tuple[np.ndarray, np.ndarray]:
 
 
 def paper_cost(deltas: Mapping[str, np.ndarray]) -> float:
-    """``K = ½ sqrt(Σ_i Σ_j δ_ij² / N)`` with ``N`` the number of experiments (paper §3.1)."""
-    if not deltas:
-        return float("nan")
-    total = sum(float(np.sum(np.asarray(d) ** 2)) for d in deltas.values())
-    return 0.5 * math.sqrt(total / len(deltas))
+    """``K = ½ sqrt(Σ_i Σ_j δ_ij² / N)`` (eq. 20, by :func:`bipanto.identification.total_cost`)."""
+    from ..identification.cost import total_cost
+
+    return total_cost([np.asarray(d) for d in deltas.values()]) if deltas else float("nan")
 
 
-def _grid(n: int, ncols: int | None):
+def grid_shape(n: int, ncols: int | None) -> tuple[int, int]:
+    """``(rows, columns)`` of a grid of ``n`` panels (at most 3 columns by default)."""
     ncols = ncols or min(n, 3)
     return math.ceil(n / ncols), ncols
 
@@ -164,11 +156,11 @@ def force_displacement(
     formats
         Output formats.
     """
-    plt = _pyplot()
+    plt = pyplot()
     names = list(simulated)
     if not names:
         raise ValueError("no simulated curve to plot")
-    nr, nc = _grid(len(names), ncols)
+    nr, nc = grid_shape(len(names), ncols)
     with style():
         fig, axes = plt.subplots(nr, nc, figsize=(3.3 * nc, 2.7 * nr), squeeze=False)
         for ax in axes.flat[len(names) :]:
@@ -224,7 +216,7 @@ def residuals(
     K : float
         The paper's cost over these experiments.
     """
-    plt = _pyplot()
+    plt = pyplot()
     names = [n for n in simulated if n in measured]
     if not names:
         raise ValueError("no experiment has both a simulated and a measured curve")
@@ -336,7 +328,7 @@ def spring_maps(
     formats
         Output formats.
     """
-    plt = _pyplot()
+    plt = pyplot()
     if not states:
         raise ValueError("no state to draw")
     vals = [bar_field(net, x, field, params=params, model=model) for net, x, _ in states]
@@ -346,7 +338,7 @@ def spring_maps(
         clim = (float(allv.min()), float(allv.max())) if allv.size else (0.0, 1.0)
         if clim[1] <= clim[0]:
             clim = (clim[0] - 0.5, clim[1] + 0.5)
-    nr, nc = _grid(len(states), ncols)
+    nr, nc = grid_shape(len(states), ncols)
     with style():
         fig, axes = plt.subplots(nr, nc, figsize=(3.6 * nc + 0.8, 3.2 * nr), squeeze=False)
         for ax in axes.flat[len(states) :]:

@@ -8,26 +8,14 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..io.atomic import atomic_path
+from .backend import pyplot
+from .figures import save
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: str | os.PathLike, formats: Sequence[str]) -> list[str]:
-    out = []
-    for p in [str(path), *[os.path.splitext(str(path))[0] + s for s in formats]]:
-        with atomic_path(p) as tmp:
-            fig.savefig(tmp, format=os.path.splitext(p)[1].lstrip(".") or "png")
-        out.append(p)
-    _pyplot().close(fig)
-    return out
+def save_with(fig, path: str | os.PathLike, extra: Sequence[str]) -> list[str]:
+    """Save ``fig`` to ``path`` and beside it with the ``extra`` suffixes (``".svg"``)."""
+    fmts = [os.path.splitext(str(path))[1].lstrip(".") or "png", *[s.lstrip(".") for s in extra]]
+    return [str(p) for p in save(fig, path, fmts)]
 
 
 def plot_fit_curves(
@@ -58,7 +46,7 @@ def plot_fit_curves(
     formats
         Extra suffixes to write beside ``path`` (e.g. ``(".svg",)``).
     """
-    plt = _pyplot()
+    plt = pyplot()
     names = list(simulated)
     ncol = min(3, len(names))
     nrow = math.ceil(len(names) / ncol)
@@ -90,7 +78,7 @@ def plot_fit_curves(
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    return _save(fig, path, formats)
+    return save_with(fig, path, formats)
 
 
 def plot_loss_surface(surface, path: str | os.PathLike, formats: Sequence[str] = ()) -> list[str]:
@@ -98,7 +86,7 @@ def plot_loss_surface(surface, path: str | os.PathLike, formats: Sequence[str] =
 
     ``surface`` is a :class:`~bipanto.identification.sensitivity.LossSurface`.
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4.2), dpi=110)
     x, y = np.asarray(surface.x), np.asarray(surface.y)
     K = np.asarray(surface.cost, float).T  # rows: y
@@ -124,7 +112,7 @@ def plot_loss_surface(surface, path: str | os.PathLike, formats: Sequence[str] =
     a2.grid(True, alpha=0.3)
     a2.set_title(f"K({surface.line}), others at the centre", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path, formats)
+    return save_with(fig, path, formats)
 
 
 def plot_history(
@@ -134,7 +122,7 @@ def plot_history(
     formats: Sequence[str] = (),
 ) -> list[str]:
     """Cost per evaluation and best-so-far (log scale), and the parameters' paths."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110)
     K = np.array(
         [h["cost"] if isinstance(h["cost"], (int, float)) else math.inf for h in history], float
@@ -160,4 +148,4 @@ def plot_history(
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    return _save(fig, path, formats)
+    return save_with(fig, path, formats)

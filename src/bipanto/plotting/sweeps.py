@@ -9,7 +9,8 @@ from itertools import combinations
 
 import numpy as np
 
-from .fit import _pyplot, _save
+from .backend import pyplot
+from .fit import save_with
 
 
 def _num(v) -> float:
@@ -26,7 +27,7 @@ def plot_multistart(result, path: str | os.PathLike, formats: Sequence[str] = ()
     Starts are open circles, end points are coloured by ``log10 K``, the best
     fit is a star; fits that could not start are crosses. Written atomically.
     """
-    plt = _pyplot()
+    plt = pyplot()
     names = list(result.varied)
     pairs = list(combinations(names, 2)) or [(names[0], names[0])]
     fig, axes = plt.subplots(
@@ -90,7 +91,7 @@ def plot_multistart(result, path: str | os.PathLike, formats: Sequence[str] = ()
         fontsize=10,
     )
     fig.tight_layout()
-    return _save(fig, path, formats)
+    return save_with(fig, path, formats)
 
 
 def plot_bootstrap(result, path: str | os.PathLike, formats: Sequence[str] = ()) -> list[str]:
@@ -102,7 +103,7 @@ def plot_bootstrap(result, path: str | os.PathLike, formats: Sequence[str] = ())
     around the resampled parameters; the panels above the diagonal give the
     bootstrap correlation. Written atomically.
     """
-    plt = _pyplot()
+    plt = pyplot()
     names = list(result.varied)
     p = len(names)
     fig, axes = plt.subplots(p, p, figsize=(2.8 * p + 0.6, 2.6 * p + 0.4), dpi=110, squeeze=False)
@@ -169,4 +170,4 @@ def plot_bootstrap(result, path: str | os.PathLike, formats: Sequence[str] = ())
         fontsize=10,
     )
     fig.tight_layout()
-    return _save(fig, path, formats)
+    return save_with(fig, path, formats)
