@@ -31,7 +31,7 @@ from bipanto.experiments.recordings import load_dataset
 from bipanto.identification import Evaluator
 from bipanto.identification.executors import make_executor
 from bipanto.identification.sensitivity import loss_surface
-from bipanto.identification.sweeps import bootstrap, multistart
+from bipanto.identification.sweeps import RunOptions, bootstrap, multistart
 from bipanto.io.atomic import write_text
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "paper-synthetic"
@@ -52,11 +52,13 @@ def _surface(ds, ex, n: int) -> dict:
 
 
 def _multistart(ds, ex, starts: int) -> dict:
-    return numbers(multistart(ds, starts, seed=1, executor=ex).to_dict())
+    return numbers(multistart(ds, starts, seed=1, run=RunOptions(executor=ex)).to_dict())
 
 
 def _bootstrap(ds, ex, replicates: int) -> dict:
-    r = bootstrap(ds, PAPER_PARAMS, replicates, seed=1, start=PAPER_START, executor=ex)
+    r = bootstrap(
+        ds, PAPER_PARAMS, replicates, seed=1, start=PAPER_START, run=RunOptions(executor=ex)
+    )
     return numbers(r.to_dict())
 
 

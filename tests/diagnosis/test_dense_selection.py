@@ -19,7 +19,7 @@ from bipanto.diagnosis.screening import score
 from bipanto.diagnosis.selection import compare, null_z
 from bipanto.experiments import PAPER_PARAMS, preset
 from bipanto.experiments.recordings import load_dataset
-from bipanto.identification.evaluation import Evaluation
+from bipanto.identification.evaluator import Evaluation
 from bipanto.identification.optimize import LMOptions, levenberg_marquardt
 from bipanto.identification.parameters import Parameter, Parameters
 from bipanto.identification.stats import MAD_TO_SD, estimate_noise

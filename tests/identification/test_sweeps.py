@@ -19,9 +19,18 @@ from bipanto.identification.checkpoint import CheckpointMismatch, ResultCheckpoi
 from bipanto.identification.cost import CostSettings
 from bipanto.identification.executors import SerialExecutor
 from bipanto.identification.parameters import Parameters
-from bipanto.identification.runner import FitTask, run_fit_task, run_tasks
-from bipanto.identification.sampling import distinct_minima, draw_starts, model_curves, replicate
 from bipanto.identification.stats import estimate_noise
+from bipanto.identification.sweeps import (
+    FitOptions,
+    FitTask,
+    RunOptions,
+    distinct_minima,
+    draw_starts,
+    model_curves,
+    replicate,
+    run_fit_task,
+    run_tasks,
+)
 from bipanto.modelspec import BaseSpec
 
 from ._data import NAMES, TINY, TRUTH, make, rel_err, with_noise
@@ -115,7 +124,9 @@ def test_run_tasks_order_replay_and_partial_checkpoint(tmp_path: Path) -> None:
 
 def test_a_fit_that_cannot_start_is_a_result_not_an_exception(pair) -> None:
     params = Parameters.for_spec(BaseSpec(), {"k_e": 40.0, "k_r1": 3.0, "k_r2": 100.0})
-    rec = run_fit_task(FitTask(pair, "least-squares", params, BaseSpec(), CostSettings()))
+    rec = run_fit_task(
+        FitTask(pair, params, FitOptions("least-squares", BaseSpec(), CostSettings()))
+    )
     assert rec["fit"] is None and "cannot be evaluated at the start" in rec["error"]
 
 
@@ -141,18 +152,20 @@ def test_multistart_finds_the_generating_parameters(pair, tmp_path: Path) -> Non
 
 def test_multistart_checkpoint_resumes_to_the_same_result(pair, tmp_path: Path) -> None:
     cp = tmp_path / "ms.checkpoint.jsonl"
-    a = multistart(pair, 2, seed=5, checkpoint=cp)
+    a = multistart(pair, 2, seed=5, run=RunOptions(checkpoint=cp))
     assert len(cp.read_text().splitlines()) == 3  # header + one line per fit
     assert sorted(p.name for p in (tmp_path / "ms.checkpoint.jsonl.d").iterdir()) == [
         "start_000.jsonl",
         "start_001.jsonl",
     ]
-    b = multistart(pair, 2, seed=5, checkpoint=cp)
+    b = multistart(pair, 2, seed=5, run=RunOptions(checkpoint=cp))
     assert strip(b.to_dict()) == strip(a.to_dict())
-    more = multistart(pair, 3, seed=5, checkpoint=cp)  # two replayed, one new
+    more = multistart(pair, 3, seed=5, run=RunOptions(checkpoint=cp))  # two replayed, one new
     assert strip(more.to_dict()["starts"][:2]) == strip(a.to_dict()["starts"])
     with pytest.raises(CheckpointMismatch, match="multi-start sweep"):
-        multistart(pair, 2, seed=5, checkpoint=cp, method="nelder-mead")
+        multistart(
+            pair, 2, seed=5, options=FitOptions("nelder-mead"), run=RunOptions(checkpoint=cp)
+        )
 
 
 # -- bootstrap -----------------------------------------------------------------------------
@@ -207,7 +220,7 @@ def test_bootstrap_estimated_noise_and_argument_errors(pair) -> None:
     with pytest.raises(ValueError, match="noise"):
         bootstrap(pair, TRUTH, 2, noise=-1.0)
     with pytest.raises(ValueError, match="shape_weight"):
-        bootstrap(pair, TRUTH, 2, settings=CostSettings(shape_weight=1.0))
+        bootstrap(pair, TRUTH, 2, options=FitOptions(settings=CostSettings(shape_weight=1.0)))
     with pytest.raises(ValueError, match="lacks k_r2"):
         bootstrap(pair, {"k_e": 12.0, "k_r1": 18.0}, 2)
     with pytest.raises(ValueError, match="seed"):

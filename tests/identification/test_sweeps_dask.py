@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from bipanto.cli import main
-from bipanto.identification import Evaluator, bootstrap, fit, loss_surface, multistart
+from bipanto.identification import Evaluator, RunOptions, bootstrap, fit, loss_surface, multistart
 from bipanto.identification.executors import LocalDaskExecutor, make_executor
 
 from ._data import TINY, TRUTH, make, with_noise
@@ -54,7 +54,9 @@ def test_local_cluster_executor(cluster) -> None:
 
 def test_multistart_on_dask_equals_serial(pair, cluster, tmp_path: Path) -> None:
     serial = multistart(pair, 3, seed=4)
-    dask = multistart(pair, 3, seed=4, executor=cluster, checkpoint=tmp_path / "cp.jsonl")
+    dask = multistart(
+        pair, 3, seed=4, run=RunOptions(executor=cluster, checkpoint=tmp_path / "cp.jsonl")
+    )
     assert dask.executor == cluster.description
     assert strip(dask.to_dict()) == strip(serial.to_dict())
     assert [f.params for f in dask.fits if f] == [f.params for f in serial.fits if f]
@@ -62,7 +64,7 @@ def test_multistart_on_dask_equals_serial(pair, cluster, tmp_path: Path) -> None
 
 def test_bootstrap_on_dask_equals_serial(pair, cluster) -> None:
     serial = bootstrap(pair, TRUTH, 3, seed=1, noise=0.025)
-    dask = bootstrap(pair, TRUTH, 3, seed=1, noise=0.025, executor=cluster)
+    dask = bootstrap(pair, TRUTH, 3, seed=1, noise=0.025, run=RunOptions(executor=cluster))
     assert strip(dask.to_dict()) == strip(serial.to_dict())
     assert dask.samples == serial.samples and dask.stderr == serial.stderr
 

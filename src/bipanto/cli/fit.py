@@ -144,10 +144,9 @@ def run_fit(args: argparse.Namespace) -> int:
 
 
 def run_surface(args: argparse.Namespace) -> int:
-    from ..identification.checkpoint import Checkpoint
+    from ..identification.checkpoint import Checkpoint, problem_fingerprint
     from ..identification.evaluator import Evaluator
     from ..identification.executors import make_executor
-    from ..identification.fingerprint import problem_fingerprint
     from ..identification.sensitivity import loss_surface
     from ..modelspec import BaseSpec
     from ..plotting.fit import plot_loss_surface

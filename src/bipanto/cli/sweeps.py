@@ -80,6 +80,12 @@ def register(subparsers) -> dict:
     return {"multistart": run_multistart, "bootstrap": run_bootstrap}
 
 
+def _fit_options_of(args, spec, settings, fixed):
+    from ..identification.sweeps import FitOptions
+
+    return FitOptions(args.method, spec, settings, tuple(fixed), None, args.max_evaluations)
+
+
 def _fixed(args, names: tuple[str, ...], cmd: str) -> list[str]:
     fixed = split_names(args.fix)
     bad = [n for n in fixed if n not in names]
@@ -101,7 +107,7 @@ def _write(args, result, stem: str, plot) -> list[str]:
 
 
 def run_multistart(args: argparse.Namespace) -> int:
-    from ..identification.sweeps import multistart
+    from ..identification.sweeps import RunOptions, multistart
     from ..modelspec import BaseSpec
     from ..plotting.sweeps import plot_multistart
 
@@ -123,16 +129,14 @@ def run_multistart(args: argparse.Namespace) -> int:
                 args.seed,
                 center=center,
                 box=args.box,
-                method=args.method,
-                spec=spec,
-                settings=settings,
-                fixed=fixed,
-                max_evaluations=args.max_evaluations,
-                workers=args.workers,
-                dask=args.dask,
-                checkpoint=args.out / MULTISTART_CHECKPOINT,
-                restart=args.restart,
-                progress=show,
+                options=_fit_options_of(args, spec, settings, fixed),
+                run=RunOptions(
+                    args.workers,
+                    args.dask,
+                    checkpoint=args.out / MULTISTART_CHECKPOINT,
+                    restart=args.restart,
+                    progress=show,
+                ),
             )
         except ValueError as err:
             raise CLIError(f"bipanto multistart: {err}") from None
@@ -162,7 +166,7 @@ def _noise(text: str) -> str | float:
 def run_bootstrap(args: argparse.Namespace) -> int:
     from ..identification.executors import make_executor
     from ..identification.optimize import fit
-    from ..identification.sweeps import bootstrap
+    from ..identification.sweeps import RunOptions, bootstrap
     from ..modelspec import BaseSpec
     from ..plotting.sweeps import plot_bootstrap
 
@@ -212,15 +216,13 @@ def run_bootstrap(args: argparse.Namespace) -> int:
                 n,
                 args.seed,
                 noise=noise,
-                method=args.method,
-                spec=spec,
-                settings=settings,
-                fixed=fixed,
-                max_evaluations=args.max_evaluations,
-                executor=ex,
-                checkpoint=args.out / BOOTSTRAP_CHECKPOINT,
-                restart=args.restart,
-                progress=show,
+                options=_fit_options_of(args, spec, settings, fixed),
+                run=RunOptions(
+                    executor=ex,
+                    checkpoint=args.out / BOOTSTRAP_CHECKPOINT,
+                    restart=args.restart,
+                    progress=show,
+                ),
             )
         except ValueError as err:
             raise CLIError(f"bipanto bootstrap: {err}") from None

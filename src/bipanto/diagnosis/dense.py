@@ -15,8 +15,7 @@ import numpy as np
 
 from ..experiments.recordings import DataSet
 from ..identification.cost import DENSE_STEPS, DenseSettings
-from ..identification.evaluation import Evaluation
-from ..identification.evaluator import Evaluator
+from ..identification.evaluator import Evaluation, Evaluator
 from ..identification.executors import Executor
 from ..modelspec import ModelSpec
 from ..physics.contact import ContactSettings

@@ -6,10 +6,14 @@ evaluation. It is rewritten atomically after each evaluation, so a killed run
 loses at most the evaluation in progress. Rerunning the same fit replays the
 cached evaluations bit for bit (keys are the exact parameter values), so the
 deterministic optimiser retraces its steps and continues where it stopped.
+
+The fingerprints (:func:`problem_fingerprint`) say when a cached evaluation
+is valid: whatever determines its value at given parameters.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
@@ -17,9 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..experiments.recordings import DataSet
 from ..io.atomic import write_text
 from ..io.serial import json_ready, round_trip
-from .evaluation import Evaluation
+from ..modelspec import ModelSpec
+from .cost import CostSettings
+from .evaluator import Evaluation
 
 FORMAT = "bipanto-checkpoint/1"
 
@@ -214,3 +221,31 @@ class ResultCheckpoint:
         self._results[key] = json.loads(line)["result"]
         self._lines.append(line)
         write_text(self.path, "\n".join(self._lines) + "\n")
+
+
+def dataset_digest(dataset: DataSet) -> str:
+    """SHA-256 of everything in a data set that enters the cost (specimens and records)."""
+    h = hashlib.sha256()
+    for r in dataset:
+        h.update(repr(r.build_args).encode())
+        for a in (r.displacement, r.force):
+            h.update(np.ascontiguousarray(a, float).tobytes())
+        if r.shapes is not None:
+            for a in (r.shapes.displacement, r.shapes.row, r.shapes.col, r.shapes.xy):
+                h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def problem_fingerprint(dataset: DataSet, spec: ModelSpec, settings: CostSettings) -> dict:
+    """What determines the value of an evaluation at given parameters.
+
+    The optimiser, its start and tolerances are not part of it: a cached
+    evaluation is valid for any of them (keys are exact parameter values).
+    """
+    return {
+        "data": dataset_digest(dataset),
+        "experiments": dataset.names,
+        "spec": f"{spec.name}: {spec!r}",
+        "parameters": list(spec.parameters),
+        "settings": settings.to_dict(),
+    }

@@ -29,12 +29,10 @@ import scipy.optimize as so
 
 from ..experiments.recordings import DataSet
 from ..modelspec import BASE_PARAMETERS, BaseSpec, ModelSpec
-from .checkpoint import Checkpoint
+from .checkpoint import Checkpoint, problem_fingerprint
 from .cost import CostSettings, DenseSettings
-from .evaluation import Evaluation
-from .evaluator import Evaluator
+from .evaluator import Evaluation, Evaluator
 from .executors import Executor, make_executor
-from .fingerprint import problem_fingerprint
 from .parameters import Parameters
 from .result import ExperimentFit, FitResult
 from .stats import dense_statistics, estimate_noise, uncertainty

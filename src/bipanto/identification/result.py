@@ -7,7 +7,7 @@ import os
 from dataclasses import asdict, dataclass, field, fields
 
 from ..io.serial import json_ready, load_json, restore, save_json
-from .evaluation import Evaluation
+from .evaluator import Evaluation
 from .stats import FitStatistics
 
 FORMAT = "bipanto-fit/1"

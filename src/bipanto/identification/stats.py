@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .cost import Target
-from .evaluation import Evaluation
+from .evaluator import Evaluation
 from .parameters import Parameters
 
 #: σ = MAD_TO_SD · median absolute deviation for Gaussian noise (1 / Φ⁻¹(3/4))

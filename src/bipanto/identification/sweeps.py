@@ -8,55 +8,409 @@ where or in which order the tasks ran. With ``checkpoint`` every finished
 task is stored as it completes (and each fit also checkpoints its
 evaluations where the worker shares this machine's files): rerunning the
 same call after a kill resumes and gives the same result.
+
+Pieces: :func:`run_tasks` runs independent tasks on an executor,
+checkpointed per task (finished tasks are stored in a
+:class:`~.checkpoint.ResultCheckpoint` as they complete, in whatever order,
+and replayed on a rerun; every result is stored and returned as the same
+JSON-ready record, so results are bit-identical however they ran);
+:func:`draw_starts`, :func:`distinct_minima`, :func:`model_curves`,
+:func:`noise_levels`, :func:`replicate` and :func:`statistics` are the
+sampling steps of the sweeps.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import replace
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from ..experiments.recordings import DataSet
+from ..io.serial import round_trip
 from ..modelspec import BaseSpec, ModelSpec
-from .checkpoint import ResultCheckpoint, params_key
+from .checkpoint import ResultCheckpoint, params_key, problem_fingerprint
 from .cost import CostSettings
 from .evaluator import Evaluator
-from .executors import Executor, make_executor
-from .fingerprint import problem_fingerprint
+from .executors import Executor, completed, make_executor
+from .optimize import METHODS, FitError, fit
 from .parameters import Parameters
 from .result import FitResult
-from .runner import FitTask, check_sweep_args, run_fit_task, run_tasks, sweep_fingerprint
-from .runner import task_checkpoint as _task_cp
-from .sampling import (
-    distinct_minima,
-    draw_starts,
-    model_curves,
-    noise_levels,
-    replicate,
-    statistics,
-)
-from .stats import uncertainty
-from .sweep_results import BootstrapResult, MultiStartResult
+from .stats import estimate_noise, uncertainty
+from .sweep_results import PERCENTILES, BootstrapResult, MultiStartResult
+from .tasks import Task, run_task
+
+
+def run_tasks(
+    keys: Sequence[str],
+    tasks: Sequence[Any],
+    fn: Callable[[Any], dict],
+    executor: Executor,
+    checkpoint: ResultCheckpoint | None = None,
+    on_result: Callable[[int, dict, bool], None] | None = None,
+) -> tuple[list[dict], int]:
+    """Results of ``fn`` over ``tasks`` in task order, replaying finished ones.
+
+    Parameters
+    ----------
+    keys : sequence of str
+        Unique key of each task in the checkpoint.
+    tasks : sequence
+        Picklable tasks.
+    fn : callable
+        Top-level function ``task -> JSON-ready dict``.
+    executor : Executor
+        Where the tasks run.
+    checkpoint : ResultCheckpoint, optional
+        Finished results (replayed, and appended as tasks finish).
+    on_result : callable, optional
+        Called as ``on_result(index, record, replayed)`` for every task (progress bars).
+
+    Returns
+    -------
+    results : list of dict
+        One record per task, in task order.
+    replayed : int
+        Tasks taken from the checkpoint.
+    """
+    if len(set(keys)) != len(keys):
+        raise ValueError("task keys must be unique")
+    out: list[dict | None] = [None] * len(tasks)
+    todo = []
+    for i, key in enumerate(keys):
+        rec = checkpoint.get(key) if checkpoint is not None else None
+        if rec is not None:
+            out[i] = rec
+            if on_result is not None:
+                on_result(i, rec, True)
+        else:
+            todo.append(i)
+    for j, rec in completed(executor, fn, [tasks[i] for i in todo]):
+        i = todo[j]
+        if checkpoint is not None:
+            checkpoint.add(keys[i], rec)
+            rec = checkpoint.get(keys[i])  # the stored (JSON round-tripped) record
+        else:  # the same round trip, so results never depend on checkpointing
+            rec = round_trip(rec)
+        out[i] = rec
+        if on_result is not None:
+            on_result(i, rec, False)
+    return out, len(tasks) - len(todo)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    """How every fit of a sweep is done (the arguments of :func:`~.optimize.fit`).
+
+    Attributes
+    ----------
+    method : str
+        Optimiser (:data:`~.optimize.METHODS`).
+    spec : ModelSpec
+        Model specification (default the paper's model).
+    settings : CostSettings
+        Cost settings (default eq. 20 with 20 points).
+    fixed : tuple of str
+        Parameters held at their start.
+    bounds : dict or None
+        ``name -> (min, max)``.
+    max_evaluations : int or None
+        Evaluation budget of each fit.
+    tolerances : dict or None
+        Optimiser tolerances.
+    """
+
+    method: str = "least-squares"
+    spec: ModelSpec = field(default_factory=BaseSpec)
+    settings: CostSettings = field(default_factory=CostSettings)
+    fixed: tuple[str, ...] = ()
+    bounds: Mapping[str, tuple[float, float]] | None = None
+    max_evaluations: int | None = None
+    tolerances: Mapping[str, float] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "fixed", tuple(self.fixed))
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+
+    def parameters(self, start: Mapping[str, float] | None) -> Parameters:
+        """Start values (default the paper's start), bounds and fixed flags of the spec."""
+        return Parameters.for_spec(self.spec, start, self.fixed, self.bounds)
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Where and how a sweep runs.
+
+    Attributes
+    ----------
+    workers, dask, executor
+        Serially, ``workers`` processes, ``dask="local"`` (a ``LocalCluster``
+        of ``workers`` processes) or a scheduler address, or an open executor
+        (left open).
+    checkpoint : str or Path, optional
+        File of finished fits (resumed when it exists); each fit's evaluations
+        go to ``<checkpoint>.d/<task>.jsonl``.
+    restart : bool
+        Ignore existing checkpoints.
+    progress : bool
+        Show a tqdm bar over the fits.
+    """
+
+    workers: int = 1
+    dask: str | None = None
+    executor: Executor | None = None
+    checkpoint: str | Path | None = None
+    restart: bool = False
+    progress: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class FitTask:
+    """One complete fit, run serially wherever the task lands.
+
+    Attributes
+    ----------
+    dataset : DataSet
+        The recordings to fit.
+    parameters : Parameters
+        Start values, bounds and fixed flags.
+    options : FitOptions
+        Method, model, cost settings, budget and tolerances.
+    checkpoint : str or None
+        Evaluation checkpoint of this fit (only where the worker shares the
+        caller's file system).
+    restart : bool
+        Ignore an existing evaluation checkpoint.
+    """
+
+    dataset: DataSet
+    parameters: Parameters
+    options: FitOptions = field(default_factory=FitOptions)
+    checkpoint: str | None = None
+    restart: bool = False
+
+
+def run_fit_task(task: FitTask) -> dict:
+    """Run a :class:`FitTask`: ``{"fit": FitResult.to_dict() or None, "error": str}``.
+
+    A fit that cannot start (:class:`~.optimize.FitError`, e.g. the model fails
+    at the start point) is a result with ``fit = None``, not an exception.
+    """
+    t0 = time.perf_counter()
+    try:
+        o = task.options
+        res = fit(
+            task.dataset,
+            o.method,
+            parameters=task.parameters,
+            spec=o.spec,
+            settings=o.settings,
+            max_evaluations=o.max_evaluations,
+            tolerances=o.tolerances,
+            checkpoint=task.checkpoint,
+            restart=task.restart,
+        )
+    except FitError as err:
+        return {"fit": None, "error": str(err), "wall_s": time.perf_counter() - t0}
+    return {"fit": res.to_dict(), "error": "", "wall_s": time.perf_counter() - t0}
+
+
+def task_checkpoint(directory: Path | None, name: str, executor: Executor) -> str | None:
+    """Path of a task's own evaluation checkpoint, when its worker can write there."""
+    if directory is None or not getattr(executor, "local", False):
+        return None
+    directory.mkdir(parents=True, exist_ok=True)
+    return str(directory / f"{name}.jsonl")
+
+
+def sweep_fingerprint(
+    kind: str, dataset: DataSet, parameters: Parameters, options: FitOptions, **extra: Any
+) -> dict:
+    """What determines every task result of a sweep (checkpoint validity)."""
+    limits = [
+        {"name": p.name, "min": p.min, "max": p.max, "vary": p.vary, "log": p.log}
+        for p in (parameters[n] for n in parameters)
+    ]
+    return {
+        "sweep": kind,
+        **problem_fingerprint(dataset, options.spec, options.settings),
+        "method": options.method,
+        "limits": limits,
+        "max_evaluations": options.max_evaluations,
+        "tolerances": dict(options.tolerances or {}),
+        **extra,
+    }
+
+
+def finite(v: Any) -> bool:
+    """``v`` is a finite number (JSON's ``"nan"``/``"inf"`` strings are not)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def check_sweep_args(dataset: DataSet, n: int, seed: int) -> None:
+    """Validate the arguments every sweep shares (``ValueError`` naming the argument)."""
+    if len(dataset) == 0:
+        raise ValueError("the data set has no recordings")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"the number of tasks must be an integer >= 1, got {n!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+
+
+def draw_starts(params: Parameters, n: int, seed: int, box: float) -> list[dict[str, float]]:
+    """``n`` start points around ``params``' values (start ``k`` from ``default_rng([seed, k])``).
+
+    A log-space parameter is drawn log-uniformly in ``[c/box, c·box]``, a
+    linear one uniformly in ``c ± (box − 1)·max(|c|, 1)``; both are clipped
+    into the parameter's bounds. Fixed parameters stay at their value.
+    """
+    if not (math.isfinite(box) and box > 1):
+        raise ValueError(f"box must be a finite factor > 1, got {box!r}")
+    out = []
+    for k in range(n):
+        rng = np.random.default_rng([seed, k])
+        vals = dict(params.values)
+        for name in params.varying:
+            p = params[name]
+            if p.log:
+                lo, hi = math.log(p.value / box), math.log(p.value * box)
+            else:
+                w = (box - 1) * max(abs(p.value), 1.0)
+                lo, hi = p.value - w, p.value + w
+            blo, bhi = p.internal_bounds()
+            lo, hi = max(lo, blo), min(hi, bhi)
+            vals[name] = p.from_internal(float(rng.uniform(lo, hi)))
+        out.append(vals)
+    return out
+
+
+def distinct_minima(
+    fits: Sequence[FitResult | None], varied: Sequence[str], rtol: float = 1e-3
+) -> list[dict]:
+    """End points grouped when all varied parameters agree within ``rtol`` (best first)."""
+    order = sorted(
+        (k for k, f in enumerate(fits) if f is not None and math.isfinite(f.cost)),
+        key=lambda k: (fits[k].cost, k),
+    )
+    groups: list[dict] = []
+    for k in order:
+        p = fits[k].params
+        for g in groups:
+            if all(abs(p[n] - g["params"][n]) <= rtol * abs(g["params"][n]) for n in varied):
+                g["starts"].append(k)
+                break
+        else:
+            groups.append({"params": dict(p), "cost": fits[k].cost, "starts": [k]})
+    for g in groups:
+        g["starts"].sort()
+    return groups
+
+
+def model_curves(
+    dataset: DataSet,
+    params: Mapping[str, float],
+    spec: ModelSpec,
+    settings: CostSettings,
+    executor: Executor,
+) -> dict[str, np.ndarray]:
+    """The model's force at every recorded displacement of every experiment, N."""
+    tasks, keep = [], []
+    for r in dataset:
+        pos = r.displacement > 0
+        keep.append(pos)
+        tasks.append(
+            Task(spec, r.build_args, dict(params), r.displacement[pos], False, settings.options)
+        )
+    out = {}
+    for r, pos, sim in zip(dataset, keep, executor.map(run_task, tasks)):
+        if not sim.complete:
+            raise ValueError(
+                f"the model at {dict(params)} cannot follow the record of {r.name}: {sim.message}"
+            )
+        f = np.zeros(r.displacement.size)
+        f[pos] = sim.force
+        out[r.name] = f
+    return out
+
+
+def noise_levels(dataset: DataSet, noise: str | float) -> tuple[str, dict[str, float]]:
+    """``("estimated" | "sigma", {experiment: σ (N)})`` for a ``noise`` argument."""
+    if isinstance(noise, str):
+        if noise != "estimated":
+            raise ValueError(
+                f"noise must be 'estimated' or a standard deviation in N, got {noise!r}"
+            )
+        sig = {r.name: estimate_noise(r.displacement, r.force) for r in dataset}
+        bad = [n for n, s in sig.items() if not math.isfinite(s)]
+        if bad:
+            raise ValueError(
+                f"cannot estimate the noise of {', '.join(bad)} (fewer than 8 "
+                "samples); give the noise level explicitly"
+            )
+        return "estimated", sig
+    if isinstance(noise, bool) or not (
+        isinstance(noise, (int, float)) and math.isfinite(noise) and noise >= 0
+    ):
+        raise ValueError(f"noise must be 'estimated' or a finite σ >= 0 (N), got {noise!r}")
+    return "sigma", {r.name: float(noise) for r in dataset}
+
+
+def replicate(
+    dataset: DataSet,
+    curves: Mapping[str, np.ndarray],
+    noise_N: Mapping[str, float],
+    seed: int,
+    b: int,
+) -> DataSet:
+    """Bootstrap replicate ``b``: model curves plus noise drawn from ``default_rng([seed, b])``."""
+    rng = np.random.default_rng([seed, b])
+    recs = []
+    for r in dataset:
+        f = curves[r.name] + rng.normal(0.0, noise_N[r.name], r.displacement.size)
+        recs.append(
+            replace(
+                r,
+                force=f,
+                shapes=None,
+                images={},
+                path=None,
+                provenance={"synthetic": True, "source": f"bootstrap replicate {b} (seed {seed})"},
+            )
+        )
+    return DataSet(tuple(recs), dataset.path)
+
+
+def statistics(samples: list[dict], names: list[str]) -> tuple:
+    """``(mean, std, percentiles, correlation)`` of parameter samples (std with ddof 1)."""
+    if not samples:
+        nan = {n: math.nan for n in names}
+        return nan, dict(nan), {f"{q:g}": dict(nan) for q in PERCENTILES}, []
+    a = np.array([[s[n] for n in names] for s in samples], float)
+    mean = dict(zip(names, a.mean(axis=0).tolist()))
+    std = dict(
+        zip(
+            names, (a.std(axis=0, ddof=1) if len(a) > 1 else np.full(len(names), math.nan)).tolist()
+        )
+    )
+    pct = {f"{q:g}": dict(zip(names, np.percentile(a, q, axis=0).tolist())) for q in PERCENTILES}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = np.corrcoef(a, rowvar=False) if len(a) > 1 else np.full((len(names),) * 2, math.nan)
+    return mean, std, pct, np.atleast_2d(corr).tolist()
 
 
 class _Run:
     """Executor, checkpoint and progress bar of one sweep (a context manager)."""
 
-    def __init__(
-        self,
-        desc: str,
-        total: int,
-        workers: int,
-        dask: str | None,
-        executor: Executor | None,
-        progress: bool,
-    ) -> None:
-        self.own = executor is None
-        self.executor = make_executor(workers, dask) if self.own else executor
+    def __init__(self, desc: str, total: int, run: RunOptions) -> None:
+        self.own = run.executor is None
+        self.executor = make_executor(run.workers, run.dask) if self.own else run.executor
         self.bar = None
-        if progress:
+        if run.progress:
             from tqdm.auto import tqdm
 
             self.bar = tqdm(total=total, desc=desc, unit="fit")
@@ -89,19 +443,8 @@ def multistart(
     *,
     center: Mapping[str, float] | None = None,
     box: float = 4.0,
-    method: str = "least-squares",
-    spec: ModelSpec | None = None,
-    settings: CostSettings | None = None,
-    fixed: Sequence[str] = (),
-    bounds: Mapping[str, tuple[float, float]] | None = None,
-    max_evaluations: int | None = None,
-    tolerances: Mapping[str, float] | None = None,
-    workers: int = 1,
-    dask: str | None = None,
-    executor: Executor | None = None,
-    checkpoint: str | Path | None = None,
-    restart: bool = False,
-    progress: bool = False,
+    options: FitOptions | None = None,
+    run: RunOptions | None = None,
 ) -> MultiStartResult:
     """Fit from ``n_starts`` random starts in a box around ``center``.
 
@@ -118,19 +461,11 @@ def multistart(
         Centre of the box (default the paper's start 20, 10, 50).
     box : float
         Log-uniform range factor: ``[c/box, c·box]`` per varied parameter.
-    method, spec, settings, fixed, bounds, max_evaluations, tolerances
-        As for :func:`~.optimize.fit`.
-    workers, dask, executor
-        Where the fits run: serially, ``workers`` processes, ``dask="local"``
-        (a ``LocalCluster`` of ``workers`` processes) or a scheduler address,
-        or an open executor (left open).
-    checkpoint : str or Path, optional
-        File of finished fits (resumed when it exists); each fit's evaluations
-        go to ``<checkpoint>.d/start_<k>.jsonl``.
-    restart : bool
-        Ignore existing checkpoints.
-    progress : bool
-        Show a tqdm bar over the fits.
+    options : FitOptions
+        How every fit is done.
+    run : RunOptions
+        Where the fits run, checkpoint (each fit's evaluations go to
+        ``<checkpoint>.d/start_<k>.jsonl``) and progress bar.
 
     Returns
     -------
@@ -139,37 +474,26 @@ def multistart(
     """
     t0 = time.perf_counter()
     check_sweep_args(dataset, n_starts, seed)
-    spec = spec if spec is not None else BaseSpec()
-    settings = settings or CostSettings()
-    base = Parameters.for_spec(spec, center, tuple(fixed), bounds)
+    o, ro = options or FitOptions(), run or RunOptions()
+    spec, settings, method = o.spec, o.settings, o.method
+    base = o.parameters(center)
     starts = draw_starts(base, n_starts, seed, box)
-    fp = sweep_fingerprint(
-        "multistart",
-        problem_fingerprint(dataset, spec, settings),
-        method,
-        base,
-        max_evaluations,
-        tolerances,
-    )
-    cp, cpdir = _checkpoints(checkpoint, fp, restart, "multi-start sweep")
+    fp = sweep_fingerprint("multistart", dataset, base, o)
+    cp, cpdir = _checkpoints(ro.checkpoint, fp, ro.restart, "multi-start sweep")
     keys = ["start " + ",".join(params_key(s, spec.parameters)) for s in starts]
-    with _Run("multi-start", n_starts, workers, dask, executor, progress) as run:
+    with _Run("multi-start", n_starts, ro) as sweep:
         tasks = [
             FitTask(
                 dataset,
-                method,
                 base.with_values(s),
-                spec,
-                settings,
-                max_evaluations,
-                tolerances,
-                _task_cp(cpdir, f"start_{k:03d}", run.executor),
-                restart,
+                o,
+                task_checkpoint(cpdir, f"start_{k:03d}", sweep.executor),
+                ro.restart,
             )
             for k, s in enumerate(starts)
         ]
-        recs, _ = run_tasks(keys, tasks, run_fit_task, run.executor, cp, run.tick)
-        where = run.executor.description
+        recs, _ = run_tasks(keys, tasks, run_fit_task, sweep.executor, cp, sweep.tick)
+        where = sweep.executor.description
     fits = [FitResult.from_dict(r["fit"]) if r["fit"] else None for r in recs]
     costs = [(f.cost, k) for k, f in enumerate(fits) if f is not None and math.isfinite(f.cost)]
     return MultiStartResult(
@@ -224,19 +548,8 @@ def bootstrap(
     *,
     noise: str | float = "estimated",
     start: Mapping[str, float] | None = None,
-    method: str = "least-squares",
-    spec: ModelSpec | None = None,
-    settings: CostSettings | None = None,
-    fixed: Sequence[str] = (),
-    bounds: Mapping[str, tuple[float, float]] | None = None,
-    max_evaluations: int | None = None,
-    tolerances: Mapping[str, float] | None = None,
-    workers: int = 1,
-    dask: str | None = None,
-    executor: Executor | None = None,
-    checkpoint: str | Path | None = None,
-    restart: bool = False,
-    progress: bool = False,
+    options: FitOptions | None = None,
+    run: RunOptions | None = None,
 ) -> BootstrapResult:
     """Parametric bootstrap: refit model curves plus resampled noise ``n`` times.
 
@@ -261,9 +574,7 @@ def bootstrap(
         :func:`~.stats.estimate_noise`; a number: that σ (N) for every record.
     start : mapping, optional
         Start of every refit (default ``params``).
-    method, spec, settings, fixed, bounds, max_evaluations, tolerances
-        As for :func:`~.optimize.fit`.
-    workers, dask, executor, checkpoint, restart, progress
+    options, run
         As for :func:`multistart` (each refit's evaluations go to
         ``<checkpoint>.d/replicate_<b>.jsonl``).
 
@@ -275,8 +586,8 @@ def bootstrap(
     """
     t0 = time.perf_counter()
     check_sweep_args(dataset, n, seed)
-    spec = spec if spec is not None else BaseSpec()
-    settings = settings or CostSettings()
+    o, ro = options or FitOptions(), run or RunOptions()
+    spec, settings, method = o.spec, o.settings, o.method
     if any(settings.weight(r.name) > 0 for r in dataset):
         raise ValueError("the bootstrap resamples force records only; use shape_weight = 0")
     centre = {k: float(v) for k, v in params.items()}
@@ -284,24 +595,15 @@ def bootstrap(
     if missing:
         raise ValueError(f"params lacks {', '.join(missing)}")
     mode, sig = noise_levels(dataset, noise)
-    p0 = Parameters.for_spec(spec, {**centre, **dict(start or {})}, tuple(fixed), bounds)
+    p0 = o.parameters({**centre, **dict(start or {})})
     varied = p0.varying
     fp = sweep_fingerprint(
-        "bootstrap",
-        problem_fingerprint(dataset, spec, settings),
-        method,
-        p0,
-        max_evaluations,
-        tolerances,
-        params=centre,
-        start=p0.values,
-        noise_N=sig,
-        seed=seed,
+        "bootstrap", dataset, p0, o, params=centre, start=p0.values, noise_N=sig, seed=seed
     )
-    cp, cpdir = _checkpoints(checkpoint, fp, restart, "bootstrap")
-    with _Run("bootstrap", n, workers, dask, executor, progress) as run:
-        curves = model_curves(dataset, centre, spec, settings, run.executor)
-        jev = Evaluator(dataset, spec, settings, run.executor)
+    cp, cpdir = _checkpoints(ro.checkpoint, fp, ro.restart, "bootstrap")
+    with _Run("bootstrap", n, ro) as sweep:
+        curves = model_curves(dataset, centre, spec, settings, sweep.executor)
+        jev = Evaluator(dataset, spec, settings, sweep.executor)
         unc = uncertainty(jev.evaluate(centre, varied), jev.targets, sig, varied)
         jobs = [
             (
@@ -312,22 +614,17 @@ def bootstrap(
                 b,
                 FitTask(
                     dataset,
-                    method,
                     p0,
-                    spec,
-                    settings,
-                    max_evaluations,
-                    tolerances,
-                    _task_cp(cpdir, f"replicate_{b:04d}", run.executor),
-                    restart,
+                    o,
+                    task_checkpoint(cpdir, f"replicate_{b:04d}", sweep.executor),
+                    ro.restart,
                 ),
             )
             for b in range(n)
         ]
-        recs, _ = run_tasks(
-            [f"replicate {b}" for b in range(n)], jobs, _bootstrap_task, run.executor, cp, run.tick
-        )
-        where = run.executor.description
+        keys = [f"replicate {b}" for b in range(n)]
+        recs, _ = run_tasks(keys, jobs, _bootstrap_task, sweep.executor, cp, sweep.tick)
+        where = sweep.executor.description
     samples = [r["params"] for r in recs]
     costs = [float(r["cost"]) for r in recs]
     used = [s for s, k in zip(samples, costs) if s is not None and math.isfinite(k)]
