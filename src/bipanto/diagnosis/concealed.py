@@ -28,14 +28,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
 from ..experiments import PRESETS
 from ..experiments.presets import EPS
-from ..experiments.recordings import DataSet, Recording, Shapes
-from ..identification.synthetic import jittered_grid, synthesize
+from ..experiments.recordings import DataSet, Recording
+from ..identification.synthetic import jittered_grid, synthesize, vertex_shapes
 from ..identification.tasks import experiment_for
 from ..modelspec import BaseSpec, ModelSpec
 from ..physics import NonlinearExtensionSpec, SelfContactSpec
@@ -164,23 +164,7 @@ def make_dataset(c: Concealment) -> DataSet:
                 seed=c.seed + k,
                 spec=spec,
             )
-        recs.append(
-            Recording(
-                rec.name,
-                rec.kind,
-                rec.rows,
-                rec.columns,
-                rec.eps_mm,
-                rec.displacement,
-                rec.force,
-                rec.beta_deg,
-                rec.reinforced,
-                rec.pivot_mm,
-                rec.load_vertex,
-                rec.shapes,
-                provenance={"source": _source(c, k), "synthetic": True},
-            )
-        )
+        recs.append(replace(rec, provenance={"source": _source(c, k), "synthetic": True}))
     return DataSet(tuple(recs))
 
 
@@ -208,21 +192,13 @@ def _clamp_recording(c: Concealment, name: str, seed: int, shape_u: Sequence[flo
     force = np.interp(grid, U, F) + rng.normal(0.0, c.noise_N, grid.size)
     force[0] = rng.normal(0.0, c.noise_N)
     X = np.concatenate([exp.network.X[None], res.positions], axis=0)
-    net = exp.network
-    vid = net.vertex_ids
-    i, j = np.nonzero(vid >= 0)
-    origin = net.X[net.vertex(0, 0)]
-    rows_u, xy = [], []
+    at = []
     for u in shape_u:
         vs = float(np.interp(u, U, V))
         kk = int(np.clip(np.searchsorted(V, vs) - 1, 0, V.size - 2))
         w = (vs - V[kk]) / (V[kk + 1] - V[kk])
-        x = (1 - w) * X[kk][vid[i, j]] + w * X[kk + 1][vid[i, j]] - origin
-        xy.append(x + rng.normal(0.0, c.shape_noise_mm, x.shape))
-        rows_u.append(np.full(i.size, u))
-    shapes = Shapes(
-        np.concatenate(rows_u), np.tile(i, len(shape_u)), np.tile(j, len(shape_u)), np.vstack(xy)
-    )
+        at.append((1 - w) * X[kk] + w * X[kk + 1])
+    shapes = vertex_shapes(exp.network, shape_u, at, c.shape_noise_mm, rng)
     return Recording(
         name,
         kind,

@@ -104,49 +104,71 @@ def _body(path: Path, fingerprint: dict, what: str) -> list[str]:
     return text[1:]
 
 
-class Checkpoint:
-    """Cache of evaluations persisted to ``path``.
+class JsonLinesFile:
+    """A checkpoint file: a header line with the fingerprint, then one JSON line per
+    finished item, rewritten atomically after each (a killed run loses only the
+    item in progress).
 
     Parameters
     ----------
     path
-        The checkpoint file (JSON lines).
+        The checkpoint file.
     fingerprint
         JSON-ready description of the problem; an existing file with another
         fingerprint raises :class:`CheckpointMismatch` unless ``restart``.
-    names
-        Parameter names in key order.
     restart
         Ignore (and overwrite) an existing checkpoint.
+    what
+        Name of the problem in messages (``"fit"``, ``"multi-start sweep"`` ...).
+    """
+
+    def __init__(self, path: str | Path, fingerprint: Mapping, restart: bool, what: str) -> None:
+        self.path = Path(path)
+        self.fingerprint = round_trip(dict(fingerprint))
+        self._lines = [json.dumps({"format": FORMAT, "fingerprint": self.fingerprint})]
+        if self.path.exists() and not restart:
+            for line in _body(self.path, self.fingerprint, what):
+                try:
+                    self.replay(json.loads(line))
+                except (json.JSONDecodeError, KeyError, ValueError, TypeError):
+                    break  # a torn last line cannot happen with atomic writes; stop anyway
+                self._lines.append(line)
+        self.loaded = len(self)
+
+    def replay(self, record: dict) -> None:
+        """Take in one stored line (subclasses)."""
+        raise NotImplementedError
+
+    def __len__(self) -> int:
+        raise NotImplementedError
+
+    def append(self, record: dict) -> None:
+        """Append a JSON-ready line and rewrite the file atomically."""
+        self._lines.append(json.dumps(record))
+        write_text(self.path, "\n".join(self._lines) + "\n")
+
+
+class Checkpoint(JsonLinesFile):
+    """Cache of evaluations persisted to ``path`` (see :class:`JsonLinesFile`).
+
+    ``names`` are the parameter names in key order.
     """
 
     def __init__(
         self, path: str | Path, fingerprint: Mapping, names: Sequence[str], restart: bool = False
     ) -> None:
-        self.path = Path(path)
         self.names = tuple(names)
-        self.fingerprint = round_trip(dict(fingerprint))
-        self._lines = [json.dumps({"format": FORMAT, "fingerprint": self.fingerprint})]
         self._cache: dict[tuple[str, ...], Evaluation] = {}
-        self.loaded = 0
-        if self.path.exists() and not restart:
-            self._load()
+        super().__init__(path, fingerprint, restart, "fit")
 
-    def _load(self) -> None:
-        for line in _body(self.path, self.fingerprint, "fit"):
-            try:
-                ev = evaluation_from_record(json.loads(line))
-            except (json.JSONDecodeError, KeyError, ValueError, TypeError):
-                break  # a torn last line cannot happen with atomic writes; stop anyway
-            self._store(ev, line)
-        self.loaded = len(self._cache)
+    def replay(self, record: dict) -> None:
+        self._store(evaluation_from_record(record))
 
-    def _store(self, ev: Evaluation, line: str) -> None:
+    def _store(self, ev: Evaluation) -> None:
         key = params_key(ev.params, self.names)
         old = self._cache.get(key)
         if old is None or len(ev.jac_names) >= len(old.jac_names):
             self._cache[key] = ev
-        self._lines.append(line)
 
     def __len__(self) -> int:
         return len(self._cache)
@@ -162,48 +184,25 @@ class Checkpoint:
 
     def add(self, ev: Evaluation) -> None:
         """Append an evaluation and rewrite the file atomically."""
-        self._store(ev, json.dumps(evaluation_to_record(ev)))
-        write_text(self.path, "\n".join(self._lines) + "\n")
+        self._store(ev)
+        self.append(evaluation_to_record(ev))
 
 
-class ResultCheckpoint:
+class ResultCheckpoint(JsonLinesFile):
     """Finished tasks of a sweep (multi-start fits, bootstrap replicates), by key.
 
-    Same file format as :class:`Checkpoint` (JSON lines after a header with the
-    fingerprint), one line ``{"key": ..., "result": ...}`` per finished task,
-    rewritten atomically after each one: a killed sweep loses only the tasks
-    in progress.
-
-    Parameters
-    ----------
-    path : str or Path
-        The checkpoint file.
-    fingerprint : Mapping
-        JSON-ready description of the sweep; an existing file with another
-        fingerprint raises :class:`CheckpointMismatch` unless ``restart``.
-    restart : bool
-        Ignore (and overwrite) an existing checkpoint.
-    what : str
-        Name of the sweep in messages (``"multi-start sweep"`` ...).
+    One line ``{"key": ..., "result": ...}`` per finished task (see
+    :class:`JsonLinesFile`; ``what`` names the sweep in messages).
     """
 
     def __init__(
         self, path: str | Path, fingerprint: Mapping, restart: bool = False, what: str = "sweep"
     ) -> None:
-        self.path = Path(path)
-        self.fingerprint = round_trip(dict(fingerprint))
-        self._lines = [json.dumps({"format": FORMAT, "fingerprint": self.fingerprint})]
         self._results: dict[str, dict] = {}
-        if self.path.exists() and not restart:
-            for line in _body(self.path, self.fingerprint, what):
-                try:
-                    rec = json.loads(line)
-                    key, result = str(rec["key"]), rec["result"]
-                except (json.JSONDecodeError, KeyError, TypeError):
-                    break
-                self._results[key] = result
-                self._lines.append(line)
-        self.loaded = len(self._results)
+        super().__init__(path, fingerprint, restart, what)
+
+    def replay(self, record: dict) -> None:
+        self._results[str(record["key"])] = record["result"]
 
     def __len__(self) -> int:
         return len(self._results)
@@ -217,10 +216,9 @@ class ResultCheckpoint:
 
     def add(self, key: str, result: Mapping) -> None:
         """Store a finished task's JSON-ready result and rewrite the file atomically."""
-        line = json.dumps({"key": key, "result": json_ready(dict(result))})
-        self._results[key] = json.loads(line)["result"]
-        self._lines.append(line)
-        write_text(self.path, "\n".join(self._lines) + "\n")
+        record = round_trip({"key": key, "result": dict(result)})
+        self._results[key] = record["result"]
+        self.append(record)
 
 
 def dataset_digest(dataset: DataSet) -> str:

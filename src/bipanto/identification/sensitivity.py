@@ -6,8 +6,6 @@ The paper evaluates ``K`` on a grid of ±30 % around its optimum β*: over
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -15,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..experiments.recordings import DataSet
-from ..io.atomic import write_text
+from ..io.atomic import write_csv
 from ..io.serial import save_json
 from .evaluator import Evaluator
 from .optimize import fit
@@ -66,18 +64,18 @@ class LossSurface:
 
     def to_csv(self, path: str | os.PathLike) -> None:
         """Long-format CSV: one row per evaluated point (atomically)."""
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
         names = list(self.center)
-        w.writerow(["kind", *names, "K"])
+        rows: list[list] = [["kind", *names, "K"]]
         for i, xv in enumerate(self.x):
             for j, yv in enumerate(self.y):
                 p = {**self.center, self.pair[0]: xv, self.pair[1]: yv}
-                w.writerow(["surface", *[f"{p[n]:.10g}" for n in names], f"{self.cost[i][j]:.10g}"])
+                rows.append(
+                    ["surface", *[f"{p[n]:.10g}" for n in names], f"{self.cost[i][j]:.10g}"]
+                )
         for v, k in zip(self.line_values, self.line_cost):
             p = {**self.center, self.line: v}
-            w.writerow(["line", *[f"{p[n]:.10g}" for n in names], f"{k:.10g}"])
-        write_text(path, buf.getvalue())
+            rows.append(["line", *[f"{p[n]:.10g}" for n in names], f"{k:.10g}"])
+        write_csv(path, rows)
 
 
 def grid_values(center: float, span: float, n: int) -> np.ndarray:

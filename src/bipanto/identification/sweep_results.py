@@ -9,13 +9,12 @@ from a checkpoint.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import os
 from dataclasses import dataclass, field
+from typing import ClassVar
 
-from ..io.atomic import write_text
+from ..io.atomic import write_csv
 from ..io.serial import json_ready, save_json
 from .result import FitResult
 
@@ -42,8 +41,27 @@ def _g(v: float) -> str:
     return f"{v:.10g}" if isinstance(v, (int, float)) else str(v)
 
 
+class SweepFile:
+    """What both sweep results share: a JSON file with a format tag and a CSV table."""
+
+    FORMAT: ClassVar[str] = ""
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write :meth:`to_dict` as JSON (atomically)."""
+        save_json(path, self.FORMAT, self.to_dict())
+
+    def to_csv(self, path: str | os.PathLike) -> None:
+        """Write :meth:`table` as CSV (atomically)."""
+        write_csv(path, self.table())
+
+    def run_info(self) -> dict:
+        """Where the sweep's data, model and cost settings came from and where it ran."""
+        keys = ("dataset", "spec", "settings", "executor", "wall_s")
+        return {k: getattr(self, k) for k in keys}
+
+
 @dataclass
-class MultiStartResult:
+class MultiStartResult(SweepFile):
     """Fits from random starts around a centre (:func:`~.sweeps.multistart`).
 
     Attributes
@@ -95,6 +113,7 @@ class MultiStartResult:
     settings: dict = field(default_factory=dict)
     executor: str = "serial"
     wall_s: float = math.nan
+    FORMAT: ClassVar[str] = MULTISTART_FORMAT
 
     @property
     def n_starts(self) -> int:
@@ -151,38 +170,19 @@ class MultiStartResult:
             "minima": self.minima,
             "starts": self.rows(),
             "best_fit": fit_record(best) if best else None,
-            "dataset": self.dataset,
-            "spec": self.spec,
-            "settings": self.settings,
-            "executor": self.executor,
-            "wall_s": self.wall_s,
+            **self.run_info(),
         }
         return json_ready(d)
 
-    def save(self, path: str | os.PathLike) -> None:
-        """Write :meth:`to_dict` as JSON (atomically)."""
-        save_json(path, MULTISTART_FORMAT, self.to_dict())
-
-    def to_csv(self, path: str | os.PathLike) -> None:
-        """One row per start: start values, end values, cost, status (atomically)."""
+    def table(self) -> list[list]:
+        """CSV rows, one per start: start values, end values, cost, status (header first)."""
         names = list(self.center)
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(
-            [
-                "index",
-                *[f"start_{n}" for n in names],
-                *names,
-                "K",
-                "success",
-                "evaluations",
-                "minimum",
-            ]
-        )
+        head = ["index", *[f"start_{n}" for n in names], *names, "K", "success", "evaluations"]
+        out = [head + ["minimum"]]
         where = {k: m for m, mi in enumerate(self.minima) for k in mi["starts"]}
         for r in self.rows():
             end = r["params"] or {}
-            w.writerow(
+            out.append(
                 [
                     r["index"],
                     *[_g(r["start"][n]) for n in names],
@@ -193,7 +193,7 @@ class MultiStartResult:
                     where.get(r["index"], ""),
                 ]
             )
-        write_text(path, buf.getvalue())
+        return out
 
     def report(self) -> str:
         """Human-readable summary."""
@@ -218,7 +218,7 @@ class MultiStartResult:
 
 
 @dataclass
-class BootstrapResult:
+class BootstrapResult(SweepFile):
     """Parametric bootstrap of a fit (:func:`~.sweeps.bootstrap`).
 
     Attributes
@@ -284,6 +284,7 @@ class BootstrapResult:
     settings: dict = field(default_factory=dict)
     executor: str = "serial"
     wall_s: float = math.nan
+    FORMAT: ClassVar[str] = BOOTSTRAP_FORMAT
 
     @property
     def used(self) -> list[int]:
@@ -329,36 +330,19 @@ class BootstrapResult:
             "stderr_jacobian": self.stderr,
             "ratio_std_to_stderr": self.ratio,
             "replicates": reps,
-            "dataset": self.dataset,
-            "spec": self.spec,
-            "settings": self.settings,
-            "executor": self.executor,
-            "wall_s": self.wall_s,
+            **self.run_info(),
         }
         return json_ready(d)
 
-    def save(self, path: str | os.PathLike) -> None:
-        """Write :meth:`to_dict` as JSON (atomically)."""
-        save_json(path, BOOTSTRAP_FORMAT, self.to_dict())
-
-    def to_csv(self, path: str | os.PathLike) -> None:
-        """One row per replicate: refitted values, cost, status (atomically)."""
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(["replicate", *self.varied, "K", "success", "evaluations"])
+    def table(self) -> list[list]:
+        """CSV rows, one per replicate: refitted values, cost, status (header first)."""
+        out: list[list] = [["replicate", *self.varied, "K", "success", "evaluations"]]
         for b, (s, k, ok, ne) in enumerate(
             zip(self.samples, self.costs, self.success, self.evaluations)
         ):
-            w.writerow(
-                [
-                    b,
-                    *[_g((s or {}).get(n, math.nan)) for n in self.varied],
-                    _g(k),
-                    int(bool(ok)),
-                    ne,
-                ]
-            )
-        write_text(path, buf.getvalue())
+            vals = [_g((s or {}).get(n, math.nan)) for n in self.varied]
+            out.append([b, *vals, _g(k), int(bool(ok)), ne])
+        return out
 
     def report(self) -> str:
         """Human-readable summary: spread of the refits against the Jacobian errors."""

@@ -33,6 +33,26 @@ def jittered_grid(u_max: float, n: int, jitter: float, rng: np.random.Generator)
     return u
 
 
+def vertex_shapes(
+    network, displacements, positions, noise_mm: float, rng: np.random.Generator
+) -> Shapes:
+    """``shapes.csv`` of every cell vertex at each displacement, with DIC noise.
+
+    ``positions[k]`` are the node positions ``(n_nodes, 2)`` at ``displacements[k]``,
+    mm; entries are in the frame with vertex (0, 0) at the origin.
+    """
+    vid = network.vertex_ids
+    i, j = np.nonzero(vid >= 0)
+    origin = network.X[network.vertex(0, 0)]
+    xy = []
+    for x in positions:
+        x = np.asarray(x)[vid[i, j]] - origin
+        xy.append(x + rng.normal(0.0, noise_mm, x.shape) if noise_mm > 0 else x)
+    k = len(xy)
+    u = np.repeat(np.asarray(displacements, float), i.size)
+    return Shapes(u, np.tile(i, k), np.tile(j, k), np.vstack(xy))
+
+
 def synthesize(
     name: str,
     kind: str,
@@ -110,21 +130,8 @@ def synthesize(
     force = force + (rng.normal(0.0, noise_N, force.size) if noise_N > 0 else 0.0)
     shapes = None
     if su.size:
-        vid = exp.network.vertex_ids
-        i, j = np.nonzero(vid >= 0)
-        origin = exp.network.X[exp.network.vertex(0, 0)]
-        rows_u, rows_i, rows_j, xy = [], [], [], []
-        for u in su:
-            x = res.positions[np.searchsorted(path, u)][vid[i, j]] - origin
-            if shape_noise_mm > 0:
-                x = x + rng.normal(0.0, shape_noise_mm, x.shape)
-            rows_u.append(np.full(i.size, u))
-            rows_i.append(i)
-            rows_j.append(j)
-            xy.append(x)
-        shapes = Shapes(
-            np.concatenate(rows_u), np.concatenate(rows_i), np.concatenate(rows_j), np.vstack(xy)
-        )
+        at = [res.positions[np.searchsorted(path, u)] for u in su]
+        shapes = vertex_shapes(exp.network, su, at, shape_noise_mm, rng)
     text = source or (
         f"synthetic: bipanto {spec.name} model at "
         + ", ".join(f"{k}={float(v):g}" for k, v in params.items())
