@@ -120,10 +120,10 @@ plt.close(fig)
 # Bars coloured by stored energy (N·mm), tracked points as red markers, the
 # photograph behind them.
 if RENDER:
-    from bipanto.io.shapes import read_shapes
+    from bipanto.experiments.recordings import read_shapes
     from bipanto.plotting.render import deformed_shapes, render_overlay
 
-    tracked = read_shapes(rec / "shapes.csv")[50.0]
+    tracked = read_shapes(rec / "shapes.csv").at(50.0)
     info = render_overlay(
         net,
         res.positions[-1],

@@ -32,7 +32,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import bipanto  # noqa: E402
 from bipanto.diagnosis import candidate_specs, dense, diagnose, locate  # noqa: E402
 from bipanto.experiments.recordings import load_dataset  # noqa: E402
-from bipanto.identification import fit  # noqa: E402
+from bipanto.identification import estimate_noise, fit  # noqa: E402
 from bipanto.modelspec import BaseSpec  # noqa: E402
 from bipanto.physics import ContactSettings  # noqa: E402
 from bipanto.plotting import diagnosis as plots  # noqa: E402
@@ -81,7 +81,7 @@ for r in ds:
 # itself (local cubic fits), so "beyond noise" needs no outside information.
 base = fit(ds, "least-squares", spec=BaseSpec(), max_evaluations=15 if FAST else None)
 print(base.report())
-sigma = {r.name: dense.record_noise(r.displacement, r.force) for r in ds}
+sigma = {r.name: estimate_noise(r.displacement, r.force) for r in ds}
 ev = dense.evaluate(
     ds,
     BaseSpec(),
