@@ -17,6 +17,7 @@ from bipanto.experiments.recordings import (
     Shapes,
     load_dataset,
     load_recording,
+    read_shapes,
 )
 
 REPO = Path(__file__).resolve().parents[2]
@@ -312,3 +313,24 @@ def test_dataset_subset_and_lookup(good: Path) -> None:
     with pytest.raises(KeyError, match="no experiment 'X'"):
         ds["X"]
     assert isinstance(ds, DataSet)
+
+
+def test_one_shapes_reader_with_the_vertex_map(good: Path) -> None:
+    """``read_shapes`` alone gives what ``load_recording`` reads; ``nodes`` is the
+    network's ``(row, col) → node`` map (``SpringNetwork.vertex``)."""
+    alone = read_shapes(good / "shapes.csv")
+    rec = load_recording(good)
+    for a in ("displacement", "row", "col", "xy"):
+        np.testing.assert_array_equal(getattr(alone, a), getattr(rec.shapes, a))
+    net = rec.experiment().network
+    want = [net.vertex(int(i), int(j)) for i, j in zip(alone.row, alone.col)]
+    assert alone.nodes(net).tolist() == want
+    at2 = alone.at(2.0)
+    assert at2 is not None and at2.row.tolist() == [2] and alone.at(1.5) is None
+    np.testing.assert_array_equal(at2.position(2, 3), [53.1, 34.0])
+    with pytest.raises(KeyError, match="not tracked"):
+        at2.position(0, 0)
+    bad = good / "shapes.csv"
+    bad.write_text("displacement_mm,row,col,x_mm,y_mm\n1.0,-1,0,0.0,0.0\n")
+    with pytest.raises(RecordingError, match="shapes.csv.*line 2.*>= 0"):
+        read_shapes(bad)

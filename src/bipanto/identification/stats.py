@@ -39,9 +39,10 @@ def estimate_noise(u: np.ndarray, f: np.ndarray, window: int = 20) -> float:
     is a cubic to within ``O(h⁴ F⁗)`` over a few millimetres, so this is
     unbiased for white noise and uses ~80 % of the samples' degrees of
     freedom (an interpolation-based MAD estimate uses ~37 %). Samples beyond
-    5 robust standard deviations (MAD) of their window's fit are outliers:
-    they are dropped and the windows refitted. For noise whose σ varies along
-    the record (e.g. proportional to the force) it estimates the RMS σ.
+    5 robust standard deviations (MAD, of the record or of their window,
+    whichever is larger) of their window's fit are outliers: they are dropped
+    and the windows refitted. For noise whose σ varies along the record (e.g.
+    proportional to the force) it estimates the RMS σ.
 
     Parameters
     ----------
@@ -68,8 +69,19 @@ def estimate_noise(u: np.ndarray, f: np.ndarray, window: int = 20) -> float:
             e[m] = f[m] - V @ coef
             dof += m.size - 4
         ok = np.isfinite(e)
-        robust = MAD_TO_SD * float(np.median(np.abs(e[ok]))) * math.sqrt(ok.sum() / max(dof, 1))
-        out = ok & (np.abs(np.where(ok, e, 0.0)) > 5.0 * robust)
+        inflate = math.sqrt(ok.sum() / max(dof, 1))
+        robust = MAD_TO_SD * float(np.median(np.abs(e[ok]))) * inflate
+        # the larger of the record's robust scale and that of the window with its
+        # two neighbours: noise that grows along the record (e.g. with the force)
+        # is not taken for outliers, and an outlier barely raises its own threshold
+        scale = np.full(u.size, robust)
+        for a, b, lo, hi in zip(
+            edges[:-1], edges[1:], np.r_[0, edges[:-2]], np.r_[edges[2:], u.size]
+        ):
+            near = np.abs(e[lo:hi][np.isfinite(e[lo:hi])])
+            if near.size:
+                scale[a:b] = max(robust, MAD_TO_SD * float(np.median(near)) * inflate)
+        out = ok & (np.abs(np.where(ok, e, 0.0)) > 5.0 * scale)
         if not out.any():
             break
         keep &= ~out
