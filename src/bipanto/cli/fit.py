@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 
 from ..experiments import PAPER_PARAMS, PAPER_START
-from ..identification.optimize import METHODS
+from ..identification.optimize import PAPER_METHODS
 from .args import CLIError, dataset_args, integer, listing, split_names, stiffnesses
 from .run import guarded, make_out, prepare, share, show_progress, wrote
 
@@ -39,7 +39,10 @@ def register(subparsers) -> dict:
     f = subparsers.add_parser("fit", help="identify k_e, k_r1, k_r2 from a data set")
     common_args(f)
     f.add_argument(
-        "--method", choices=METHODS, default="least-squares", help="optimiser (paper: nelder-mead)"
+        "--method",
+        choices=PAPER_METHODS,
+        default="least-squares",
+        help="optimiser (paper: nelder-mead)",
     )
     f.add_argument(
         "--start",

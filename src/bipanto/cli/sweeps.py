@@ -13,7 +13,7 @@ import math
 from pathlib import Path
 
 from ..experiments import PAPER_START
-from ..identification.optimize import METHODS
+from ..identification.optimize import PAPER_METHODS
 from .args import CLIError, integer, listing, split_names, stiffnesses
 from .fit import common_args
 from .run import guarded, make_out, prepare, share, show_progress, wrote
@@ -28,7 +28,7 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=integer("--seed", 0), default=0, help="random seed (default 0)")
     p.add_argument(
         "--method",
-        choices=METHODS,
+        choices=PAPER_METHODS,
         default="least-squares",
         help="optimiser of every fit",
     )

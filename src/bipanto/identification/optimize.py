@@ -38,6 +38,9 @@ from .result import ExperimentFit, FitResult
 from .stats import dense_statistics, estimate_noise, uncertainty
 
 METHODS = ("nelder-mead", "least-squares", "levenberg-marquardt")
+#: the methods of the paper cost on the command line (the Levenberg–Marquardt
+#: defaults, :class:`LMOptions`, are set for the dense χ²)
+PAPER_METHODS = METHODS[:2]
 #: default tolerances (optimiser coordinates: ln k for stiffnesses)
 TOLERANCES = {
     "nelder-mead": {"xatol": 1e-4, "fatol": 1e-9},
@@ -66,7 +69,8 @@ class LMOptions:
         Stop when an accepted step lowers ``‖r‖²`` by less than this fraction.
     min_gain
         Stop when the linearised model predicts a decrease of ``‖r‖²`` below
-        this (χ² units for the dense residual).
+        this: χ² units for the dense residual (for the paper cost, ``‖r‖² = K²``
+        is of order 1e-5; give a correspondingly small value).
     """
 
     max_iterations: int = 12
