@@ -106,7 +106,7 @@ class DenseEval:
     Attributes
     ----------
     evaluation
-        The dense :class:`~bipanto.identification.evaluation.Evaluation`.
+        The dense :class:`~bipanto.identification.evaluator.Evaluation`.
     experiments
         Name -> :class:`ExperimentDense`.
     """
