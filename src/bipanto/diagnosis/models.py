@@ -191,7 +191,7 @@ def fit_model(
         "evaluations": lm.evaluations,
         "success": lm.success,
         "message": lm.message,
-        "chi2_history": [h["cost"] for h in lm.history],
+        "chi2_evaluations": [h["cost"] for h in lm.history],
         "wall_s": lm.wall_s,
     }
     if baseline:
