@@ -27,6 +27,7 @@ PLUGINS = (
     "bipanto.cli.fit",
     "bipanto.cli.sweeps",
     "bipanto.cli.diagnose",
+    "bipanto.importers.command",
 )
 
 #: command name -> handler, filled by :func:`build_parser`
