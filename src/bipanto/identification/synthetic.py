@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -144,18 +145,4 @@ def synthesize(
             else ""
         )
     )
-    return Recording(
-        name,
-        kind,
-        rows,
-        columns,
-        float(eps_mm),
-        grid,
-        force,
-        float(beta_deg),
-        bool(reinforced),
-        rec.pivot_mm,
-        rec.load_vertex,
-        shapes,
-        provenance={"source": text, "synthetic": True},
-    )
+    return replace(rec, force=force, shapes=shapes, provenance={"source": text, "synthetic": True})
