@@ -1,4 +1,4 @@
-"""Crossing detection and minimum gaps (``bipanto.physics.crossings``).
+"""Crossing detection and minimum gaps (``bipanto.diagnosis.crossings``).
 
 Reference numbers: ``../shared/spec/model.md`` ("Stress-free reference state"):
 without contact, A1 extension at the paper values (k_e = 15.03, k_r1 = 14.53,

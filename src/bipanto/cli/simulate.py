@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import cyclic
 from .args import (
     CLIError,
     integer,
@@ -46,6 +47,7 @@ def register(subparsers) -> dict:
         "vtu: <name>_*.vtu + <name>.pvd)",
     )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    cyclic.add_arguments(s)  # --cycles, --history (loading–unloading)
 
     e = subparsers.add_parser("export", help="simulate a load path and export it for ParaView")
     e.add_argument("experiment", help=f"preset name ({', '.join(PRESETS)})")
@@ -140,6 +142,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     if args.rows or args.cols:
         kind, rows, cols, reinf = PRESETS[name]
         exp = build(name, kind, args.rows or rows, args.cols or cols, reinforced=reinf)
+    if cyclic.wants_history(args):
+        return cyclic.run_cli(args, exp, stiffness_values(args))
     t0 = time.perf_counter()
     res, status = _path(exp, args, not args.quiet and sys.stderr.isatty())
     wall = time.perf_counter() - t0
