@@ -3,7 +3,7 @@
 
 Model: bipanto's baseline spring model (``BaseSpec``) at the paper's identified
 values k_e = 15.03 N/mm, k_r1 = 14.53, k_r2 = 22.10 N·mm/rad (Harsch et al.
-2022, section 3.1, read in mm–N units; see ../shared/spec/model.md). Each force
+2022, section 3.1, read in mm–N units; see docs/model.rst). Each force
 record has 240 samples on a jittered grid from 0 to u_max (interior points
 moved by up to ±0.4 spacings) with Gaussian load-cell noise σ = 25 mN (the
 paper's load-cell precision); shapes.csv holds every cell vertex at

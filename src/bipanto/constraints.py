@@ -11,7 +11,7 @@ per rigid body, then one amplitude per translating set) and the load parameter `
 Why elimination: the multiplier form of the same clamps makes an indefinite
 saddle-point system ~2 % larger, which cannot use a Cholesky factorisation
 and, with long-range ties such as a rigid body, makes SuperLU very slow
-(``../shared/spec/ecosystem.md``: 474 s vs 9 s at 200k dofs; see also
+(measured: 474 s vs 9 s at 200k dofs; see
 ``benchmarks/bench_constraints.py``). The reaction forces are still the
 constraint forces: on eliminated dofs they are the internal forces ``f``.
 """

@@ -1,6 +1,6 @@
 """Crossing detection and minimum gaps (``bipanto.diagnosis.crossings``).
 
-Reference numbers: ``../shared/spec/model.md`` ("Stress-free reference state"):
+Reference numbers: ``docs/model.rst`` ("Stress-free reference state"):
 without contact, A1 extension at the paper values (k_e = 15.03, k_r1 = 14.53,
 k_r2 = 22.10) closes bars of the two families to a gap of about 0.9 mm at
 25 mm and 0.04 mm at 37.5 mm, and then they pass through each other.

@@ -1,6 +1,6 @@
 """Node-wise position residuals and unphysical-state flags.
 
-References: ``../shared/spec/model.md`` — without contact A1 bars pass through
+References: ``docs/model.rst`` — without contact A1 bars pass through
 each other after the gap closes (≈ 0.04 mm at 37.5 mm); our crossing scan
 finds the first crossing pairs between 30 and 32.5 mm.
 """

@@ -195,3 +195,56 @@ def test_shapes_time_outside_the_record_is_refused(tmp_path: Path) -> None:
     with pytest.raises(RecordingError) as info:
         load_recording(d)
     assert "line 2" in str(info.value) and "outside the force record [0, 2] s" in str(info.value)
+
+
+# -- what fits and diagnosis read of a record with time --------------------------
+
+
+def test_loading_curve_of_a_dense_quantised_record_is_strictly_increasing(tmp_path: Path) -> None:
+    """One loading branch: sorted by displacement, repeats averaged; the linear law
+    f = 1.17·u it was drawn from is kept (least-squares slope within noise)."""
+    rng = np.random.default_rng(3)
+    t = np.arange(5001) / 100.0
+    u = np.maximum(np.round((t + rng.normal(0.0, 0.004, t.size)) / 0.01) * 0.01, 0.0)
+    f = 1.17 * u + rng.normal(0.0, 0.025, u.size)
+    r = load_recording(_write(tmp_path / "T1", _csv(t, u, f)))
+    uc, fc = r.loading_curve()
+    assert np.all(np.diff(uc) > 0)
+    assert uc.size == np.unique(u).size < u.size
+    slope = np.polyfit(uc, fc, 1)[0]
+    assert slope == pytest.approx(1.17, abs=0.002)
+
+
+def test_paper_cost_of_a_dense_quantised_record_matches_the_clean_record(tmp_path: Path) -> None:
+    """The cost target interpolates the averaged loading curve: at the 20 cost points it
+    equals the generating line to within the noise of a few averaged samples."""
+    from bipanto.identification.cost import make_target
+
+    rng = np.random.default_rng(4)
+    t = np.arange(5001) / 100.0
+    u = np.maximum(np.round((t + rng.normal(0.0, 0.004, t.size)) / 0.01) * 0.01, 0.0)
+    f = 1.17 * u + rng.normal(0.0, 0.025, u.size)
+    r = load_recording(_write(tmp_path / "T1", _csv(t, u, f)))
+    tg = make_target(r)
+    assert np.all(np.isfinite(tg.measured))
+    np.testing.assert_allclose(tg.measured, 1.17 * tg.u, atol=0.1)
+
+
+def test_fits_refuse_a_loading_unloading_record(tmp_path: Path) -> None:
+    u, _ = _cycle_path()
+    t = np.arange(u.size) * 0.1
+    r = load_recording(_write(tmp_path / "T1", _csv(t, u, 0.5 * u + 0.1)))
+    assert r.cyclic
+    with pytest.raises(ValueError, match="loading–unloading record .*3 branches|branches"):
+        r.loading_curve()
+
+
+def test_cli_fit_names_the_cyclic_file_in_one_line(capsys) -> None:
+    """``data/cyclic-plastic-pins`` (scripts/make_cyclic.py) unloads between levels."""
+    from bipanto.cli import main
+
+    root = Path(__file__).resolve().parents[2]
+    assert main(["fit", str(root / "data" / "cyclic-plastic-pins"), "--out", "unused"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "force.csv" in err and "loading–unloading record" in err

@@ -1,4 +1,4 @@
-"""Recording format (../shared/spec/recordings.md): reading, writing and the bad-input corpus."""
+"""Recording format (docs/recordings.rst): reading, writing and the bad-input corpus."""
 
 from __future__ import annotations
 

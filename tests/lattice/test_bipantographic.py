@@ -1,6 +1,6 @@
 """The bi-pantographic sheet generator against the specification.
 
-Everything expected here is rebuilt from ``/work/shared/spec/model.md`` alone: cell
+Everything expected here is rebuilt from ``docs/geometry.rst`` alone: cell
 geometry (side ``a = √2 ε``, centre, side nodes offset by ``h = (ε/2) tan β`` to the
 side given by the sign of the pin rest angle), the connectivity tables (bars, pins,
 in-cell bends) and the rule for the fibre-bending springs across cells. Generated

@@ -1,6 +1,6 @@
 """Self-contact on the paper's specimens (A1, B1).
 
-References: ``../shared/spec/model.md`` — without contact bars pass through
+References: ``docs/model.rst`` — without contact bars pass through
 each other in A1 beyond ~32 mm; the paper (Harsch et al. 2022, "What the paper
 says its model misses") reports the same in B1 and that the model
 *underestimates* the force there: contact must raise the B1 force once bars meet.

@@ -27,6 +27,12 @@ def prepare(args: argparse.Namespace, cmd: str):
     except RecordingError as err:
         msg = err.one_line().replace("\n", " ")
         raise CLIError(f"bipanto {cmd}: invalid data set: {msg}") from None
+    for rec in ds:
+        try:
+            rec.loading_curve()
+        except ValueError as err:
+            where = rec.path / "force.csv" if rec.path is not None else rec.name
+            raise CLIError(f"bipanto {cmd}: {where}: {err}") from None
     return ds, settings
 
 

@@ -196,7 +196,7 @@ def diagnose(
     stages = _Stages(progress, 4 + len(specs))
     executor = make_executor(workers, dask)
     try:
-        sigma = {r.name: estimate_noise(r.displacement, r.force) for r in ds}
+        sigma = {r.name: estimate_noise(*r.loading_curve()) for r in ds}
         bad = [n for n, s in sigma.items() if not (s > 0)]
         if bad:
             raise DiagnosisError(

@@ -3,7 +3,7 @@
 Load cases are composed from the condition objects of
 :mod:`bipanto.constraints`; :func:`extension`, :func:`shear` and
 :func:`point_force` build the three test kinds with the conventions of
-``../shared/spec/model.md`` as defaults.
+``docs/model.rst`` as defaults.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 A data set is a directory of experiment directories, each holding
 ``experiment.toml``, ``force.csv`` and optionally ``shapes.csv`` and
-``image_<u>.png`` (format: ``../shared/spec/recordings.md``). Everything is
+``image_<u>.png`` (format: ``docs/recordings.rst``). Everything is
 validated when the set is loaded, before any fitting: :func:`load_dataset`
 collects every problem of every recording and raises one
 :class:`RecordingError` naming each file with its line or key (the checks of
@@ -157,6 +157,33 @@ class Recording:
     def cyclic(self) -> bool:
         """True when the record has more than one branch (it unloads somewhere)."""
         return self.time is not None and len(self.branches) > 1
+
+    def loading_curve(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(u, f)`` of a monotone record, displacement strictly increasing (mm, N).
+
+        A record without ``time_s`` is returned as it is. A dense record with ``time_s`` that
+        is one loading branch (repeated or jittering crosshead readings) is sorted by
+        displacement, and the forces at a repeated displacement are averaged.
+
+        Raises
+        ------
+        ValueError
+            For a loading–unloading record: the paper's cost and the dense χ² compare
+            monotone curves; cyclic records are simulated with ``bipanto simulate --cycles``.
+        """
+        u, f = self.displacement, self.force
+        if self.time is None:
+            return u, f
+        if self.cyclic:
+            raise ValueError(
+                f"recording {self.name}: a loading–unloading record "
+                f"({len(self.branches)} branches); fits and diagnosis read monotone "
+                "records only (see the loading–unloading page of the docs)"
+            )
+        order = np.argsort(u, kind="stable")
+        us, inverse = np.unique(u[order], return_inverse=True)
+        fs = np.bincount(inverse, weights=f[order]) / np.bincount(inverse)
+        return us, fs
 
     @property
     def build_args(self) -> tuple:

@@ -205,7 +205,7 @@ def make_target(rec: Recording, settings: CostSettings | None = None) -> Target:
     n = s.n_points
     u_max = rec.u_max
     u = u_max * np.arange(1, n + 1) / n
-    um, fm = rec.displacement, rec.force
+    um, fm = rec.loading_curve()
     measured = np.interp(u, um, fm)
     k = np.clip(np.searchsorted(um, u) - 1, 0, um.size - 2)
     w = (um[k + 1] - u) / (um[k + 1] - um[k])
@@ -353,11 +353,12 @@ class DenseSettings:
         path = dense_path(rec, n)
         want = np.asarray((self.keep or {}).get(rec.name, ()), float)
         keep = np.unique(np.clip(np.searchsorted(path, want - 1e-9), 0, path.size - 1))
+        u, f = rec.loading_curve()
         return DenseTarget(
             rec.name,
             rec.build_args,
-            rec.displacement,
-            rec.force,
+            u,
+            f,
             float(self.sigma[rec.name]),
             path,
             keep,

@@ -262,7 +262,7 @@ def fit(
         statistics = dense_statistics(final, params)
         unc = statistics.uncertainty(dict(settings.sigma))
     else:
-        noise = {r.name: estimate_noise(r.displacement, r.force) for r in fit_set}
+        noise = {r.name: estimate_noise(*r.loading_curve()) for r in fit_set}
         unc = uncertainty(final, ev.targets, noise, varying)
     return FitResult(
         method=method,

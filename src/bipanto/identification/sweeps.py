@@ -345,7 +345,7 @@ def noise_levels(dataset: DataSet, noise: str | float) -> tuple[str, dict[str, f
             raise ValueError(
                 f"noise must be 'estimated' or a standard deviation in N, got {noise!r}"
             )
-        sig = {r.name: estimate_noise(r.displacement, r.force) for r in dataset}
+        sig = {r.name: estimate_noise(*r.loading_curve()) for r in dataset}
         bad = [n for n, s in sig.items() if not math.isfinite(s)]
         if bad:
             raise ValueError(

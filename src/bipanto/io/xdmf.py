@@ -1,6 +1,6 @@
 """XDMF time series of a load path (``.xdmf`` + ``.h5``), written atomically.
 
-Two meshio 5.3.5 traps are handled here (``../shared/spec/ecosystem.md``):
+Two meshio 5.3.5 traps are handled here (both measured with meshio 5.3.5):
 
 1. ``meshio.xdmf.TimeSeriesWriter`` opens its HDF5 file as
    ``filename.stem + ".h5"`` in the *current directory*, not beside the

@@ -1,4 +1,4 @@
-"""Generator of the bi-pantographic sheet (``../shared/spec/model.md``).
+"""Generator of the bi-pantographic sheet (``docs/geometry.rst``).
 
 Square cells of side ``a = √2 ε``; each cell holds four rhombi spanning the
 half diagonals from its vertices to its centre. Local node numbering per cell:
