@@ -26,8 +26,8 @@ from _settings import FAST, OUT, show
 from matplotlib.collections import LineCollection
 
 import bipanto
+from bipanto.experiments.recordings import read_shapes
 from bipanto.io.mesh import write_path, write_state
-from bipanto.io.shapes import read_shapes
 from bipanto.io.xdmf import read_xdmf_series
 from bipanto.plotting.render import deformed_shapes, render_overlay
 
@@ -94,7 +94,7 @@ plt.close(fig)
 # --------------------
 # Bars coloured by stored energy (N·mm), tracked points as red markers, the
 # photograph behind them.
-tracked = read_shapes(rec / "shapes.csv")[50.0]
+tracked = read_shapes(rec / "shapes.csv").at(50.0)
 info = render_overlay(
     net,
     res.positions[-1],

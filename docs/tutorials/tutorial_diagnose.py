@@ -27,7 +27,7 @@ from _settings import FAST, OUT, show
 import bipanto
 from bipanto.diagnosis import candidate_specs, dense, diagnose, locate
 from bipanto.experiments.recordings import load_dataset
-from bipanto.identification import fit
+from bipanto.identification import estimate_noise, fit
 from bipanto.modelspec import BaseSpec
 from bipanto.physics import ContactSettings
 from bipanto.plotting import diagnosis as plots
@@ -58,7 +58,7 @@ for r in ds:
 # itself (local cubic fits), so "beyond noise" needs no outside information.
 base = fit(ds, "least-squares", spec=BaseSpec(), max_evaluations=15 if FAST else None)
 print(base.report())
-sigma = {r.name: dense.record_noise(r.displacement, r.force) for r in ds}
+sigma = {r.name: estimate_noise(r.displacement, r.force) for r in ds}
 ev = dense.evaluate(
     ds,
     BaseSpec(),

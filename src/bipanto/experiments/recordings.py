@@ -2,7 +2,7 @@
 
 A data set is a directory of experiment directories, each holding
 ``experiment.toml``, ``force.csv`` and optionally ``shapes.csv`` and
-``image_<u>.png`` (format: ``../shared/spec/recordings.md``). Everything is
+``image_<u>.png`` (format: ``docs/recordings.rst``). Everything is
 validated when the set is loaded, before any fitting: :func:`load_dataset`
 collects every problem of every recording and raises one
 :class:`RecordingError` naming each file with its line or key (the checks of
@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..io.atomic import write_text
+from . import validation
 from .branches import Branches, split_branches
 from .experiment import PAPER_PIVOT, Experiment, build
 from .validation import (  # noqa: F401  (re-exported: the public names of the format)
@@ -33,7 +34,6 @@ from .validation import (  # noqa: F401  (re-exported: the public names of the f
     Problem,
     RecordingError,
     read_force,
-    read_shapes,
     read_toml,
 )
 
@@ -60,6 +60,39 @@ class Shapes:
     col: np.ndarray
     xy: np.ndarray
     time: np.ndarray | None = None
+
+    def nodes(self, network) -> np.ndarray:
+        """Node id of every entry: the ``(row, col) → node`` map of ``network``, ``(m,)``."""
+        if network.vertex_ids is None:
+            raise ValueError("the network has no cell-vertex map")
+        return network.vertex_ids[self.row, self.col].astype(np.int64)
+
+    def at(self, u: float, tol: float = 1e-6) -> Shapes | None:
+        """The entries recorded at displacement ``u`` (± ``tol`` mm), or ``None``."""
+        m = np.abs(self.displacement - u) <= tol
+        if not m.any():
+            return None
+        t = None if self.time is None else self.time[m]
+        return Shapes(self.displacement[m], self.row[m], self.col[m], self.xy[m], t)
+
+    def position(self, row: int, col: int) -> np.ndarray:
+        """Measured position of vertex ``(row, col)`` (first entry), mm."""
+        hit = np.flatnonzero((self.row == row) & (self.col == col))
+        if not hit.size:
+            raise KeyError(f"vertex ({row}, {col}) is not tracked")
+        return self.xy[hit[0]]
+
+
+def read_shapes(path: str | Path) -> Shapes:
+    """Read and validate one ``shapes.csv`` on its own (no specimen or record checks).
+
+    Raises :class:`RecordingError` naming the file and line of every problem.
+    """
+    P: list[Problem] = []
+    got = validation.read_shapes(Path(path), None, math.inf, P, (-math.inf, math.inf))
+    if got is None:
+        raise RecordingError(P)
+    return Shapes(*got)
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,6 +157,33 @@ class Recording:
     def cyclic(self) -> bool:
         """True when the record has more than one branch (it unloads somewhere)."""
         return self.time is not None and len(self.branches) > 1
+
+    def loading_curve(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(u, f)`` of a monotone record, displacement strictly increasing (mm, N).
+
+        A record without ``time_s`` is returned as it is. A dense record with ``time_s`` that
+        is one loading branch (repeated or jittering crosshead readings) is sorted by
+        displacement, and the forces at a repeated displacement are averaged.
+
+        Raises
+        ------
+        ValueError
+            For a loading–unloading record: the paper's cost and the dense χ² compare
+            monotone curves; cyclic records are simulated with ``bipanto simulate --cycles``.
+        """
+        u, f = self.displacement, self.force
+        if self.time is None:
+            return u, f
+        if self.cyclic:
+            raise ValueError(
+                f"recording {self.name}: a loading–unloading record "
+                f"({len(self.branches)} branches); fits and diagnosis read monotone "
+                "records only (see the loading–unloading page of the docs)"
+            )
+        order = np.argsort(u, kind="stable")
+        us, inverse = np.unique(u[order], return_inverse=True)
+        fs = np.bincount(inverse, weights=f[order]) / np.bincount(inverse)
+        return us, fs
 
     @property
     def build_args(self) -> tuple:
@@ -282,7 +342,7 @@ def load_recording(path: str | Path) -> Recording:
     shapes = None
     if meta is not None and u is not None and (d / "shapes.csv").exists():
         t_range = (float(t[0]), float(t[-1])) if t is not None else None
-        got = read_shapes(d / "shapes.csv", meta, float(u.max()), P, t_range)
+        got = validation.read_shapes(d / "shapes.csv", meta, float(u.max()), P, t_range)
         shapes = Shapes(*got) if got is not None else None
     images: dict[float, Path] = {}
     for p in sorted(d.glob("image_*.png")):

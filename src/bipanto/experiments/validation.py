@@ -461,9 +461,12 @@ def check_cycles(fn: str, lines: np.ndarray, u: np.ndarray, P: list[Problem]) ->
 
 
 def read_shapes(
-    path: Path, meta: dict, u_max: float, P: list[Problem], t_range: tuple | None = None
+    path: Path, meta: dict | None, u_max: float, P: list[Problem], t_range: tuple | None = None
 ) -> tuple | None:
     """``(displacement, row, col, xy, time)`` of a ``shapes.csv``, or None (problems added).
+
+    ``meta`` (the specimen of ``experiment.toml``) bounds row and column; ``None``
+    checks only that they are non-negative.
 
     ``time`` is ``None`` without a ``time_s`` column; with one, frames are told
     apart by time (a displacement may repeat on different branches) and the
@@ -500,7 +503,9 @@ def read_shapes(
     for ln, (u, i, j), tk in zip(lines, a[:, :3], t if t is not None else a[:, 0]):
         if not (float(i).is_integer() and float(j).is_integer()):
             P.append(Problem(fn, f"row/col must be integers, got {i:g}, {j:g}", line=int(ln)))
-        elif not (0 <= i <= meta["rows"] and 0 <= j <= meta["columns"]):
+        elif i < 0 or j < 0:
+            P.append(Problem(fn, f"row/col must be >= 0, got {i:g}, {j:g}", line=int(ln)))
+        elif meta is not None and not (0 <= i <= meta["rows"] and 0 <= j <= meta["columns"]):
             P.append(
                 Problem(
                     fn,

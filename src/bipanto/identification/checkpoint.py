@@ -6,20 +6,27 @@ evaluation. It is rewritten atomically after each evaluation, so a killed run
 loses at most the evaluation in progress. Rerunning the same fit replays the
 cached evaluations bit for bit (keys are the exact parameter values), so the
 deterministic optimiser retraces its steps and continues where it stopped.
+
+The fingerprints (:func:`problem_fingerprint`) say when a cached evaluation
+is valid: whatever determines its value at given parameters.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from ..experiments.recordings import DataSet
 from ..io.atomic import write_text
-from .evaluation import Evaluation
+from ..io.serial import json_ready, round_trip
+from ..modelspec import ModelSpec
+from .cost import CostSettings
+from .evaluator import Evaluation
 
 FORMAT = "bipanto-checkpoint/1"
 
@@ -33,22 +40,6 @@ def params_key(params: Mapping[str, float], names: Sequence[str]) -> tuple[str, 
     return tuple(float(params[n]).hex() for n in names)
 
 
-def _clean(obj):
-    """JSON-ready copy: arrays to lists, non-finite floats to strings."""
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        return f if math.isfinite(f) else repr(f)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
-
-
 def _floats(v) -> np.ndarray:
     return np.array(
         [[float(x) for x in row] for row in v]
@@ -60,7 +51,7 @@ def _floats(v) -> np.ndarray:
 
 def evaluation_to_record(ev: Evaluation) -> dict:
     """JSON-ready record of an evaluation."""
-    return _clean(
+    return json_ready(
         {
             "params": {k: float(v) for k, v in ev.params.items()},
             "residuals": ev.residuals,
@@ -113,49 +104,71 @@ def _body(path: Path, fingerprint: dict, what: str) -> list[str]:
     return text[1:]
 
 
-class Checkpoint:
-    """Cache of evaluations persisted to ``path``.
+class JsonLinesFile:
+    """A checkpoint file: a header line with the fingerprint, then one JSON line per
+    finished item, rewritten atomically after each (a killed run loses only the
+    item in progress).
 
     Parameters
     ----------
     path
-        The checkpoint file (JSON lines).
+        The checkpoint file.
     fingerprint
         JSON-ready description of the problem; an existing file with another
         fingerprint raises :class:`CheckpointMismatch` unless ``restart``.
-    names
-        Parameter names in key order.
     restart
         Ignore (and overwrite) an existing checkpoint.
+    what
+        Name of the problem in messages (``"fit"``, ``"multi-start sweep"`` ...).
+    """
+
+    def __init__(self, path: str | Path, fingerprint: Mapping, restart: bool, what: str) -> None:
+        self.path = Path(path)
+        self.fingerprint = round_trip(dict(fingerprint))
+        self._lines = [json.dumps({"format": FORMAT, "fingerprint": self.fingerprint})]
+        if self.path.exists() and not restart:
+            for line in _body(self.path, self.fingerprint, what):
+                try:
+                    self.replay(json.loads(line))
+                except (json.JSONDecodeError, KeyError, ValueError, TypeError):
+                    break  # a torn last line cannot happen with atomic writes; stop anyway
+                self._lines.append(line)
+        self.loaded = len(self)
+
+    def replay(self, record: dict) -> None:
+        """Take in one stored line (subclasses)."""
+        raise NotImplementedError
+
+    def __len__(self) -> int:
+        raise NotImplementedError
+
+    def append(self, record: dict) -> None:
+        """Append a JSON-ready line and rewrite the file atomically."""
+        self._lines.append(json.dumps(record))
+        write_text(self.path, "\n".join(self._lines) + "\n")
+
+
+class Checkpoint(JsonLinesFile):
+    """Cache of evaluations persisted to ``path`` (see :class:`JsonLinesFile`).
+
+    ``names`` are the parameter names in key order.
     """
 
     def __init__(
         self, path: str | Path, fingerprint: Mapping, names: Sequence[str], restart: bool = False
     ) -> None:
-        self.path = Path(path)
         self.names = tuple(names)
-        self.fingerprint = json.loads(json.dumps(_clean(dict(fingerprint))))
-        self._lines = [json.dumps({"format": FORMAT, "fingerprint": self.fingerprint})]
         self._cache: dict[tuple[str, ...], Evaluation] = {}
-        self.loaded = 0
-        if self.path.exists() and not restart:
-            self._load()
+        super().__init__(path, fingerprint, restart, "fit")
 
-    def _load(self) -> None:
-        for line in _body(self.path, self.fingerprint, "fit"):
-            try:
-                ev = evaluation_from_record(json.loads(line))
-            except (json.JSONDecodeError, KeyError, ValueError, TypeError):
-                break  # a torn last line cannot happen with atomic writes; stop anyway
-            self._store(ev, line)
-        self.loaded = len(self._cache)
+    def replay(self, record: dict) -> None:
+        self._store(evaluation_from_record(record))
 
-    def _store(self, ev: Evaluation, line: str) -> None:
+    def _store(self, ev: Evaluation) -> None:
         key = params_key(ev.params, self.names)
         old = self._cache.get(key)
         if old is None or len(ev.jac_names) >= len(old.jac_names):
             self._cache[key] = ev
-        self._lines.append(line)
 
     def __len__(self) -> int:
         return len(self._cache)
@@ -171,48 +184,25 @@ class Checkpoint:
 
     def add(self, ev: Evaluation) -> None:
         """Append an evaluation and rewrite the file atomically."""
-        self._store(ev, json.dumps(evaluation_to_record(ev)))
-        write_text(self.path, "\n".join(self._lines) + "\n")
+        self._store(ev)
+        self.append(evaluation_to_record(ev))
 
 
-class ResultCheckpoint:
+class ResultCheckpoint(JsonLinesFile):
     """Finished tasks of a sweep (multi-start fits, bootstrap replicates), by key.
 
-    Same file format as :class:`Checkpoint` (JSON lines after a header with the
-    fingerprint), one line ``{"key": ..., "result": ...}`` per finished task,
-    rewritten atomically after each one: a killed sweep loses only the tasks
-    in progress.
-
-    Parameters
-    ----------
-    path : str or Path
-        The checkpoint file.
-    fingerprint : Mapping
-        JSON-ready description of the sweep; an existing file with another
-        fingerprint raises :class:`CheckpointMismatch` unless ``restart``.
-    restart : bool
-        Ignore (and overwrite) an existing checkpoint.
-    what : str
-        Name of the sweep in messages (``"multi-start sweep"`` ...).
+    One line ``{"key": ..., "result": ...}`` per finished task (see
+    :class:`JsonLinesFile`; ``what`` names the sweep in messages).
     """
 
     def __init__(
         self, path: str | Path, fingerprint: Mapping, restart: bool = False, what: str = "sweep"
     ) -> None:
-        self.path = Path(path)
-        self.fingerprint = json.loads(json.dumps(_clean(dict(fingerprint))))
-        self._lines = [json.dumps({"format": FORMAT, "fingerprint": self.fingerprint})]
         self._results: dict[str, dict] = {}
-        if self.path.exists() and not restart:
-            for line in _body(self.path, self.fingerprint, what):
-                try:
-                    rec = json.loads(line)
-                    key, result = str(rec["key"]), rec["result"]
-                except (json.JSONDecodeError, KeyError, TypeError):
-                    break
-                self._results[key] = result
-                self._lines.append(line)
-        self.loaded = len(self._results)
+        super().__init__(path, fingerprint, restart, what)
+
+    def replay(self, record: dict) -> None:
+        self._results[str(record["key"])] = record["result"]
 
     def __len__(self) -> int:
         return len(self._results)
@@ -226,7 +216,34 @@ class ResultCheckpoint:
 
     def add(self, key: str, result: Mapping) -> None:
         """Store a finished task's JSON-ready result and rewrite the file atomically."""
-        line = json.dumps({"key": key, "result": _clean(dict(result))})
-        self._results[key] = json.loads(line)["result"]
-        self._lines.append(line)
-        write_text(self.path, "\n".join(self._lines) + "\n")
+        record = round_trip({"key": key, "result": dict(result)})
+        self._results[key] = record["result"]
+        self.append(record)
+
+
+def dataset_digest(dataset: DataSet) -> str:
+    """SHA-256 of everything in a data set that enters the cost (specimens and records)."""
+    h = hashlib.sha256()
+    for r in dataset:
+        h.update(repr(r.build_args).encode())
+        for a in (r.displacement, r.force):
+            h.update(np.ascontiguousarray(a, float).tobytes())
+        if r.shapes is not None:
+            for a in (r.shapes.displacement, r.shapes.row, r.shapes.col, r.shapes.xy):
+                h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def problem_fingerprint(dataset: DataSet, spec: ModelSpec, settings: CostSettings) -> dict:
+    """What determines the value of an evaluation at given parameters.
+
+    The optimiser, its start and tolerances are not part of it: a cached
+    evaluation is valid for any of them (keys are exact parameter values).
+    """
+    return {
+        "data": dataset_digest(dataset),
+        "experiments": dataset.names,
+        "spec": f"{spec.name}: {spec!r}",
+        "parameters": list(spec.parameters),
+        "settings": settings.to_dict(),
+    }

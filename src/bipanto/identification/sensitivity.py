@@ -6,9 +6,6 @@ The paper evaluates ``K`` on a grid of ±30 % around its optimum β*: over
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -16,11 +13,13 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..experiments.recordings import DataSet
-from ..io.atomic import write_text
-from .checkpoint import _clean
+from ..io.atomic import write_csv
+from ..io.serial import save_json
 from .evaluator import Evaluator
 from .optimize import fit
 from .result import FitResult
+
+FORMAT = "bipanto-loss-surface/1"
 
 
 @dataclass
@@ -61,22 +60,22 @@ class LossSurface:
 
     def to_json(self, path: str | os.PathLike) -> None:
         """Write all fields as JSON (atomically)."""
-        write_text(path, json.dumps(_clean(asdict(self)), indent=1) + "\n")
+        save_json(path, FORMAT, asdict(self))
 
     def to_csv(self, path: str | os.PathLike) -> None:
         """Long-format CSV: one row per evaluated point (atomically)."""
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
         names = list(self.center)
-        w.writerow(["kind", *names, "K"])
+        rows: list[list] = [["kind", *names, "K"]]
         for i, xv in enumerate(self.x):
             for j, yv in enumerate(self.y):
                 p = {**self.center, self.pair[0]: xv, self.pair[1]: yv}
-                w.writerow(["surface", *[f"{p[n]:.10g}" for n in names], f"{self.cost[i][j]:.10g}"])
+                rows.append(
+                    ["surface", *[f"{p[n]:.10g}" for n in names], f"{self.cost[i][j]:.10g}"]
+                )
         for v, k in zip(self.line_values, self.line_cost):
             p = {**self.center, self.line: v}
-            w.writerow(["line", *[f"{p[n]:.10g}" for n in names], f"{k:.10g}"])
-        write_text(path, buf.getvalue())
+            rows.append(["line", *[f"{p[n]:.10g}" for n in names], f"{k:.10g}"])
+        write_csv(path, rows)
 
 
 def grid_values(center: float, span: float, n: int) -> np.ndarray:

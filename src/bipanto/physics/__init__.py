@@ -1,7 +1,7 @@
 """Candidate missing physics as pluggable model extensions.
 
 * :mod:`~bipanto.physics.contact` — bar self-contact (point–edge barrier or
-  penalty), :mod:`~bipanto.physics.crossings` — crossing bars and gaps;
+  penalty), :mod:`~bipanto.physics.contact_fit` — with a fitted thickness;
 * :mod:`~bipanto.physics.laws` — nonlinear spring-law families with a fitted coefficient,
   :mod:`~bipanto.physics.spring_laws` — a law on one spring family (bars, pins, bending);
 * :mod:`~bipanto.physics.clamp` — compliant clamp in series with the specimen;
@@ -14,7 +14,6 @@
 
 from .clamp import ClampSetup, MachineSpring, compliant_clamp
 from .contact import ContactSettings, ContactTerm, PairRule
-from .crossings import CrossingReport, crossings
 from .instrument import INSTRUMENT_PARAMETERS, Instrument, InstrumentError, InstrumentResponse
 from .laws import FORMS, ParametricLaw
 from .model import PhysicsModel
@@ -46,7 +45,6 @@ __all__ = [
     "ContactSettings",
     "ContactSettingsError",
     "ContactTerm",
-    "CrossingReport",
     "EXTENSIONS",
     "Instrument",
     "InstrumentError",
@@ -67,7 +65,6 @@ __all__ = [
     "candidate",
     "compliant_clamp",
     "contact_potential",
-    "crossings",
     "plastic_model",
     "start_parameters",
 ]

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .newton import PathSolver, _State
+from .newton import PathSolver, State
 from .options import ArcLengthOptions
 from .result import ConvergenceError, PathResult
 from .stability import BIFURCATION_TOL, CriticalPoint, count_negative, smallest_eigenpair
@@ -52,7 +52,7 @@ log = logging.getLogger(__name__)
 class _Point:
     """A converged state with its factorisation, tangent and stability data."""
 
-    s: _State
+    s: State
     solve: Callable
     A: object
     tz: np.ndarray  # unit tangent, reduced part (also multipliers appended)
@@ -80,13 +80,13 @@ class ArcLengthSolver:
         self.n_steps_tried = 0
 
     # -- pieces ---------------------------------------------------------------
-    def _ru(self, s: _State) -> np.ndarray:
+    def _ru(self, s: State) -> np.ndarray:
         """``∂R/∂u`` at fixed ``(z, λ)``: ``[J^T (K + Σλg_qq) q_u; G_q q_u]``."""
         Kqu, gu = self.ps._load_tangent(s)
         ru = self.ps.red.JT(Kqu, s.w)
         return np.concatenate([ru, gu]) if s.c.size else ru
 
-    def _dF(self, s: _State, tz: np.ndarray, tu: float) -> float:
+    def _dF(self, s: State, tz: np.ndarray, tu: float) -> float:
         """``dF/ds`` along the tangent: ``(K q_u) · (J t_z + q_u t_u)`` (+ multiplier part)."""
         red = self.ps.red
         Kqu, gu = self.ps._load_tangent(s)
@@ -97,7 +97,7 @@ class ArcLengthSolver:
             out += float(gu @ tz[nz:])
         return out
 
-    def _point(self, s: _State, arc: float, t_prev: tuple[np.ndarray, float] | None) -> _Point:
+    def _point(self, s: State, arc: float, t_prev: tuple[np.ndarray, float] | None) -> _Point:
         """Factorise at ``s``, get inertia and the unit tangent oriented like ``t_prev``."""
         ps, psi, nz = self.ps, self.opt.psi, self.ps.red.nz
         solve, A = ps._factor(s)

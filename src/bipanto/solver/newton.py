@@ -56,6 +56,11 @@ class _State:
     level: float
 
 
+#: an equilibrium iterate (reduced coordinates, multipliers, load, forces, element values);
+#: public name for the path followers built on :class:`PathSolver` (arc length)
+State = _State
+
+
 class PathSolver:
     """Solves equilibria of ``model`` under ``reduction`` along load paths.
 

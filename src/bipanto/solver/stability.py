@@ -155,14 +155,15 @@ def plot_mode(path: str | os.PathLike, network, point: CriticalPoint, scale: flo
     list of pathlib.Path
         The files written.
     """
-    from ..plotting.figures import _pyplot, draw_springs, save
+    from ..plotting.backend import pyplot
+    from ..plotting.figures import draw_springs, save
 
     if point.mode is None:
         raise ValueError(f"critical point of kind {point.kind!r} has no mode to draw")
     x = np.asarray(point.positions, float)
     if scale is None:
         scale = 0.05 * float(np.ptp(x, axis=0).max() or 1.0)
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 5))
     draw_springs(ax, network, x, reference=True)
     # the reference drawn light grey; the mode over the critical state in colour
