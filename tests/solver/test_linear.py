@@ -16,7 +16,12 @@ def _spd(n=30, seed=0):
     return (B @ B.T + sp.eye(n)).tocsr()
 
 
-@pytest.mark.parametrize("method", ["splu", "cholmod"])
+_NEEDS_CHOLMOD = [
+    pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed"),
+]
+
+
+@pytest.mark.parametrize("method", ["splu", pytest.param("cholmod", marks=_NEEDS_CHOLMOD)])
 def test_spd_solve(method):
     A = _spd()
     b = np.arange(30.0)
@@ -47,7 +52,7 @@ def test_singular_raises():
         factorize(A)
 
 
-@pytest.mark.parametrize("method", ["auto", "splu", "cholmod"])
+@pytest.mark.parametrize("method", ["auto", "splu", pytest.param("cholmod", marks=_NEEDS_CHOLMOD)])
 def test_factorizer_reuses_pattern_with_new_values(method):
     """Same sparsity, new values: the solve uses the new values (symbolic reuse only);
     a different sparsity pattern is analysed afresh."""
@@ -67,11 +72,6 @@ def test_factorizer_indefinite_symmetric():
     b = np.array([1.0, 2.0, 3.0])
     np.testing.assert_allclose(A @ fac(A)(b), b, rtol=1e-12)
     np.testing.assert_allclose(A @ fac(A, symmetric=False)(b), b, rtol=1e-12)
-
-
-_NEEDS_CHOLMOD = [
-    pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed"),
-]
 
 
 @pytest.mark.parametrize("method", ["splu", pytest.param("cholmod", marks=_NEEDS_CHOLMOD)])
