@@ -284,16 +284,7 @@ class ArcLengthSolver:
             s = q.s
             if hasattr(ps.model, "commit"):  # history variables (plasticity), as solve_path
                 ps.model.commit(s.q)
-            rec["u"].append(s.u)
-            rec["F"].append(ps.reaction(s))
-            rec["x"].append(s.q.reshape(-1, 2).copy())
-            rec["E"].append(s.energy)
-            rec["it"].append(its)
-            rec["res"].append(s.res)
-            rec["cuts"].append(cuts)
-            rec["rot"].append(red.rotations(s.z))
-            rec["tr"].append(red.translations(s.z))
-            rec["hist"].append(hist)
+            ps.record_state(rec, s, its, cuts, hist)
             rec["arc"].append(q.arc)
             rec["neg"].append(-1 if q.n_negative is None else q.n_negative)
             if ps.opt.stability:

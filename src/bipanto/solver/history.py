@@ -257,23 +257,14 @@ class _Walker:
         return self.solver.reaction(self.state)
 
     def record(self, its: int, cuts: int, hist: list[float], t: float | None = None) -> None:
-        s, red, r = self.state, self.solver.red, self.rec
+        s, r = self.state, self.rec
         if r["u"]:
             step = np.sign(s.u - r["u"][-1])
             if step != 0 and self.rec_dir != 0 and step != self.rec_dir:
                 self.branch += 1
             if step != 0:
                 self.rec_dir = int(step)
-        r["u"].append(s.u)
-        r["F"].append(self.solver.reaction(s))
-        r["x"].append(s.q.reshape(-1, 2).copy())
-        r["E"].append(s.energy)
-        r["it"].append(its)
-        r["res"].append(s.res)
-        r["cuts"].append(cuts)
-        r["rot"].append(red.rotations(s.z))
-        r["tr"].append(red.translations(s.z))
-        r["hist"].append(hist)
+        self.solver.record_state(r, s, its, cuts, hist)
         r["t"].append(self.travel if t is None else t)
         r["b"].append(self.branch)
         m = self.model

@@ -183,6 +183,22 @@ class PathSolver:
             start += n
         return out
 
+    def record_state(
+        self, rec: dict, s: _State, its: int, cuts: int, hist: list, u: float | None = None
+    ) -> None:
+        """Append converged state ``s`` to the path record ``rec`` (one place for every path
+        driver: displacement control, arc length, histories); ``u`` defaults to ``s.u``."""
+        rec["u"].append(s.u if u is None else u)
+        rec["F"].append(self.reaction(s))
+        rec["x"].append(s.q.reshape(-1, 2).copy())
+        rec["E"].append(s.energy)
+        rec["it"].append(its)
+        rec["res"].append(s.res)
+        rec["cuts"].append(cuts)
+        rec["rot"].append(self.red.rotations(s.z))
+        rec["tr"].append(self.red.translations(s.z))
+        rec["hist"].append(hist)
+
     def reaction(self, s: _State) -> float:
         """Reported force ``dE*/du = (f + G_q^T λ) · q_u`` at an equilibrium, N."""
         F = float(s.f @ self.red.q_u)
@@ -402,16 +418,7 @@ class PathSolver:
             if not complete:
                 failed = (u_now + du, s.res)
                 break
-            rec["u"].append(u_now)
-            rec["F"].append(self.reaction(s))
-            rec["x"].append(s.q.reshape(-1, 2).copy())
-            rec["E"].append(s.energy)
-            rec["it"].append(its)
-            rec["res"].append(s.res)
-            rec["cuts"].append(cuts)
-            rec["rot"].append(red.rotations(s.z))
-            rec["tr"].append(red.translations(s.z))
-            rec["hist"].append(hist)
+            self.record_state(rec, s, its, cuts, hist, u_now)
             if o.stability:
                 rec["eig"].append(self._min_eig(A))
                 neg = self.factorizer.n_negative
