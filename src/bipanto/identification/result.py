@@ -131,6 +131,11 @@ class FitResult:
     workers: str = "serial"
     statistics: FitStatistics | None = None
 
+    @property
+    def values(self) -> dict[str, float]:
+        """``name -> fitted value`` of every parameter."""
+        return {k: float(v) for k, v in self.params.items()}
+
     def to_dict(self) -> dict:
         """JSON-ready dictionary (non-finite numbers as strings)."""
         return {"format": FORMAT, **json_ready(asdict(self))}
