@@ -50,13 +50,13 @@ def bench_cost(ds, workers: int, repeats: int) -> dict:
 
 def bench_fit(ds, method: str, workers: int, repeats: int) -> dict:
     t, r = median_time(lambda: fit(ds, method, PAPER_START, workers=workers), repeats)
-    err = {k: r.params[k] / PAPER_PARAMS[k] - 1 for k in NAMES}
+    err = {k: r.values[k] / PAPER_PARAMS[k] - 1 for k in NAMES}
     return {
         "wall_s": t,
         "evaluations": r.evaluations,
         "solves": r.solves,
         "cost": r.cost,
-        "params": r.params,
+        "params": r.values,
         "rel_error_vs_generating": err,
         "success": r.success,
         "message": r.message,

@@ -129,7 +129,7 @@ def monte_carlo(ds: DataSet, realisations: int, workers: int) -> dict:
             )
         )
         res = fit(noisy, "least-squares", PAPER_START, workers=workers)
-        fits.append([res.params[n] for n in NAMES])
+        fits.append([res.values[n] for n in NAMES])
         ses.append([res.stderr[n] for n in NAMES])
         evals.append(res.evaluations)
         walls.append(res.wall_s)

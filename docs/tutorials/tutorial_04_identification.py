@@ -58,7 +58,7 @@ for rec in data.recordings:
 # residual vector δ, in log-parameters (so stiffnesses stay positive), with the
 # Jacobian from implicit differentiation of the equilibria: one extra solve
 # with the factorised tangent per equilibrium instead of finite differences.
-ls = fit(data, "least-squares", start=bipanto.PAPER_START)
+ls = fit(data, "least-squares", bipanto.PAPER_START)
 print(ls.report())
 files = plot_fit_curves(
     {r.name: (r.displacement, r.force) for r in data.recordings},
@@ -75,7 +75,7 @@ show(files[0])
 # The same cost, minimised without derivatives from the same start; it needs
 # many more cost evaluations (each one path solve per experiment).
 if not FAST:
-    nm = fit(data, "nelder-mead", start=bipanto.PAPER_START)
+    nm = fit(data, "nelder-mead", bipanto.PAPER_START)
     print(
         f"Nelder–Mead: {nm.evaluations} evaluations, {nm.wall_s:.1f} s, K = {nm.cost:.5f}; "
         f"least squares: {ls.evaluations} evaluations, {ls.wall_s:.1f} s, K = {ls.cost:.5f}"
@@ -88,7 +88,7 @@ if not FAST:
 # estimated from the residuals; strongly correlated parameters are pinned down
 # only in combination.
 for name in ls.varied:
-    print(f"{name} = {ls.params[name]:.3f} ± {ls.stderr[name]:.3f}")
+    print(f"{name} = {ls.values[name]:.3f} ± {ls.stderr[name]:.3f}")
 
 # %%
 # Prediction: fit on some tests, predict the others
@@ -96,7 +96,7 @@ for name in ls.varied:
 # How *predictive* is one parameter set? Fit on the extension tests and
 # predict the remaining ones with the fitted values.
 train = ["A1", "B1"]
-tt = train_test(data, train, start=bipanto.PAPER_START)
+tt = train_test(data, train, params=bipanto.PAPER_START)
 print(
     f"fitted on {train}: K = {tt.cost:.5f}; predicted {tt.test['experiments']}: "
     f"K = {tt.test['cost']:.5f}"
@@ -107,6 +107,6 @@ print(
 # -------------------------------
 # ``K`` over ``k_r1 × k_r2`` at the fitted ``k_e`` (±30 %) and over ``k_e``.
 if not FAST:
-    surf = loss_surface(Evaluator(data), ls.params, span=0.3, n=5)
+    surf = loss_surface(Evaluator(data), ls.values, span=0.3, n=5)
     files = plot_loss_surface(surf, OUT / "loss_surface.png")
     show(files[0])

@@ -62,7 +62,7 @@ sigma = {r.name: estimate_noise(r.displacement, r.force) for r in ds}
 ev = dense.evaluate(
     ds,
     BaseSpec(),
-    base.params,
+    base.values,
     sigma,
     steps=STEPS,
     flag=True,
@@ -108,12 +108,12 @@ crossing = {
 # dense records, ranks them by BIC and accepts one only if the F test against
 # the baseline is significant at 1 % (Bonferroni), its extra parameter differs
 # from its null value, and it predicts the held-out largest displacements better.
-# (``start=base.params``: its baseline fit starts where ours ended.)
+# (``start=base.values``: its baseline fit starts where ours ended.)
 d = diagnose(
     ds,
     candidates=["self_contact", "nonlinear_extension"],
     steps=STEPS,
-    start=base.params,
+    start=base.values,
     polish_steps=3 if FAST else 6,
     out=OUT / "diagnosis",
 )

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from bipanto.experiments.recordings import load_dataset
-from bipanto.identification import fit
+from bipanto.identification import FitResult, fit
 from bipanto.identification.checkpoint import CheckpointMismatch
 
 from ._data import with_noise
@@ -82,7 +82,9 @@ def test_sigkill_mid_fit_then_rerun_reaches_the_same_result(tiny_dir: Path, tmp_
     resumed = json.loads((out / "fit.json").read_text())
     # reference: the same fit uninterrupted, in this process, on the same files
     ref = fit(load_dataset(tiny_dir), "nelder-mead", max_evaluations=60)
-    assert resumed["params"] == ref.params  # bitwise equal (JSON floats round-trip)
+    assert (
+        FitResult.from_dict(resumed).params == ref.params
+    )  # bitwise equal (JSON floats round-trip)
     assert resumed["evaluations"] == ref.evaluations
     assert resumed["replayed"] >= done_before
     assert resumed["solves"] < ref.solves

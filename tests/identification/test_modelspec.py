@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from bipanto.experiments.recordings import DataSet
-from bipanto.identification import fit, synthesize
+from bipanto.identification import Parameters, fit, synthesize
 
 from ._data import TINY, TRUTH, ScaledSpec, rel_err
 
@@ -18,7 +18,7 @@ def test_extra_parameter_without_sensitivities_is_fitted_by_finite_differences()
         )
     )
     # the force is homogeneous of degree 1 in (k_e, k_r1, k_r2, ·scale): hold k_e
-    res = fit(ds, "least-squares", {"k_e": 12.0}, spec=spec, fixed=("k_e",))
+    res = fit(ds, "least-squares", Parameters.for_spec(spec, {"k_e": 12.0}, ("k_e",)), spec=spec)
     assert res.varied == ["k_r1", "k_r2", "scale"] and res.spec == "scaled"
-    assert max(rel_err(res.params, truth).values()) < 1e-4, res.params
+    assert max(rel_err(res.values, truth).values()) < 1e-4, res.values
     assert res.solves > res.evaluations * len(ds)  # the FD solves for 'scale' happened

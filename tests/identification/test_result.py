@@ -63,5 +63,5 @@ def test_non_finite_values_round_trip(result: FitResult, tmp_path: Path) -> None
 
 def test_report(result: FitResult) -> None:
     text = result.report()
-    assert f"{result.params['k_e']:.6g}" in text and "test prediction on P" in text
+    assert f"{result.values['k_e']:.6g}" in text and "test prediction on P" in text
     assert "correlation" in text and "evaluations" in text

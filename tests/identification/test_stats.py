@@ -85,7 +85,7 @@ def test_levenberg_marquardt_fit_of_the_dense_chi2_recovers_the_truth(noisy) -> 
     res = fit(
         noisy,
         "levenberg-marquardt",
-        parameters=start,
+        start,
         settings=DenseSettings(sigma, steps=40),
         lm=LMOptions(max_iterations=20, rtol=1e-6, min_gain=1e-3),
     )
@@ -95,7 +95,7 @@ def test_levenberg_marquardt_fit_of_the_dense_chi2_recovers_the_truth(noisy) -> 
     assert st.rms_ratio == pytest.approx(1.0, abs=0.3)
     assert st.bic == pytest.approx(st.chi2 + 3 * math.log(st.n))
     for k, v in TRUTH.items():  # within four standard errors of the truth
-        assert abs(res.params[k] - v) < 4 * st.stderr[k], (k, res.params[k], st.stderr[k])
+        assert abs(res.values[k] - v) < 4 * st.stderr[k], (k, res.values[k], st.stderr[k])
     # every accepted step lowered χ²
     costs = [h["cost"] for h in res.history]
     assert costs[-1] <= costs[0]

@@ -14,7 +14,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from bipanto.identification import BootstrapResult, MultiStartResult, bootstrap, multistart
+from bipanto.identification import (
+    BootstrapResult,
+    MultiStartResult,
+    bootstrap,
+    multistart,
+)
 from bipanto.identification.checkpoint import CheckpointMismatch, ResultCheckpoint
 from bipanto.identification.cost import CostSettings
 from bipanto.identification.executors import SerialExecutor
@@ -74,11 +79,11 @@ def test_starts_are_log_uniform_in_the_box_seeded_per_start() -> None:
 
 def test_distinct_minima_groups_end_points_best_first() -> None:
     f = [
-        SimpleNamespace(params={"a": 1.0}, cost=0.5),
+        SimpleNamespace(values={"a": 1.0}, cost=0.5),
         None,
-        SimpleNamespace(params={"a": 2.0}, cost=0.1),
-        SimpleNamespace(params={"a": 1.0000001}, cost=0.4),
-        SimpleNamespace(params={"a": 3.0}, cost=math.inf),
+        SimpleNamespace(values={"a": 2.0}, cost=0.1),
+        SimpleNamespace(values={"a": 1.0000001}, cost=0.4),
+        SimpleNamespace(values={"a": 3.0}, cost=math.inf),
     ]
     m = distinct_minima(f, ["a"])
     assert [g["starts"] for g in m] == [[2], [0, 3]]
@@ -135,7 +140,7 @@ def test_multistart_finds_the_generating_parameters(pair, tmp_path: Path) -> Non
     res = multistart(pair, 3, seed=1, box=3.0)
     assert isinstance(res, MultiStartResult) and res.n_starts == 3 and len(res.fits) == 3
     best = res.best_fit
-    assert best is not None and best.success and max(rel_err(best.params).values()) < 0.02
+    assert best is not None and best.success and max(rel_err(best.values).values()) < 0.02
     assert res.best == min((f.cost, k) for k, f in enumerate(res.fits) if f)[1]
     assert res.minima and res.best in res.minima[0]["starts"]
     for s, f in zip(res.starts, res.fits):
@@ -143,7 +148,7 @@ def test_multistart_finds_the_generating_parameters(pair, tmp_path: Path) -> Non
     res.save(tmp_path / "ms.json")
     d = json.loads((tmp_path / "ms.json").read_text())
     assert d["format"] == "bipanto-multistart/1" and len(d["starts"]) == 3
-    assert d["best_params"] == best.params and d["best_fit"]["params"] == best.params
+    assert d["best_params"] == best.values and d["best_fit"]["params"] == best.values
     res.to_csv(tmp_path / "ms.csv")
     rows = (tmp_path / "ms.csv").read_text().splitlines()
     assert rows[0].startswith("index,start_k_e,start_k_r1,start_k_r2,k_e,") and len(rows) == 4

@@ -151,4 +151,4 @@ def test_fit_recovers_a_pins_only_law():
     spec = NonlinearPinsSpec(form="saturating")
     res = fit(DataSet(tuple(recs)), "least-squares", {**truth, "c_r1": -0.5}, spec=spec)
     for k, v in truth.items():
-        assert res.params[k] == pytest.approx(v, rel=2e-3), res.params
+        assert res.values[k] == pytest.approx(v, rel=2e-3), res.values

@@ -77,6 +77,7 @@ def register(subparsers) -> dict:
 
 def run_fit(args: argparse.Namespace) -> int:
     from ..identification.optimize import fit
+    from ..identification.parameters import Parameters
     from ..modelspec import BaseSpec
     from ..plotting.fit import plot_fit_curves, plot_history
 
@@ -102,11 +103,10 @@ def run_fit(args: argparse.Namespace) -> int:
             res = fit(
                 ds,
                 args.method,
-                start,
+                Parameters.for_spec(spec, start, fixed),
                 spec=spec,
                 settings=settings,
                 train=train,
-                fixed=fixed,
                 workers=args.workers,
                 dask=args.dask,
                 checkpoint=args.out / CHECKPOINT,
@@ -126,7 +126,7 @@ def run_fit(args: argparse.Namespace) -> int:
             sims.update({n: (e.u_mm, e.simulated_N) for n, e in res.test["per_experiment"].items()})
             costs.update({n: e.cost for n, e in res.test["per_experiment"].items()})
         measured = {r.name: (r.displacement, r.force) for r in ds}
-        pv = ", ".join(f"{k}={v:.4g}" for k, v in res.params.items())
+        pv = ", ".join(f"{k}={v:.4g}" for k, v in res.values.items())
         files = ["fit.json"]
         files += plot_fit_curves(
             measured,

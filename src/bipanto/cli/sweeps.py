@@ -166,6 +166,7 @@ def _noise(text: str) -> str | float:
 def run_bootstrap(args: argparse.Namespace) -> int:
     from ..identification.executors import make_executor
     from ..identification.optimize import fit
+    from ..identification.parameters import Parameters
     from ..identification.sweeps import RunOptions, bootstrap
     from ..modelspec import BaseSpec
     from ..plotting.sweeps import plot_bootstrap
@@ -196,10 +197,9 @@ def run_bootstrap(args: argparse.Namespace) -> int:
                 first = fit(
                     ds,
                     args.method,
-                    start,
+                    Parameters.for_spec(spec, start, fixed),
                     spec=spec,
                     settings=settings,
-                    fixed=fixed,
                     executor=ex,
                     checkpoint=args.out / FIT_CHECKPOINT,
                     restart=args.restart,
@@ -209,7 +209,7 @@ def run_bootstrap(args: argparse.Namespace) -> int:
                 first.save(args.out / "fit.json")
                 share(args.out, ["fit.json"])
                 print(first.report())
-                centre = first.params
+                centre = first.values
             res = bootstrap(
                 ds,
                 centre,

@@ -158,18 +158,17 @@ def fit_model(
         fr = fit(
             ds,
             opts.method,
-            dict(start),
+            Parameters.for_spec(spec, start, bounds=bounds),
             spec=spec,
             settings=opts.settings,
             executor=executor,
             max_evaluations=opts.max_evaluations,
             progress=opts.fit_progress,
-            bounds=bounds,
         )
-        start = fr.params
-        summary = {
+        start = fr.values
+        summary = {"params": fr.values} | {
             k: getattr(fr, k)
-            for k in ("params", "cost", "evaluations", "solves", "success", "message", "wall_s")
+            for k in ("cost", "evaluations", "solves", "success", "message", "wall_s")
         }
         summary.update(stderr=dict(fr.stderr), method=fr.method)
     params = Parameters.for_spec(spec, start, bounds=bounds)
@@ -178,7 +177,7 @@ def fit_model(
     lm = fit(
         ds,
         "levenberg-marquardt",
-        parameters=params,
+        params,
         spec=spec,
         settings=DenseSettings(sigma, steps),
         lm=LMOptions(max_iterations=its),
@@ -199,7 +198,7 @@ def fit_model(
     else:
         summary = lm_summary
     de = dense.evaluate(
-        ds, spec, lm.params, sigma, executor, names=params.varying, steps=opts.steps,
+        ds, spec, lm.values, sigma, executor, names=params.varying, steps=opts.steps,
         flag=flag, contact=contact, keep=keep,
     )  # fmt: skip
     if not baseline and not de.ok:

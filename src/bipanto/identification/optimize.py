@@ -121,15 +121,12 @@ class LMResult:
 def fit(
     dataset: DataSet,
     method: str = "least-squares",
-    start: Mapping[str, float] | None = None,
+    params: Parameters | Mapping[str, float] | None = None,
     *,
-    parameters: Parameters | None = None,
     spec: ModelSpec | None = None,
     settings: CostSettings | DenseSettings | None = None,
     lm: LMOptions | None = None,
     train: Sequence[str] | None = None,
-    fixed: Sequence[str] = (),
-    bounds: Mapping[str, tuple[float, float]] | None = None,
     workers: int = 1,
     dask: str | None = None,
     executor: Executor | None = None,
@@ -149,10 +146,11 @@ def fit(
         ``"nelder-mead"`` (the paper's choice), ``"least-squares"`` (scipy
         trust-region reflective with the exact Jacobian) or
         ``"levenberg-marquardt"`` (bounded steps, :class:`LMOptions`).
-    start
-        Start values (default the paper's start k_e = 20, k_r1 = 10, k_r2 = 50).
-    parameters
-        Full parameter description (overrides ``start``/``fixed``/``bounds``).
+    params
+        Start values, bounds and vary flags as :class:`~.parameters.Parameters`
+        (e.g. ``Parameters.for_spec(spec, start, fixed, bounds)``); a plain
+        mapping gives start values only (missing ones and the default: the
+        paper's start k_e = 20, k_r1 = 10, k_r2 = 50).
     spec
         Model specification (default the paper's model).
     settings
@@ -163,8 +161,6 @@ def fit(
         Options of ``"levenberg-marquardt"``.
     train
         Fit these experiments only; the others are predicted (``FitResult.test``).
-    fixed, bounds
-        Parameters held at their start; ``name -> (min, max)``.
     workers, dask
         Worker processes, or the address of a Dask scheduler.
     executor
@@ -186,7 +182,8 @@ def fit(
     t0 = time.perf_counter()
     spec = spec if spec is not None else BaseSpec()
     settings = settings or CostSettings()
-    params = parameters or Parameters.for_spec(spec, start, tuple(fixed), bounds)
+    if not isinstance(params, Parameters):
+        params = Parameters.for_spec(spec, params)
     varying = params.varying
     if not varying:
         raise ValueError("no parameter is varied")
@@ -266,7 +263,7 @@ def fit(
         unc = uncertainty(final, ev.targets, noise, varying)
     return FitResult(
         method=method,
-        params=best,
+        params=params.with_values(best, unc.stderr),
         start=params.values,
         varied=varying,
         cost=final.cost,

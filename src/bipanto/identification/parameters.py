@@ -32,6 +32,8 @@ class Parameter:
         ``False`` holds the parameter at ``value``.
     log
         Optimise ``ln value`` (default: when ``min >= 0``); needs ``value > 0``.
+    stderr
+        Standard error of a fitted value (``None``: not estimated).
     """
 
     name: str
@@ -40,6 +42,7 @@ class Parameter:
     max: float = math.inf
     vary: bool = True
     log: bool | None = None
+    stderr: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -87,20 +90,13 @@ class Parameter:
         """``dp/dθ`` at ``value`` (``p`` in log space, 1 in linear space)."""
         return float(value) if self.log else 1.0
 
-    def with_value(self, value: float) -> Parameter:
-        """A copy holding ``value``."""
-        return Parameter(self.name, value, self.min, self.max, self.vary, self.log)
+    def with_value(self, value: float, stderr: float | None = None) -> Parameter:
+        """A copy holding ``value`` (and ``stderr``)."""
+        return Parameter(self.name, value, self.min, self.max, self.vary, self.log, stderr)
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready fields."""
-        return {
-            "name": self.name,
-            "value": self.value,
-            "min": self.min,
-            "max": self.max,
-            "vary": self.vary,
-            "log": self.log,
-        }
+        return {f: getattr(self, f) for f in self.__dataclass_fields__}
 
 
 class Parameters(Mapping[str, Parameter]):
@@ -209,10 +205,25 @@ class Parameters(Mapping[str, Parameter]):
         """``dp/dθ`` of the varied parameters at ``values``, ``(n_vary,)``."""
         return np.array([self._p[n].derivative_factor(values[n]) for n in self.varying])
 
-    def with_values(self, values: Mapping[str, float]) -> Parameters:
-        """A copy with new values (bounds and flags kept)."""
-        return Parameters([p.with_value(values.get(n, p.value)) for n, p in self._p.items()])
+    @property
+    def stderr(self) -> dict[str, float]:
+        """``name -> standard error`` of the parameters that have one."""
+        return {n: p.stderr for n, p in self._p.items() if p.stderr is not None}
+
+    def with_values(
+        self, values: Mapping[str, float], stderr: Mapping[str, float] | None = None
+    ) -> Parameters:
+        """A copy with new values and standard errors (bounds and flags kept)."""
+        se = stderr or {}
+        return Parameters(
+            [p.with_value(values.get(n, p.value), se.get(n)) for n, p in self._p.items()]
+        )
 
     def to_dict(self) -> list[dict[str, object]]:
         """JSON-ready list."""
         return [p.to_dict() for p in self._p.values()]
+
+    @classmethod
+    def from_dict(cls, rows: list[Mapping[str, object]]) -> Parameters:
+        """Inverse of :meth:`to_dict`."""
+        return cls([Parameter(**dict(r)) for r in rows])  # type: ignore[arg-type]

@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass, field, fields
 
 from ..io.serial import json_ready, load_json, restore, save_json
 from .evaluator import Evaluation
+from .parameters import Parameters
 from .stats import FitStatistics
 
 FORMAT = "bipanto-fit/1"
@@ -71,7 +72,9 @@ class FitResult:
     method
         ``"nelder-mead"`` or ``"least-squares"``.
     params
-        Fitted values of all parameters (k_e N/mm, k_r1/k_r2 N·mm/rad, extras).
+        The fitted :class:`~.parameters.Parameters`: values (k_e N/mm, k_r1/k_r2
+        N·mm/rad, extras), bounds, vary flags and standard errors;
+        :attr:`values` gives ``name -> value``.
     start
         Start values.
     varied
@@ -107,7 +110,7 @@ class FitResult:
     """
 
     method: str
-    params: dict[str, float]
+    params: Parameters
     start: dict[str, float]
     varied: list[str]
     cost: float
@@ -134,17 +137,22 @@ class FitResult:
     @property
     def values(self) -> dict[str, float]:
         """``name -> fitted value`` of every parameter."""
-        return {k: float(v) for k, v in self.params.items()}
+        return self.params.values
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (non-finite numbers as strings)."""
-        return {"format": FORMAT, **json_ready(asdict(self))}
+        return {"format": FORMAT, **json_ready(asdict(self, dict_factory=_no_params))}
 
     @classmethod
     def from_dict(cls, d: dict) -> FitResult:
         """Inverse of :meth:`to_dict`."""
-        known = {f.name for f in fields(cls)}
+        known = {f.name for f in fields(cls)} | {"parameters"}
         kw = {k: restore(v) for k, v in d.items() if k in known}
+        rows = kw.pop("parameters", None) or [
+            {"name": k, "value": v, "min": -math.inf, "max": math.inf}
+            for k, v in kw["params"].items()
+        ]
+        kw["params"] = Parameters.from_dict(rows)
         kw["per_experiment"] = {k: ExperimentFit(**v) for k, v in kw["per_experiment"].items()}
         if kw.get("statistics"):
             kw["statistics"] = FitStatistics(**kw["statistics"])
@@ -155,7 +163,7 @@ class FitResult:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write JSON atomically."""
-        save_json(path, FORMAT, asdict(self))
+        save_json(path, FORMAT, asdict(self, dict_factory=_no_params))
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> FitResult:
@@ -168,7 +176,7 @@ class FitResult:
             f"fit ({self.method}, model {self.spec}) of {', '.join(self.per_experiment)}:"
             f" K = {self.cost:.6g}"
         ]
-        for n, v in self.params.items():
+        for n, v in self.values.items():
             se = self.stderr.get(n)
             tag = "" if n in self.varied else " (fixed)"
             err = f" ± {se:.3g}" if se is not None and math.isfinite(se) else ""
@@ -205,6 +213,16 @@ class FitResult:
             f"{'converged' if self.success else 'NOT converged'}: {self.message}"
         )
         return "\n".join(lines)
+
+
+def _no_params(items: list[tuple[str, object]]) -> dict:
+    """``asdict`` factory: :class:`~.parameters.Parameters` as ``params`` (name -> value,
+    what readers of the file use) and ``parameters`` (bounds, flags, errors)."""
+    d = dict(items)
+    if isinstance(d.get("params"), Parameters):
+        p = d.pop("params")
+        d = {"params": p.values, "parameters": p.to_dict(), **d}
+    return d
 
 
 def _f(v) -> float:

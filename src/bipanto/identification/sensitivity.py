@@ -17,6 +17,7 @@ from ..io.atomic import write_csv
 from ..io.serial import save_json
 from .evaluator import Evaluator
 from .optimize import fit
+from .parameters import Parameters
 from .result import FitResult
 
 FORMAT = "bipanto-loss-surface/1"
@@ -182,13 +183,12 @@ def profiles(
             r = fit(
                 ev.dataset,
                 "least-squares",
-                {**center, name: v},
+                Parameters.for_spec(ev.spec, {**center, name: v}, fixed=(name,)),
                 spec=ev.spec,
                 settings=ev.settings,
-                fixed=(name,),
             )
             costs.append(r.cost)
-            others.append({k: x for k, x in r.params.items() if k != name})
+            others.append({k: x for k, x in r.values.items() if k != name})
         out[name] = Profile(name, vals.tolist(), costs, True, others)
     return out
 

@@ -143,7 +143,7 @@ class MultiStartResult(SweepFile):
             }
             if f is not None:
                 row.update(
-                    params=f.params,
+                    params=f.values,
                     cost=f.cost,
                     success=f.success,
                     message=f.message,
@@ -165,7 +165,7 @@ class MultiStartResult(SweepFile):
             "center": self.center,
             "varied": self.varied,
             "best": self.best,
-            "best_params": best.params if best else None,
+            "best_params": best.values if best else None,
             "best_cost": best.cost if best else math.inf,
             "minima": self.minima,
             "starts": self.rows(),

@@ -207,7 +207,7 @@ def run_fit_task(task: FitTask) -> dict:
         res = fit(
             task.dataset,
             o.method,
-            parameters=task.parameters,
+            task.parameters,
             spec=o.spec,
             settings=o.settings,
             max_evaluations=o.max_evaluations,
@@ -299,7 +299,7 @@ def distinct_minima(
     )
     groups: list[dict] = []
     for k in order:
-        p = fits[k].params
+        p = fits[k].values
         for g in groups:
             if all(abs(p[n] - g["params"][n]) <= rtol * abs(g["params"][n]) for n in varied):
                 g["starts"].append(k)

@@ -33,7 +33,7 @@ def plot_multistart(result, path: str | os.PathLike, formats: Sequence[str] = ()
     fig, axes = plt.subplots(
         1, len(pairs) + 1, figsize=(3.9 * (len(pairs) + 1), 3.6), dpi=110, squeeze=False
     )
-    ends = [f.params if f is not None else None for f in result.fits]
+    ends = [f.values if f is not None else None for f in result.fits]
     cost = np.array([_num(f.cost) if f is not None else math.nan for f in result.fits])
     ok = np.isfinite(cost) & (cost > 0)
     logk = np.log10(np.where(ok, cost, np.nan))
