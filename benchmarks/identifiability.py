@@ -28,7 +28,8 @@ from bipanto import PAPER_PARAMS, PAPER_START
 from bipanto.experiments import PRESETS
 from bipanto.experiments.presets import EPS
 from bipanto.experiments.recordings import DataSet, Recording
-from bipanto.identification import Evaluator, fit, synthesize
+from bipanto.identification import Evaluator, fit
+from bipanto.synthetic import synthesize
 from bipanto.io.atomic import write_text
 
 NAMES = ("k_e", "k_r1", "k_r2")

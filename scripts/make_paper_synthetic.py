@@ -25,7 +25,7 @@ import numpy as np
 from bipanto.experiments import PAPER_PARAMS, PRESETS
 from bipanto.experiments.presets import EPS
 from bipanto.experiments.recordings import DataSet
-from bipanto.identification.synthetic import synthesize
+from bipanto.synthetic import synthesize
 
 #: largest displacement per test, mm (README.md explains the choice)
 U_MAX = {"A1": 50.0, "B1": 50.0, "A2": 50.0, "B2": 50.0, "A3": 50.0}

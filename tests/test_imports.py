@@ -156,3 +156,16 @@ def test_io_is_a_base_layer(layer: str) -> None:
         if any(t.startswith(f"bipanto.{b}") for b in banned)
     ]
     assert not bad, bad
+
+
+@pytest.mark.parametrize("layer", ["bipanto.identification", "bipanto.diagnosis"])
+def test_the_analysis_layers_do_not_import_the_data_generators(layer: str) -> None:
+    """Fits and diagnoses never depend on how synthetic data were made (``bipanto.synthetic``)."""
+    bad = [
+        f"{m} -> {t}"
+        for m in MODULES
+        if m.startswith(layer)
+        for t, _, _ in _imports(m)
+        if t.startswith("bipanto.synthetic")
+    ]
+    assert not bad, bad

@@ -2,7 +2,7 @@
 
 Reference values are the generating truths, kept out of the data directories:
 ``tests/diagnosis/truth/<set>.json`` written by ``scripts/make_concealed.py``
-(committed sets), or the :class:`~bipanto.diagnosis.concealed.Concealment` of a
+(committed sets), or the :class:`~bipanto.synthetic.concealed.Concealment` of a
 test (sets generated here with other seeds, strengths, stiffnesses and
 experiments). Every effect is generated differently from the candidate that is
 fitted (penalty vs barrier contact with another contact distance, exponential
@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from bipanto.diagnosis import diagnose
-from bipanto.diagnosis.concealed import Concealment, make_dataset
+from bipanto.synthetic.concealed import Concealment, make_dataset
 from bipanto.experiments.recordings import load_dataset
 
 ROOT = Path(__file__).resolve().parents[2]

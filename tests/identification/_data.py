@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bipanto.experiments.recordings import DataSet, Recording
-from bipanto.identification.synthetic import synthesize
+from bipanto.synthetic import synthesize
 from bipanto.modelspec import BaseSpec
 
 TRUTH = {"k_e": 12.0, "k_r1": 18.0, "k_r2": 30.0}

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from bipanto.experiments.recordings import DataSet
-from bipanto.identification import Parameters, fit, synthesize
+from bipanto.identification import Parameters, fit
+from bipanto.synthetic import synthesize
 
 from ._data import TINY, TRUTH, ScaledSpec, rel_err
 

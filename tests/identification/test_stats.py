@@ -21,7 +21,7 @@ from bipanto.identification import (
     estimate_noise,
     fit,
 )
-from bipanto.identification.synthetic import jittered_grid
+from bipanto.synthetic import jittered_grid
 from bipanto.modelspec import BaseSpec
 
 from ._data import NOISE_N, TINY, TRUTH, make, with_noise

@@ -1,6 +1,6 @@
 """Render a synthetic test into what a lab's machines would write.
 
-A recording from :func:`bipanto.identification.synthetic.synthesize` (model
+A recording from :func:`bipanto.synthetic.synthesize` (model
 at the paper's parameters plus noise) becomes an MTS TestSuite text export
 (UTF-8 with BOM, CRLF, tab separated, ``Key: value`` preamble, names with
 trailing spaces, a units row, force in kN, machine time) and DICe subset

@@ -17,7 +17,7 @@ import pytest
 
 from bipanto.cli import main
 from bipanto.experiments import PAPER_PARAMS, load_dataset
-from bipanto.identification.synthetic import synthesize
+from bipanto.synthetic import synthesize
 
 from . import _render as R
 

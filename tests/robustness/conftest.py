@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from bipanto.experiments.recordings import DataSet
-from bipanto.identification.synthetic import synthesize
+from bipanto.synthetic import synthesize
 
 TRUTH = {"k_e": 12.0, "k_r1": 18.0, "k_r2": 30.0}
 

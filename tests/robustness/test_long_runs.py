@@ -107,7 +107,7 @@ def test_two_fresh_runs_give_the_same_json(reference, name: str) -> None:
 def test_synthetic_data_generation_is_byte_identical(tmp_path: Path) -> None:
     code = (
         "import sys; from bipanto.experiments.recordings import DataSet; "
-        "from bipanto.identification import synthesize; "
+        "from bipanto.synthetic import synthesize; "
         "DataSet((synthesize('P', 'point', 2, 2, {'k_e': 12, 'k_r1': 18, 'k_r2': 30}, 10.0, "
         "n_samples=60, noise_N=0.03, shape_displacements=[5, 10], shape_noise_mm=0.02, "
         "seed=11),)).save(sys.argv[1])"

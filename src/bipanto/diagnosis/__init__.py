@@ -21,7 +21,6 @@ evaluator and :func:`~bipanto.identification.fit`). May import
   screen, refit each candidate, rank, accept only beyond noise;
 * :mod:`~bipanto.diagnosis.result` — the records (:class:`Mismatch`,
   :class:`Diagnosis` ...) and their JSON round trip;
-* :mod:`~bipanto.diagnosis.concealed` — synthetic data sets with one concealed effect.
 """
 
 from .crossings import CrossingReport, crossings

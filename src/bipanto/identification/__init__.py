@@ -21,7 +21,6 @@ from .sensitivity import LossSurface, leave_one_out, loss_surface, profiles, tra
 from .stats import FitStatistics, dense_statistics, estimate_noise
 from .sweep_results import BootstrapResult, MultiStartResult
 from .sweeps import FitOptions, RunOptions, bootstrap, multistart
-from .synthetic import synthesize
 
 __all__ = [
     "METHODS",
@@ -51,7 +50,6 @@ __all__ = [
     "make_target",
     "multistart",
     "profiles",
-    "synthesize",
     "total_cost",
     "train_test",
 ]

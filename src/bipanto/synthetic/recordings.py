@@ -17,7 +17,7 @@ from ..experiments import PAPER_PIVOT
 from ..experiments.recordings import Recording, Shapes
 from ..modelspec import BaseSpec, ModelSpec
 from ..solver.options import NewtonOptions
-from .tasks import experiment_for
+from ..identification.tasks import experiment_for
 
 
 def jittered_grid(u_max: float, n: int, jitter: float, rng: np.random.Generator) -> np.ndarray:

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from bipanto.identification import estimate_noise, synthesize
-from bipanto.identification.synthetic import jittered_grid
+from bipanto.identification import estimate_noise
+from bipanto.synthetic import synthesize
+from bipanto.synthetic import jittered_grid
 
-from ._data import TRUTH
+from tests.identification._data import TRUTH
 
 
 def test_jittered_grid() -> None:

@@ -35,7 +35,7 @@ import numpy as np
 from ..experiments import PRESETS
 from ..experiments.presets import EPS
 from ..experiments.recordings import DataSet, Recording
-from ..identification.synthetic import jittered_grid, synthesize, vertex_shapes
+from .recordings import jittered_grid, synthesize, vertex_shapes
 from ..identification.tasks import experiment_for
 from ..modelspec import BaseSpec, ModelSpec
 from ..physics import NonlinearExtensionSpec, SelfContactSpec
