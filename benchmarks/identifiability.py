@@ -29,8 +29,8 @@ from bipanto.experiments import PRESETS
 from bipanto.experiments.presets import EPS
 from bipanto.experiments.recordings import DataSet, Recording
 from bipanto.identification import Evaluator, fit
-from bipanto.synthetic import synthesize
 from bipanto.io.atomic import write_text
+from bipanto.synthetic import synthesize
 
 NAMES = ("k_e", "k_r1", "k_r2")
 SIGMA = 0.025  # N, the paper's load-cell precision

@@ -25,8 +25,8 @@ import json
 import sys
 from pathlib import Path
 
-from bipanto.synthetic.concealed import Concealment, make_dataset
 from bipanto.io.atomic import write_text
+from bipanto.synthetic.concealed import Concealment, make_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 #: set name -> the concealed truth (base stiffnesses differ from the paper's and between sets)

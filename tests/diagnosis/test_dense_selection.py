@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from bipanto.diagnosis import dense, states
-from bipanto.synthetic.concealed import ConcealedError, Concealment, make_dataset
 from bipanto.diagnosis.screening import score
 from bipanto.diagnosis.selection import compare, null_z
 from bipanto.experiments import PAPER_PARAMS, preset
@@ -24,10 +23,11 @@ from bipanto.identification.optimize import LMOptions, levenberg_marquardt
 from bipanto.identification.parameters import Parameter, Parameters
 from bipanto.identification.stats import MAD_TO_SD, estimate_noise
 from bipanto.identification.stats import FitStatistics as ModelStats
-from bipanto.synthetic import jittered_grid
 from bipanto.modelspec import BaseSpec
 from bipanto.physics.contact_fit import FittedThicknessContactSpec
 from bipanto.simulate import simulate
+from bipanto.synthetic import jittered_grid
+from bipanto.synthetic.concealed import ConcealedError, Concealment, make_dataset
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "paper-synthetic"
 

@@ -20,8 +20,8 @@ from pathlib import Path
 import pytest
 
 from bipanto.diagnosis import diagnose
-from bipanto.synthetic.concealed import Concealment, make_dataset
 from bipanto.experiments.recordings import load_dataset
+from bipanto.synthetic.concealed import Concealment, make_dataset
 
 ROOT = Path(__file__).resolve().parents[2]
 TRUTH = Path(__file__).resolve().parent / "truth"

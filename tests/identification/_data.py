@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from bipanto.experiments.recordings import DataSet, Recording
-from bipanto.synthetic import synthesize
 from bipanto.modelspec import BaseSpec
+from bipanto.synthetic import synthesize
 
 TRUTH = {"k_e": 12.0, "k_r1": 18.0, "k_r2": 30.0}
 NAMES = ("k_e", "k_r1", "k_r2")

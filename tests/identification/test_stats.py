@@ -21,8 +21,8 @@ from bipanto.identification import (
     estimate_noise,
     fit,
 )
-from bipanto.synthetic import jittered_grid
 from bipanto.modelspec import BaseSpec
+from bipanto.synthetic import jittered_grid
 
 from ._data import NOISE_N, TINY, TRUTH, make, with_noise
 

@@ -5,9 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from bipanto.identification import estimate_noise
-from bipanto.synthetic import synthesize
-from bipanto.synthetic import jittered_grid
-
+from bipanto.synthetic import jittered_grid, synthesize
 from tests.identification._data import TRUTH
 
 

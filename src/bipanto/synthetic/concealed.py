@@ -35,10 +35,10 @@ import numpy as np
 from ..experiments import PRESETS
 from ..experiments.presets import EPS
 from ..experiments.recordings import DataSet, Recording
-from .recordings import jittered_grid, synthesize, vertex_shapes
 from ..identification.tasks import experiment_for
 from ..modelspec import BaseSpec, ModelSpec
 from ..physics import NonlinearExtensionSpec, SelfContactSpec
+from .recordings import jittered_grid, synthesize, vertex_shapes
 
 EFFECTS = ("self_contact", "nonlinear_extension", "clamp_compliance", "none")
 #: default generating settings per effect

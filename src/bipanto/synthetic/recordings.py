@@ -15,9 +15,9 @@ import numpy as np
 
 from ..experiments import PAPER_PIVOT
 from ..experiments.recordings import Recording, Shapes
+from ..identification.tasks import experiment_for
 from ..modelspec import BaseSpec, ModelSpec
 from ..solver.options import NewtonOptions
-from ..identification.tasks import experiment_for
 
 
 def jittered_grid(u_max: float, n: int, jitter: float, rng: np.random.Generator) -> np.ndarray:
