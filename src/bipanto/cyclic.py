@@ -10,9 +10,6 @@ through :func:`add_arguments` and :func:`run_cli`.
 
 from __future__ import annotations
 
-import argparse
-import math
-import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -20,7 +17,7 @@ import numpy as np
 
 from .experiments import Experiment
 from .model import SpringModel
-from .solver.history import CYCLE_STEP_MM, HistoryResult, check_levels, cycle_history
+from .solver.history import CYCLE_STEP_MM, HistoryResult, cycle_history
 from .solver.history import solve_history as _solve_history
 from .solver.newton import PathSolver
 from .solver.options import NewtonOptions
@@ -119,120 +116,3 @@ def read_history(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
                 ]
             )
     return a[:, 0].copy(), t
-
-
-# -- command line ------------------------------------------------------------------
-def _levels(text: str) -> np.ndarray:
-    try:
-        return check_levels([float(v) for v in text.split(",") if v.strip()])
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"--cycles: {err}") from None
-
-
-def _pair(flag: str):
-    def conv(text: str) -> tuple[float, float]:
-        try:
-            y, h = (float(v) for v in text.split(","))
-        except ValueError:
-            msg = f"{flag} must be YIELD,HARDENING, got {text!r}"
-            raise argparse.ArgumentTypeError(msg) from None
-        if not (math.isfinite(y) and y > 0 and math.isfinite(h) and h >= 0):
-            raise argparse.ArgumentTypeError(f"{flag}: yield must be > 0 and hardening >= 0")
-        return y, h
-
-    return conv
-
-
-def add_arguments(s: argparse.ArgumentParser) -> None:
-    """The loading–unloading options of ``bipanto simulate``."""
-    g = s.add_mutually_exclusive_group()
-    g.add_argument(
-        "--cycles",
-        type=_levels,
-        metavar="U1,U2,...",
-        help="load to each level (mm), unload until the force crosses zero, reload",
-    )
-    g.add_argument(
-        "--history",
-        type=Path,
-        metavar="FILE.csv",
-        help="follow a displacement history (column displacement_mm, optional time_s)",
-    )
-    s.add_argument(
-        "--cycle-step",
-        type=float,
-        default=CYCLE_STEP_MM,
-        help=f"displacement step of --cycles, mm (default {CYCLE_STEP_MM})",
-    )
-    s.add_argument(
-        "--plastic-pins",
-        type=_pair("--plastic-pins"),
-        metavar="M_Y,H_P",
-        help="elastoplastic pins: yield moment N·mm, kinematic hardening N·mm/rad",
-    )
-    s.add_argument(
-        "--plastic-bars",
-        type=_pair("--plastic-bars"),
-        metavar="N_Y,H_E",
-        help="elastoplastic bars: yield force N, kinematic hardening N/mm",
-    )
-
-
-def wants_history(args: argparse.Namespace) -> bool:
-    """True when ``bipanto simulate`` was asked for cycles or a history."""
-    return args.cycles is not None or args.history is not None
-
-
-def run_cli(args: argparse.Namespace, exp: Experiment, params: dict[str, float]) -> int:
-    """``bipanto simulate --cycles/--history``: solve, write ``force.csv``, ``result.json``, PNG."""
-    from .cli import CLIError
-    from .experiments.recordings import RecordingError
-    from .plotting.curves import plot_force_curves
-    from .solver import ConvergenceError
-
-    plastic = []
-    if args.plastic_pins:
-        plastic.append("pin")
-        params = {**params, "M_y": args.plastic_pins[0], "H_p": args.plastic_pins[1]}
-    if args.plastic_bars:
-        plastic.append("bar")
-        params = {**params, "N_y": args.plastic_bars[0], "H_e": args.plastic_bars[1]}
-    if not (math.isfinite(args.cycle_step) and args.cycle_step > 0):
-        raise CLIError(f"bipanto simulate: --cycle-step must be > 0 mm, got {args.cycle_step}")
-    t0 = time.perf_counter()
-    try:
-        if args.cycles is not None:
-            res = simulate_cycles(exp, params, args.cycles, plastic=plastic, step=args.cycle_step)
-        else:
-            try:
-                u, t = read_history(args.history)
-            except RecordingError as err:
-                raise CLIError(f"bipanto simulate: {err.one_line()}") from None
-            res = simulate_history(exp, params, u, times=t, plastic=plastic)
-        status = "complete"
-    except ConvergenceError as err:
-        res, status = err.result, f"INCOMPLETE: {err}"
-    wall = time.perf_counter() - t0
-    args.out.mkdir(parents=True, exist_ok=True)
-    res.to_csv(args.out / "force.csv")
-    res.to_json(args.out / "result.json")
-    files = ["force.csv", "result.json"]
-    if not args.no_plot and res.n_steps:
-        plot_force_curves(
-            {exp.name: (res.displacement, res.force)},
-            args.out / "force.png",
-            title=f"{exp.name}: loading–unloading",
-        )
-        files.append("force.png")
-    if args.export and res.n_steps:
-        from .io.mesh import export_result
-
-        files += [p.name for p in export_result(args.out, exp.network, res, args.export)]
-    print(res.report())
-    print(f"  wall time {wall:.3f} s; wrote {', '.join(str(args.out / f) for f in files)}")
-    if status != "complete":
-        import sys
-
-        print(status, file=sys.stderr)
-        return 1
-    return 0

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import cyclic
+from . import cycles
 from .args import (
     CLIError,
     integer,
@@ -54,7 +54,7 @@ def register(subparsers) -> dict:
         help="displacement: one state per step; arc-length: follow the branch to "
         "--max-displacement through limit points and snap-backs, with stability",
     )
-    cyclic.add_arguments(s)  # --cycles, --history (loading–unloading)
+    cycles.add_arguments(s)  # --cycles, --history (loading–unloading)
 
     e = subparsers.add_parser("export", help="simulate a load path and export it for ParaView")
     e.add_argument("experiment", help=f"preset name ({', '.join(PRESETS)})")
@@ -154,10 +154,12 @@ def run_simulate(args: argparse.Namespace) -> int:
     if args.rows or args.cols:
         kind, rows, cols, reinf = PRESETS[name]
         exp = build(name, kind, args.rows or rows, args.cols or cols, reinforced=reinf)
-    if cyclic.wants_history(args):
-        return cyclic.run_cli(args, exp, stiffness_values(args))
     t0 = time.perf_counter()
-    res, status = _path(exp, args, not args.quiet and sys.stderr.isatty())
+    if cycles.wants_history(args):
+        res, status, title = cycles.solve(args, exp, stiffness_values(args))
+    else:
+        res, status = _path(exp, args, not args.quiet and sys.stderr.isatty())
+        title = f"{name}: k_e={args.k_e:g}, k_r1={args.k_r1:g}, k_r2={args.k_r2:g}"
     wall = time.perf_counter() - t0
     args.out.mkdir(parents=True, exist_ok=True)
     res.to_csv(args.out / "force.csv")
@@ -167,7 +169,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         plot_force_curves(
             {name: (res.displacement, res.force)},
             args.out / "force.png",
-            title=f"{name}: k_e={args.k_e:g}, k_r1={args.k_r1:g}, k_r2={args.k_r2:g}",
+            title=title,
         )
         files.append("force.png")
     if args.export and res.n_steps:
@@ -176,7 +178,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         files += [p.name for p in export_result(args.out, exp.network, res, args.export)]
     print(res.report())
     print(f"  wall time {wall:.3f} s; wrote {', '.join(str(args.out / f) for f in files)}")
-    if not res.complete:
+    if status != "complete":
         print(status, file=sys.stderr)
         return 1
     return 0
