@@ -9,7 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e ".[fast]"
+.venv/bin/python -m pip install -q -e .
 for e in A1 B1 A2 B2 A3; do
   .venv/bin/bipanto simulate "$e" --max-displacement 50 --steps 20 --out "out/simulate/$e"
 done
