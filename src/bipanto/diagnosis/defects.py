@@ -1,0 +1,526 @@
+"""Print defects located to the cell: a sparse search over per-cell stiffness factors.
+
+:func:`find_defects` takes a fitted model and looks, specimen by specimen, for
+cells whose springs of one family are stiffer or softer than nominal
+(:mod:`bipanto.physics.defects`):
+
+1. **Residuals, whitened**: every recorded force sample ``(F_sim − F)/σ_F``
+   and every DIC vertex coordinate ``(x_sim − x)/σ_x`` (:class:`FieldSettings`).
+2. **Sensitivities** of all of them to every per-cell factor (rows × columns ×
+   families columns, 243 on a 9×9 sheet) and to the base stiffnesses, from one
+   solve of the path: the implicit derivative with the factorised tangent, not a
+   refit per cell.
+3. **Sparse estimate** by greedy forward selection (orthogonal matching pursuit)
+   on the linearised model ``r + J Δθ`` in ``θ = ln f``; the base stiffnesses are
+   always in; a cell enters while it lowers ``χ²`` by more than the extended BIC
+   penalty ``ln n + 2 ln p`` for ``p`` candidate columns (Chen & Chen,
+   *Biometrika* 95 (2008) 759–771), which the largest of ``p`` pure-noise gains
+   exceeds with small probability: the data, not a tuning constant, set how
+   many cells are flagged.
+4. **Refit** of the flagged factors jointly with the shared base stiffnesses on
+   the whole data set by :func:`~bipanto.identification.fit` (bounded
+   Levenberg–Marquardt), against the baseline refitted on the same residuals;
+   **acceptance** beyond noise by :func:`~.selection.compare`.
+
+Without ``shapes.csv`` a specimen's force curve alone cannot say *which* cell
+(many cells move the force alike); the search then returns a specimen-level
+:class:`Finding` saying so.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+from scipy import stats
+from scipy.interpolate import CubicSpline
+
+from ..experiments.recordings import DataSet, Recording
+from ..identification.cost import dense_path
+from ..identification.evaluator import Evaluator
+from ..identification.executors import Executor
+from ..identification.optimize import LMOptions, fit
+from ..identification.parameters import Parameters
+from ..identification.result import FitResult
+from ..identification.stats import MAD_TO_SD
+from ..modelspec import BASE_PARAMETERS
+from ..physics.defects import FAMILIES, DefectSpec, all_factor_names, parse_factor_name
+from ..physics.spec_base import PhysicsSpec
+from ..solver.options import NewtonOptions
+from .selection import Comparison, compare
+
+#: at most this many cells flagged per specimen and search
+MAX_CELLS = 4
+#: path increments of the search and refit solves (forces are splined between states)
+STEPS = 40
+
+
+@dataclass(frozen=True)
+class Defect:
+    """A located defect: the springs of ``family`` in ``cell`` of ``experiment`` scaled.
+
+    Attributes
+    ----------
+    experiment
+        Specimen name.
+    cell
+        ``(row, col)`` of the cell (row 0 at the bottom, column 0 at the left clamp).
+    family
+        ``"bar"``, ``"pin"`` or ``"bend"`` (:data:`~bipanto.physics.defects.FAMILIES`).
+    factor
+        Fitted stiffness factor (1 nominal; ≫ 1 fused, ≪ 1 weak or broken).
+    stderr
+        Its standard error (NaN before the refit).
+    """
+
+    experiment: str
+    cell: tuple[int, int]
+    family: str
+    factor: float
+    stderr: float = math.nan
+
+    @property
+    def parameter(self) -> str:
+        """The factor's parameter name, e.g. ``f_pin@B1[3,4]``."""
+        return f"f_{self.family}@{self.experiment}[{self.cell[0]},{self.cell[1]}]"
+
+    def to_dict(self) -> dict:
+        """``{experiment, cell: [row, col], family, factor, stderr}``."""
+        return {
+            "experiment": self.experiment,
+            "cell": list(self.cell),
+            "family": self.family,
+            "factor": self.factor,
+            "stderr": self.stderr,
+        }
+
+
+@dataclass(frozen=True)
+class Finding:
+    """A specimen-level finding the search cannot locate to a cell (e.g. no DIC)."""
+
+    experiment: str
+    message: str
+    rms_ratio: float
+    p_value: float
+
+
+@dataclass
+class DefectSearch:
+    """What :func:`find_defects` found.
+
+    Attributes
+    ----------
+    defects
+        Accepted defects with their refitted factors (empty if none is accepted).
+    flagged
+        Cells the sparse search flagged, with the linearised factor estimate.
+    findings
+        Specimen-level findings (force beyond noise where there is no DIC).
+    warnings
+        Missing DIC vertices or frames, by experiment.
+    shape_sigma
+        DIC noise σ_x per experiment used for whitening, mm.
+    comparison
+        The flagged model against the baseline (``None`` when nothing was flagged).
+    refit, baseline
+        The defect refit and the baseline refitted on the same residuals.
+    accepted
+        Whether the defect model is accepted beyond noise.
+    gains
+        Per experiment the ``χ²`` drop of each selection step (search diagnostics).
+    wall_s
+        Wall time of the search and refits, s.
+    """
+
+    defects: list[Defect]
+    flagged: list[Defect]
+    findings: list[Finding]
+    warnings: list[str]
+    shape_sigma: dict[str, float]
+    comparison: Comparison | None = None
+    refit: FitResult | None = None
+    baseline: FitResult | None = None
+    accepted: bool = False
+    gains: dict[str, list[float]] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+    def to_dict(self) -> dict:
+        """``{"defects": [...], "findings": [...], "warnings": [...], ...}`` for diagnosis.json."""
+        return {
+            "defects": [d.to_dict() for d in self.defects],
+            "flagged": [d.to_dict() for d in self.flagged],
+            "findings": [f.__dict__ for f in self.findings],
+            "warnings": list(self.warnings),
+            "shape_sigma_mm": dict(self.shape_sigma),
+            "accepted": self.accepted,
+            "rms_ratio": self.refit.statistics.rms_ratio if self.refit else math.nan,
+            "wall_s": self.wall_s,
+        }
+
+
+# -- residuals: forces and DIC positions, whitened -------------------------------------------
+@dataclass(frozen=True)
+class FieldSettings:
+    """Residual kind of the defect search: forces and DIC vertex positions, whitened.
+
+    For the :class:`~bipanto.identification.evaluator.Evaluator` (``kind =
+    "dense"``); residuals of one experiment are its DIC coordinates
+    ``(x_sim − x)/σ_x`` first, then its force samples ``(F_sim − F)/σ_F``.
+
+    Attributes
+    ----------
+    sigma
+        Force noise σ_F per experiment, N.
+    shape_sigma
+        DIC noise σ_x per experiment, mm (absent: force only).
+    steps
+        Equal path increments (plus the DIC displacements); forces are splined.
+    options
+        Newton options.
+    """
+
+    sigma: Mapping[str, float]
+    shape_sigma: Mapping[str, float] = field(default_factory=dict)
+    steps: int = STEPS
+    options: NewtonOptions | None = None
+    fd_step: float = 1e-5
+    fd_scheme: str = "forward"
+    kind: ClassVar[str] = "dense"
+    fd_floor: ClassVar[float] = 1e-3
+
+    def target(self, rec: Recording) -> FieldTarget:
+        """The target of a recording."""
+        path = dense_path(rec, self.steps)
+        u, f = rec.loading_curve()
+        nodes, idx, xy, su = np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2)), np.zeros(0)
+        origin = np.zeros(2)
+        sx = self.shape_sigma.get(rec.name)
+        if rec.shapes is not None and sx is not None:
+            sh, net = rec.shapes, rec.experiment().network
+            keep = sh.displacement > 0
+            nodes, xy, su = sh.nodes(net)[keep], sh.xy[keep], sh.displacement[keep]
+            idx = np.clip(np.searchsorted(path, su - 1e-9 * rec.u_max), 0, path.size - 1)
+            origin = net.X[net.vertex(0, 0)].astype(float)
+        return FieldTarget(
+            rec.name, rec.build_args, path, u, f, float(self.sigma[rec.name]),
+            nodes, idx, xy, origin, float(sx or 1.0), np.repeat(su, 2),
+        )  # fmt: skip
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {
+            "kind": "field",
+            "sigma": dict(self.sigma),
+            "shape_sigma": dict(self.shape_sigma),
+            "steps": self.steps,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class FieldTarget:
+    """One experiment's forces and DIC positions (see :class:`FieldSettings`).
+
+    ``u`` is the displacement of every residual (DIC ones first), so the
+    hold-out of the largest displacements covers both kinds.
+    """
+
+    name: str
+    build_args: tuple
+    path: np.ndarray
+    u_force: np.ndarray
+    measured: np.ndarray
+    sigma: float
+    shape_nodes: np.ndarray
+    shape_index: np.ndarray
+    shape_xy: np.ndarray
+    shape_origin: np.ndarray
+    shape_sigma: float
+    u_shape: np.ndarray
+    keep = np.zeros(0, int)
+    inspect = None
+
+    @property
+    def weight(self) -> float:
+        """1 when DIC positions are compared (so finite differences include them)."""
+        return 1.0 if self.shape_nodes.size else 0.0
+
+    @property
+    def f_max(self) -> float:
+        """Largest measured |force|, N."""
+        return float(np.max(np.abs(self.measured)))
+
+    @property
+    def u(self) -> np.ndarray:
+        """Displacement of each residual, mm."""
+        return np.r_[self.u_shape, self.u_force]
+
+    def finer(self) -> None:
+        """No retry on a finer path."""
+        return None
+
+    def compare(self, force, shape_xy, dforce, dshape, names) -> tuple:
+        """``(F_sim at the samples, residuals, ∂r/∂p or None)`` of one simulation."""
+        Y = np.stack([force] + [dforce[n] for n in names], axis=1)
+        if np.all(np.isfinite(Y)):
+            Z = CubicSpline(np.r_[0.0, self.path], np.vstack([np.zeros((1, Y.shape[1])), Y]))(
+                self.u_force
+            )
+        else:
+            Z = np.full((self.u_force.size, Y.shape[1]), np.nan)
+        rx = ((shape_xy - self.shape_origin - self.shape_xy) / self.shape_sigma).ravel()
+        r = np.r_[rx, (Z[:, 0] - self.measured) / self.sigma]
+        if not names:
+            return Z[:, 0], r, None
+        Jx = np.stack([np.asarray(dshape[n]).ravel() for n in names], axis=1) / self.shape_sigma
+        return Z[:, 0], r, np.vstack([Jx.reshape(rx.size, len(names)), Z[:, 1:] / self.sigma])
+
+
+def shape_warnings(rec: Recording) -> list[str]:
+    """Missing vertices or frames of a recording's ``shapes.csv`` (one line each)."""
+    if rec.shapes is None:
+        return []
+    sh = rec.shapes
+    n1, m1 = rec.rows + 1, rec.columns + 1
+    frames = np.unique(sh.displacement[sh.displacement > 0])
+    out = []
+    every = {(i, j) for i in range(n1) for j in range(m1)}
+    for u in frames:
+        m = sh.displacement == u
+        miss = sorted(every - set(zip(sh.row[m].tolist(), sh.col[m].tolist())))
+        if miss:
+            shown = ", ".join(f"({i}, {j})" for i, j in miss[:6]) + (
+                " ..." if len(miss) > 6 else ""
+            )
+            out.append(
+                f"{rec.name} shapes.csv: {len(miss)} of {n1 * m1} vertices missing at "
+                f"{u:g} mm: {shown}; the search uses the others"
+            )
+    if frames.size < 2:
+        out.append(
+            f"{rec.name} shapes.csv: DIC at {frames.size} displacement(s) only; "
+            "cells are located from what there is"
+        )
+    return out
+
+
+# -- the search --------------------------------------------------------------------------------
+def _omp(r: np.ndarray, J0: np.ndarray, Jc: np.ndarray, max_cells: int):
+    """Greedy forward selection of columns of ``Jc`` with ``J0`` always in.
+
+    Returns ``(chosen column indices, Δθ of the chosen, χ² gains)``; a column
+    enters while its gain exceeds the extended BIC penalty ``ln n + 2 ln p``.
+    """
+    n, p = Jc.shape
+    penalty = math.log(n) + 2.0 * math.log(max(p, 2))
+    norms = np.linalg.norm(Jc, axis=0)
+    usable = norms > 1e-12 * max(float(norms.max(initial=0.0)), 1e-300)
+    chosen: list[int] = []
+    gains: list[float] = []
+    while len(chosen) < max_cells:
+        A = np.hstack([J0, Jc[:, chosen]])
+        Q, _ = np.linalg.qr(A)
+        res = r - Q @ (Q.T @ r)
+        R = Jc - Q @ (Q.T @ Jc)
+        rn = np.einsum("ij,ij->j", R, R)
+        ok = usable & (rn > 1e-10 * norms**2)
+        ok[chosen] = False
+        gain = np.where(ok, (R.T @ res) ** 2 / np.where(ok, rn, 1.0), 0.0)
+        j = int(np.argmax(gain))
+        if not gain[j] > penalty:
+            break
+        chosen.append(j)
+        gains.append(float(gain[j]))
+    A = np.hstack([J0, Jc[:, chosen]])
+    step, *_ = np.linalg.lstsq(A, -r, rcond=None)
+    return chosen, step[J0.shape[1] :], gains
+
+
+def find_defects(
+    dataset: DataSet,
+    fit_params: Mapping[str, float] | FitResult,
+    sigma: Mapping[str, float],
+    *,
+    shape_sigma: Mapping[str, float] | None = None,
+    spec: PhysicsSpec | None = None,
+    families: Sequence[str] = tuple(FAMILIES),
+    alpha: float = 0.01,
+    m: int = 1,
+    max_cells: int = MAX_CELLS,
+    steps: int = STEPS,
+    refit: bool = True,
+    iterations: int = 10,
+    executor: Executor | None = None,
+) -> DefectSearch:
+    """Locate print defects to the cell and refit them (see the module docstring).
+
+    Contract for the diagnosis pipeline: call it after the model fit (baseline or
+    accepted joint model) with that fit's parameters and the record noise; put
+    ``result.to_dict()["defects"]`` into ``diagnosis.json`` as ``defects`` and
+    ``"local_defect"`` into the verdict when ``result.accepted``; pass
+    ``result.findings`` and ``result.warnings`` to the report; the refit is
+    ``result.refit`` (spec :class:`~bipanto.physics.defects.DefectSpec`, name
+    ``"local_defect"``). Nothing is written and no process pool is opened.
+
+    Parameters
+    ----------
+    dataset
+        The recordings.
+    fit_params
+        Fitted parameters of ``spec`` (a mapping or a :class:`FitResult`).
+    sigma
+        Force noise σ_F per experiment, N (e.g. ``estimate_noise`` of each record).
+    shape_sigma
+        DIC noise σ_x per experiment, mm; default estimated from each specimen's
+        residual positions after the sparse fit (normalised MAD, so a few
+        defective vertices do not inflate it).
+    spec
+        The model the defects sit on (default the paper's model).
+    families
+        Defect families searched (:data:`~bipanto.physics.defects.FAMILIES`).
+    alpha, m
+        Family-wise level and number of tests for :func:`~.selection.compare`
+        (Bonferroni ``α/m``).
+    max_cells
+        Cells flagged at most per specimen.
+    steps
+        Path increments of the solves.
+    refit
+        Refit and test the flagged cells (``False``: the search only).
+    iterations
+        Levenberg–Marquardt steps of each refit.
+    executor
+        Where the solves run (default serial).
+
+    Returns
+    -------
+    DefectSearch
+    """
+    t0 = time.perf_counter()
+    base = spec or PhysicsSpec()
+    values = dict(fit_params.values if isinstance(fit_params, FitResult) else fit_params)
+    start = {k: float(values[k]) for k in base.parameters}
+    bad = [f for f in families if f not in FAMILIES]
+    if bad:
+        raise ValueError(f"unknown defect families {bad}; known: {', '.join(FAMILIES)}")
+    notes: list[str] = []
+    flagged: list[Defect] = []
+    findings: list[Finding] = []
+    gains_of: dict[str, list[float]] = {}
+    sx_of: dict[str, float] = {}
+    for rec in dataset:
+        notes += shape_warnings(rec)
+        if rec.shapes is None or not np.any(rec.shapes.displacement > 0):
+            findings += _force_only(rec, base, start, sigma, steps, alpha, executor)
+            continue
+        names = all_factor_names(rec.name, rec.rows, rec.columns, families)
+        dspec = DefectSpec(factors=tuple(names), base=base)
+        settings = FieldSettings(sigma, {rec.name: 1.0}, steps)
+        ev = Evaluator(dataset.subset([rec.name]), dspec, settings, executor).evaluate(
+            {**start, **dict.fromkeys(names, 1.0)}, jacobian=[*BASE_PARAMETERS, *names]
+        )
+        if not ev.ok:
+            notes.append(f"{rec.name}: the model fails at the fitted parameters; not searched")
+            continue
+        r = ev.vector()
+        J = ev.matrix([*BASE_PARAMETERS, *names])
+        J[:, :3] *= np.array([start[k] for k in BASE_PARAMETERS])  # log coordinates
+        nx = 2 * int(np.sum(rec.shapes.displacement > 0))
+        sx = (shape_sigma or {}).get(rec.name)
+        if sx is None:
+            # robust scale of the positions the base stiffnesses leave, then of those the
+            # flagged cells leave too (a few defective vertices do not inflate a MAD)
+            chosen: list[int] = []
+            for _ in range(2):
+                left = _residual_after(r, J, chosen)[:nx]
+                sx = MAD_TO_SD * float(np.median(np.abs(left)))
+                w = np.r_[np.full(nx, 1.0 / sx), np.ones(r.size - nx)]
+                chosen, _, _ = _omp(r * w, J[:, :3] * w[:, None], J[:, 3:] * w[:, None], max_cells)
+        sx_of[rec.name] = float(sx)
+        r[:nx] /= sx
+        J[:nx] /= sx
+        chosen, step, gains = _omp(r, J[:, :3], J[:, 3:], max_cells)
+        gains_of[rec.name] = gains
+        for j, d in zip(chosen, step):
+            fam, exp, i, c = parse_factor_name(names[j])
+            flagged.append(Defect(exp, (i, c), fam, float(np.exp(np.clip(d, -4.6, 6.9)))))
+    out = DefectSearch([], flagged, findings, notes, sx_of, gains=gains_of)
+    for n in notes:
+        warnings.warn(n, RuntimeWarning, stacklevel=2)
+    if refit and flagged:
+        refit_defects(dataset, out, start, sigma, base, alpha, m, steps, iterations, executor)
+    out.wall_s = time.perf_counter() - t0
+    return out
+
+
+def _residual_after(r: np.ndarray, J: np.ndarray, chosen: list[int]) -> np.ndarray:
+    """Residual of the linearised least-squares fit of the base and chosen columns."""
+    A = J[:, [0, 1, 2, *(3 + np.asarray(chosen, int))]]
+    step, *_ = np.linalg.lstsq(A, -r, rcond=None)
+    return r + A @ step
+
+
+def _force_only(rec, base, start, sigma, steps, alpha, executor) -> list[Finding]:
+    """A specimen-level finding when a specimen without DIC misfits beyond noise."""
+    ev = Evaluator(DataSet((rec,)), base, FieldSettings(sigma, {}, steps), executor).evaluate(start)
+    r = ev.vector()
+    chi2, n = float(r @ r), r.size
+    p = float(stats.chi2.sf(chi2, n)) if math.isfinite(chi2) else 0.0
+    if p >= alpha:
+        return []
+    msg = (
+        f"{rec.name}: the force misfits beyond noise (RMS/σ = {math.sqrt(chi2 / n):.3g}, "
+        f"p = {p:.2g}) but the recording has no DIC positions (shapes.csv): the force "
+        "alone cannot locate a defect to a cell"
+    )
+    return [Finding(rec.name, msg, math.sqrt(chi2 / n), p)]
+
+
+def refit_defects(
+    dataset: DataSet,
+    search: DefectSearch,
+    start: Mapping[str, float],
+    sigma: Mapping[str, float],
+    spec: PhysicsSpec | None = None,
+    alpha: float = 0.01,
+    m: int = 1,
+    steps: int = STEPS,
+    iterations: int = 10,
+    executor: Executor | None = None,
+) -> DefectSearch:
+    """Refit ``search.flagged`` jointly with the base stiffnesses and test them (in place).
+
+    Both the defect model and the baseline (no factors) are fitted by bounded
+    Levenberg–Marquardt on the forces and DIC positions of every experiment;
+    :func:`~.selection.compare` tests the defects beyond noise (each factor's
+    Wald z against 1, passed to it as ``f − 1`` with null 0). Sets
+    ``search.defects``, ``refit``, ``baseline``, ``comparison``, ``accepted``.
+    """
+    base = spec or PhysicsSpec()
+    settings = FieldSettings(sigma, search.shape_sigma, steps)
+    lm = LMOptions(max_iterations=iterations, extra_step=1.5)
+    kw = {"settings": settings, "lm": lm, "executor": executor}
+    s0 = {k: float(start[k]) for k in base.parameters}
+    bfit = fit(dataset, "levenberg-marquardt", Parameters.for_spec(base, s0), spec=base, **kw)
+    names = tuple(d.parameter for d in search.flagged)
+    dspec = DefectSpec(factors=names, base=base)
+    guess = {d.parameter: min(max(d.factor, 0.05), 50.0) for d in search.flagged}
+    dstart = {**bfit.values, **guess}
+    dfit = fit(dataset, "levenberg-marquardt", Parameters.for_spec(dspec, dstart), spec=dspec, **kw)
+    v, se = dfit.values, dfit.stderr
+    shifted = {n: v[n] - 1.0 for n in names}
+    order = sorted(names, key=lambda n: -abs(math.log(v[n])) / max(se.get(n, math.inf), 1e-300))
+    cmp = compare(bfit.statistics, dfit.statistics, shifted, order, alpha, m)
+    found = []
+    for n in names if cmp.accepted else ():
+        fam, exp, i, j = parse_factor_name(n)
+        found.append(Defect(exp, (i, j), fam, float(v[n]), float(se.get(n, math.nan))))
+    search.defects = found
+    search.refit, search.baseline, search.comparison = dfit, bfit, cmp
+    search.accepted = cmp.accepted
+    return search
