@@ -29,7 +29,7 @@ saturating law  pins only, tangent stiffness ``k (1 + a tanh²(s/s1))``:
                 package has this shape)
 ==============  ==========================================================
 
-Sets: ``fused`` (A1 cell (5, 3)), ``weak`` (B1 cell (2, 6)), ``broken``
+Sets: ``fused`` (A1 cell (5, 3)), ``weak`` (A1 cell (6, 5)), ``broken``
 (A1 cell (3, 4); A1's DIC misses some vertices at 28 mm), ``clamp`` (fused pins
 in A1 cell (4, 0), next to the left clamp), ``forceonly`` (fused pins in B1 cell
 (3, 5); B1 has no DIC), ``none`` (control) and ``freeform-saturating``
@@ -69,7 +69,7 @@ BASE_SPREAD = 0.15
 #: strut stiffness of a fused rhombus, relative to k_e
 FUSE_K = 1.0
 #: remaining section of a weak and of a broken bar
-WEAK_W, BROKEN_W = 0.25, 2e-3
+WEAK_W, BROKEN_W = 0.08, 2e-3
 #: rotational spring at the mid node of a split bar, relative to k_r2
 MID_K = 0.05
 
@@ -220,7 +220,7 @@ def recording(t: Test, base: dict, rng: np.random.Generator, seed: int, truth: d
 
 SETS: dict[str, tuple[int, list[Test]]] = {
     "fused": (1601, [Test("A1", "fused", (5, 3)), Test("B1")]),
-    "weak": (1602, [Test("A1"), Test("B1", "weak", (2, 6))]),
+    "weak": (1602, [Test("A1", "weak", (6, 5)), Test("B1")]),
     "broken": (1603, [Test("A1", "broken", (3, 4), missing=7), Test("B1")]),
     "clamp": (1604, [Test("A1", "fused", (4, 0)), Test("B1")]),
     "forceonly": (1605, [Test("A1"), Test("B1", "fused", (3, 5), dic=False)]),
