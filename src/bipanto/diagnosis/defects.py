@@ -134,6 +134,10 @@ class DefectSearch:
         Whether the defect model is accepted beyond noise.
     gains
         Per experiment the ``χ²`` drop of each selection step (search diagnostics).
+    residual_map
+        Per experiment with DIC, ``(rows + 1, cols + 1)`` RMS over frames of the
+        vertex position residual of the fitted model before the search, mm (NaN
+        where a vertex was never tracked).
     wall_s
         Wall time of the search and refits, s.
     """
@@ -148,6 +152,7 @@ class DefectSearch:
     baseline: FitResult | None = None
     accepted: bool = False
     gains: dict[str, list[float]] = field(default_factory=dict)
+    residual_map: dict[str, np.ndarray] = field(default_factory=dict)
     wall_s: float = 0.0
 
     def to_dict(self) -> dict:
@@ -413,6 +418,7 @@ def find_defects(
     findings: list[Finding] = []
     gains_of: dict[str, list[float]] = {}
     sx_of: dict[str, float] = {}
+    maps: dict[str, np.ndarray] = {}
     for rec in dataset:
         notes += shape_warnings(rec)
         if rec.shapes is None or not np.any(rec.shapes.displacement > 0):
@@ -431,6 +437,7 @@ def find_defects(
         J = ev.matrix([*BASE_PARAMETERS, *names])
         J[:, :3] *= np.array([start[k] for k in BASE_PARAMETERS])  # log coordinates
         nx = 2 * int(np.sum(rec.shapes.displacement > 0))
+        maps[rec.name] = _vertex_map(rec, r[:nx])
         sx = (shape_sigma or {}).get(rec.name)
         if sx is None:
             # robust scale of the positions the base stiffnesses leave, then of those the
@@ -449,13 +456,25 @@ def find_defects(
         for j, d in zip(chosen, step):
             fam, exp, i, c = parse_factor_name(names[j])
             flagged.append(Defect(exp, (i, c), fam, float(np.exp(np.clip(d, -4.6, 6.9)))))
-    out = DefectSearch([], flagged, findings, notes, sx_of, gains=gains_of)
+    out = DefectSearch([], flagged, findings, notes, sx_of, gains=gains_of, residual_map=maps)
     for n in notes:
         warnings.warn(n, RuntimeWarning, stacklevel=2)
     if refit and flagged:
         refit_defects(dataset, out, start, sigma, base, alpha, m, steps, iterations, executor)
     out.wall_s = time.perf_counter() - t0
     return out
+
+
+def _vertex_map(rec: Recording, rx: np.ndarray) -> np.ndarray:
+    """RMS over frames of ``|x_sim − x|`` per vertex ``(rows + 1, cols + 1)``, mm."""
+    sh = rec.shapes
+    keep = sh.displacement > 0
+    shape = (rec.rows + 1, rec.columns + 1)
+    flat = np.ravel_multi_index((sh.row[keep], sh.col[keep]), shape)
+    sq = np.bincount(flat, np.sum(rx.reshape(-1, 2) ** 2, axis=1), shape[0] * shape[1])
+    cnt = np.bincount(flat, minlength=shape[0] * shape[1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.sqrt(sq / cnt).reshape(shape)
 
 
 def _residual_after(r: np.ndarray, J: np.ndarray, chosen: list[int]) -> np.ndarray:
@@ -524,3 +543,108 @@ def refit_defects(
     search.refit, search.baseline, search.comparison = dfit, bfit, cmp
     search.accepted = cmp.accepted
     return search
+
+
+# -- free-form law -------------------------------------------------------------------------
+@dataclass
+class FreeFormFit:
+    """A free-form law fitted to the data (:func:`fit_freeform`).
+
+    Attributes
+    ----------
+    record
+        ``{family, strain, stiffness, band}``: the tangent stiffness ``k φ(|s|)``
+        on a grid of the strain measure over the range the fits reach, and the
+        half width of its 95 % band (delta method on the fit covariance), all lists.
+    fit
+        The chosen fit (spec :class:`~bipanto.physics.freeform.FreeFormSpec`).
+    intervals
+        Spline intervals chosen by cross-validation.
+    cv
+        Intervals -> mean held-out ``r²`` (each experiment predicted from the others).
+    """
+
+    record: dict
+    fit: FitResult
+    intervals: int
+    cv: dict[int, float]
+
+
+def fit_freeform(
+    dataset: DataSet,
+    springs: str,
+    sigma: Mapping[str, float],
+    start: Mapping[str, float] | FitResult,
+    *,
+    intervals: Sequence[int] = (1, 2, 3),
+    sign: float | None = None,
+    steps: int = STEPS,
+    iterations: int = 10,
+    executor: Executor | None = None,
+) -> FreeFormFit:
+    """Fit a smooth monotone stiffness curve to one spring family (bars, pins or bending).
+
+    Its smoothness (spline intervals) is chosen by leave-one-experiment-out
+    cross-validation on the dense force records; the direction (stiffening or
+    softening) by the sign of the cost gradient at the start. Call it when no
+    parametric form reaches the noise, and beside an accepted one as a check
+    (:func:`~bipanto.plotting.defects.freeform_plot`).
+    """
+    from ..identification.cost import DenseSettings
+    from ..physics.freeform import FreeFormSpec
+    from ..physics.spring_laws import SPRING_SETS
+
+    p0 = dict(start.values if isinstance(start, FitResult) else start)
+    p0 = {k: float(p0[k]) for k in BASE_PARAMETERS}
+    families = SPRING_SETS[springs][0]
+    reach = 0.0
+    for rec in dataset:  # the strain range the specimens reach at the largest displacement
+        sim, model, _ = PhysicsSpec().prepare(rec.experiment(), p0)
+        res = PhysicsSpec().simulate(sim, p0, [rec.u_max / 2, rec.u_max])
+        q = res.positions[-1].ravel()
+        for t in model.terms:
+            if set(t.name.split("+")) & set(families):
+                labels = sim.network.bar_family if t.kind == "truss" else sim.network.hinge_family
+                fam = np.isin(labels[np.isin(labels, t.name.split("+"))], families)
+                reach = max(reach, float(np.abs(t.strain(q))[fam].max()))
+    settings = DenseSettings(sigma, steps=steps)
+    lm = LMOptions(max_iterations=iterations, extra_step=1.0)
+    if sign is None:
+        probe = FreeFormSpec(springs=springs, x_max=reach, intervals=1)
+        ev = Evaluator(dataset, probe, settings, executor).evaluate(
+            {**p0, **dict.fromkeys(probe.coefficients, 1e-3)}, probe.coefficients
+        )
+        sign = -1.0 if float(np.sum(ev.matrix(probe.coefficients).T @ ev.vector())) > 0 else 1.0
+    fits, cv = {}, {}
+    for n in intervals:
+        spec = FreeFormSpec(springs=springs, x_max=reach, intervals=int(n), sign=float(sign))
+        fits[n] = fit(
+            dataset, "levenberg-marquardt", Parameters.for_spec(spec, p0), spec=spec,
+            settings=settings, lm=lm, executor=executor,
+        )  # fmt: skip
+        cv[n] = fits[n].statistics.holdout_loeo
+    best = min(cv, key=lambda n: cv[n] if math.isfinite(cv[n]) else math.inf)
+    f = fits[best]
+    spec = FreeFormSpec(springs=springs, x_max=reach, intervals=int(best), sign=float(sign))
+    law, v = spec.law(f.values), f.values
+    kname = FAMILIES[{"bars": "bar", "pins": "pin", "bending": "bend"}[springs]][1]
+    s = np.linspace(0.0, reach, 41)
+    I0 = law.basis(s)[0]
+    phi = law.stiffness(s)
+    names = list(f.varied)
+    G = np.zeros((s.size, len(names)))
+    for j, nm in enumerate(names):
+        if nm == kname:
+            G[:, j] = phi
+        elif nm in spec.coefficients:
+            G[:, j] = v[kname] * sign * I0[:, spec.coefficients.index(nm)]
+    se = np.array([f.stderr.get(nm, math.nan) for nm in names])
+    C = np.asarray(f.correlation, float) * np.outer(se, se)
+    band = 1.96 * np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", G, C, G), 0.0))
+    record = {
+        "family": springs,
+        "strain": s.tolist(),
+        "stiffness": (v[kname] * phi).tolist(),
+        "band": band.tolist(),
+    }
+    return FreeFormFit(record, f, int(best), cv)

@@ -1,0 +1,106 @@
+"""Blind defect search on ``data/defect-*`` (generator: ``scripts/make_defects.py``).
+
+The defects there are made by a geometry of their own (struts across fused rhombi,
+bars split in two with a reduced section), not by the per-cell factors the search
+fits; the truth is in ``tests/diagnosis/truth/defect-*.json``. Each set is run
+blind from a baseline fit on the dense force records, as the diagnosis would.
+With ``CI=true`` only three sets run (a defect, a force-only specimen, the control).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from bipanto import PAPER_PARAMS
+from bipanto.diagnosis.defects import find_defects
+from bipanto.experiments.recordings import load_dataset
+from bipanto.identification.cost import DenseSettings
+from bipanto.identification.optimize import fit
+from bipanto.identification.stats import estimate_noise
+
+ROOT = Path(__file__).resolve().parents[2]
+SETS = ["fused", "forceonly", "none"]
+if os.environ.get("CI") != "true":
+    SETS += ["weak", "broken", "clamp"]
+
+
+@pytest.fixture(scope="module", params=SETS)
+def searched(request):
+    name = f"defect-{request.param}"
+    ds = load_dataset(ROOT / "data" / name)
+    truth = json.loads((ROOT / "tests" / "diagnosis" / "truth" / f"{name}.json").read_text())
+    sigma = {r.name: estimate_noise(*r.loading_curve()) for r in ds}
+    base = fit(
+        ds, "levenberg-marquardt", dict(PAPER_PARAMS), settings=DenseSettings(sigma, steps=40)
+    )
+    with pytest.warns() if request.param == "broken" else _nothing():
+        search = find_defects(ds, base, sigma)
+    return request.param, truth, search
+
+
+class _nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def test_located_cell_family_direction(searched):
+    name, truth, s = searched
+    located = [d for d in truth["defects"] if d["dic"]]
+    if not located:
+        assert s.defects == [] and s.flagged == []
+        return
+    assert s.accepted
+    (true,) = located
+    near = [
+        d
+        for d in s.defects
+        if d.experiment == true["experiment"]
+        and abs(d.cell[0] - true["cell"][0]) <= 1
+        and abs(d.cell[1] - true["cell"][1]) <= 1
+    ]
+    assert near, f"{name}: found {s.defects}, truth {true}"
+    best = max(near, key=lambda d: abs(d.factor - 1) / d.stderr)
+    if true["kind"] == "fused":
+        assert best.family == "pin" and best.factor > 2
+    else:  # weak or broken bar
+        assert best.family == "bar" and best.factor < 0.9
+
+
+def test_no_defect_claimed_in_clean_specimens(searched):
+    _, truth, s = searched
+    defective = {d["experiment"] for d in truth["defects"]}
+    assert all(d.experiment in defective for d in s.defects + s.flagged)
+
+
+def test_base_stiffnesses_and_noise_floor_after_refit(searched):
+    _, truth, s = searched
+    if s.refit is None:
+        return
+    for k, v in truth["base"].items():
+        assert abs(s.refit.values[k] / v - 1) < 0.05, (k, s.refit.values[k], v)
+    assert s.refit.statistics.rms_ratio <= 1.2
+
+
+def test_force_only_specimen_is_not_located(searched):
+    name, truth, s = searched
+    blind = {d["experiment"] for d in truth["defects"] if not d["dic"]}
+    found = {f.experiment for f in s.findings}
+    assert found == blind
+    for f in s.findings:
+        assert "cannot locate" in f.message and "shapes.csv" in f.message
+
+
+def test_missing_dic_vertices_are_named(searched):
+    name, truth, s = searched
+    for exp, t in truth["experiments"].items():
+        for u, lost in t.get("missing_vertices_at_mm", {}).items():
+            (line,) = [w for w in s.warnings if w.startswith(f"{exp} shapes.csv")]
+            assert f"{len(lost)} of " in line and f"at {u} mm" in line
+            assert f"({lost[0][0]}, {lost[0][1]})" in line
