@@ -23,7 +23,9 @@ weak bar        one bar replaced by two half bars in series through a new
                 reduced section), with a small rotational spring at the mid
                 node against its transverse mechanism
 broken bar      the same with ``w = BROKEN_W`` (a crack keeps a trace of
-                stiffness; removing the bar outright leaves a mechanism)
+                stiffness; removing the bar outright leaves a mechanism),
+                and without the pin and fibre-bending springs acting
+                through the broken arm
 saturating law  pins only, tangent stiffness ``k (1 + a tanh²(s/s1))``:
                 stiffening that saturates (no parametric form of the
                 package has this shape)
@@ -114,8 +116,14 @@ def fused(exp: Experiment, cell: tuple[int, int]) -> Experiment:
     return Experiment(exp.name, new, exp.conditions, exp.kind, exp.description)
 
 
-def split_bar(exp: Experiment, cell: tuple[int, int], local: int) -> tuple[Experiment, int]:
-    """Bar ``local`` of ``cell`` as two half bars (family ``"half"``) through a mid node."""
+def split_bar(
+    exp: Experiment, cell: tuple[int, int], local: int, broken: bool = False
+) -> tuple[Experiment, int]:
+    """Bar ``local`` of ``cell`` as two half bars (family ``"half"``) through a mid node.
+
+    ``broken``: the rotational springs acting through the bar (the pin at its side
+    node and the fibre bending across its vertex) go too: nothing joins a broken arm.
+    """
     net = exp.network
     ids = _cell_nodes(net, *cell)
     a, b = ids[CELL_BARS[local]]
@@ -125,7 +133,9 @@ def split_bar(exp: Experiment, cell: tuple[int, int], local: int) -> tuple[Exper
     bars = np.vstack([np.delete(net.bars, k, axis=0), [[a, m], [m, b]]])
     fam = np.r_[np.delete(net.bar_family, k), ["half", "half"]]
     layer = np.r_[np.delete(net.bar_layer, k), [net.bar_layer[k]] * 2]
-    hinges = np.vstack([net.hinges, [[a, m, b]]])
+    h = net.hinges
+    arm = lambda x, y: ((x == a) & (y == b)) | ((x == b) & (y == a))  # noqa: E731
+    keep = ~(arm(h[:, 0], h[:, 1]) | arm(h[:, 1], h[:, 2])) if broken else np.ones(len(h), bool)
     new = replace(
         net,
         X=X,
@@ -133,9 +143,9 @@ def split_bar(exp: Experiment, cell: tuple[int, int], local: int) -> tuple[Exper
         bar_family=fam,
         bar_layer=layer,
         l0=None,
-        hinges=hinges,
-        hinge_family=np.r_[net.hinge_family, ["mid"]],
-        phi0=np.r_[net.phi0, 0.0],
+        hinges=np.vstack([h[keep], [[a, m, b]]]),
+        hinge_family=np.r_[net.hinge_family[keep], ["mid"]],
+        phi0=np.r_[net.phi0[keep], 0.0],
     )
     return Experiment(exp.name, new, exp.conditions, exp.kind, exp.description), k
 
@@ -163,7 +173,7 @@ def machine_record(t: Test, base: dict, u: np.ndarray, us: np.ndarray, truth: di
         fams["fused"], params["k_fused"] = "k_fused", FUSE_K * base["k_e"]
     elif t.defect in ("weak", "broken"):
         w = WEAK_W if t.defect == "weak" else BROKEN_W
-        exp, k = split_bar(exp, t.cell, 0)
+        exp, k = split_bar(exp, t.cell, 0, broken=t.defect == "broken")
         fams.update(half="k_half", mid="k_mid")
         params.update(k_half=2 * w * base["k_e"], k_mid=MID_K * base["k_r2"])
         truth["bar"] = k

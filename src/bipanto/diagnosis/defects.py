@@ -45,7 +45,7 @@ from ..identification.cost import dense_path
 from ..identification.evaluator import Evaluator
 from ..identification.executors import Executor
 from ..identification.optimize import LMOptions, fit
-from ..identification.parameters import Parameters
+from ..identification.parameters import Parameter, Parameters
 from ..identification.result import FitResult
 from ..identification.stats import MAD_TO_SD
 from ..modelspec import BASE_PARAMETERS
@@ -88,6 +88,16 @@ class Defect:
     def parameter(self) -> str:
         """The factor's parameter name, e.g. ``f_pin@B1[3,4]``."""
         return f"f_{self.family}@{self.experiment}[{self.cell[0]},{self.cell[1]}]"
+
+    def describe(self) -> str:
+        """One report line naming the cell in the specimen's row/column terms."""
+        what = {"bar": "bars", "pin": "pins", "bend": "fibre-bending springs"}[self.family]
+        kind = "stiffer (fused?)" if self.factor > 1 else "softer (weak or broken?)"
+        return (
+            f"{self.experiment}: cell row {self.cell[0]}, column {self.cell[1]} (rows from the "
+            f"bottom edge, columns from the left clamp, from 0): {what} ×{self.factor:.3g} "
+            f"± {self.stderr:.2g}, {kind}"
+        )
 
     def to_dict(self) -> dict:
         """``{experiment, cell: [row, col], family, factor, stderr}``."""
@@ -578,8 +588,9 @@ def fit_freeform(
     *,
     intervals: Sequence[int] = (1, 2, 3),
     sign: float | None = None,
+    quantile: float = 0.95,
     steps: int = STEPS,
-    iterations: int = 10,
+    iterations: int = 20,
     executor: Executor | None = None,
 ) -> FreeFormFit:
     """Fit a smooth monotone stiffness curve to one spring family (bars, pins or bending).
@@ -588,7 +599,9 @@ def fit_freeform(
     cross-validation on the dense force records; the direction (stiffening or
     softening) by the sign of the cost gradient at the start. Call it when no
     parametric form reaches the noise, and beside an accepted one as a check
-    (:func:`~bipanto.plotting.defects.freeform_plot`).
+    (:func:`~bipanto.plotting.defects.freeform_plot`). The spline spans ``[0, x]``
+    with ``x`` the ``quantile`` of the family's strains at the largest displacement
+    of the fitted model.
     """
     from ..identification.cost import DenseSettings
     from ..physics.freeform import FreeFormSpec
@@ -597,8 +610,8 @@ def fit_freeform(
     p0 = dict(start.values if isinstance(start, FitResult) else start)
     p0 = {k: float(p0[k]) for k in BASE_PARAMETERS}
     families = SPRING_SETS[springs][0]
-    reach = 0.0
-    for rec in dataset:  # the strain range the specimens reach at the largest displacement
+    strains = []
+    for rec in dataset:  # the strains the specimens reach at the largest displacement
         sim, model, _ = PhysicsSpec().prepare(rec.experiment(), p0)
         res = PhysicsSpec().simulate(sim, p0, [rec.u_max / 2, rec.u_max])
         q = res.positions[-1].ravel()
@@ -606,7 +619,10 @@ def fit_freeform(
             if set(t.name.split("+")) & set(families):
                 labels = sim.network.bar_family if t.kind == "truss" else sim.network.hinge_family
                 fam = np.isin(labels[np.isin(labels, t.name.split("+"))], families)
-                reach = max(reach, float(np.abs(t.strain(q))[fam].max()))
+                strains.append(np.abs(t.strain(q))[fam])
+    # the spline spans the strains most springs reach; the few beyond (at clamps and
+    # corners) see its end value, which the data could not pin down anyway
+    reach = float(np.quantile(np.concatenate(strains), quantile))
     settings = DenseSettings(sigma, steps=steps)
     lm = LMOptions(max_iterations=iterations, extra_step=1.0)
     if sign is None:
@@ -618,8 +634,14 @@ def fit_freeform(
     fits, cv = {}, {}
     for n in intervals:
         spec = FreeFormSpec(springs=springs, x_max=reach, intervals=int(n), sign=float(sign))
+        # coefficients in linear space from a moderate start: from ~0 in log space a
+        # bounded step cannot reach a law that doubles the stiffness
+        c0 = 0.3 if sign > 0 else 0.5 / (n + 1)
+        rows = [Parameter(k, p0[k]) for k in BASE_PARAMETERS] + [
+            Parameter(c, c0, lo, hi, log=False) for c, (_, lo, hi) in spec.extra_defaults.items()
+        ]
         fits[n] = fit(
-            dataset, "levenberg-marquardt", Parameters.for_spec(spec, p0), spec=spec,
+            dataset, "levenberg-marquardt", Parameters(rows), spec=spec,
             settings=settings, lm=lm, executor=executor,
         )  # fmt: skip
         cv[n] = fits[n].statistics.holdout_loeo

@@ -9,11 +9,15 @@
 * :mod:`~bipanto.physics.specs` — one :class:`~bipanto.modelspec.ModelSpec` per
   candidate, the registry :data:`CANDIDATES` and all named extensions :data:`EXTENSIONS`;
 * :mod:`~bipanto.physics.instrument` — grip slack and load-cell offset of a test,
-  applied to a simulated record (with derivatives).
+  applied to a simulated record (with derivatives);
+* :mod:`~bipanto.physics.defects` — print defects: per-cell stiffness factors of one
+  specimen; :mod:`~bipanto.physics.freeform` — a free-form monotone spring law.
 """
 
 from .clamp import ClampSetup, MachineSpring, compliant_clamp
 from .contact import ContactSettings, ContactTerm, PairRule
+from .defects import DefectSpec
+from .freeform import FreeFormLaw, FreeFormSpec
 from .instrument import INSTRUMENT_PARAMETERS, Instrument, InstrumentError, InstrumentResponse
 from .laws import FORMS, ParametricLaw
 from .model import PhysicsModel
@@ -45,7 +49,10 @@ __all__ = [
     "ContactSettings",
     "ContactSettingsError",
     "ContactTerm",
+    "DefectSpec",
     "EXTENSIONS",
+    "FreeFormLaw",
+    "FreeFormSpec",
     "Instrument",
     "InstrumentError",
     "InstrumentResponse",

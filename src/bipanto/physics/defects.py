@@ -193,6 +193,21 @@ class DefectModel(PhysicsModel):
         self.terms = terms
         self._values = values
 
+    @classmethod
+    def extend(
+        cls, model: PhysicsModel, factors: tuple[str, ...], values: Mapping[str, float]
+    ) -> DefectModel:
+        """``model`` (same network, laws and extra terms) with the given factors."""
+        return cls(
+            model.network,
+            {**model.params, **dict(values)},
+            model.family_parameters,
+            model._base_laws,
+            model._base_terms,
+            model.parametric_laws,
+            tuple(factors),
+        )
+
     def _term_weights(self, kind: str, families: list[str]) -> sp.csr_matrix:
         """Spring–factor weights ``(n_springs, n_factors)`` of a block of springs."""
         net = self.network
@@ -338,13 +353,10 @@ class DefectSpec(PhysicsSpec):
         own = self.of(sim.name)
         if not own:
             return sim, model, setup
-        new = DefectModel(
-            model.network,
-            {**model.params, **{n: p[n] for n in own}},
-            model.family_parameters,
-            model._base_laws,
-            model._base_terms,
-            model.parametric_laws,
-            own,
-        )
-        return sim, new, setup
+        if type(model) is not PhysicsModel:
+            raise DefectError(
+                f"{self.name}: the base model {self.base.name!r} builds a "
+                f"{type(model).__name__}; defects sit on a PhysicsModel (laws, extra terms, "
+                "a compliant clamp)"
+            )
+        return sim, DefectModel.extend(model, own, {n: p[n] for n in own}), setup

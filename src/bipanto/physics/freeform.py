@@ -37,8 +37,8 @@ def _basis(x_max: float, n: int) -> tuple[BSpline, BSpline, BSpline]:
     """The monotone basis ``I_i`` and its first and second antiderivatives (vector splines)."""
     t = np.r_[[0.0] * 3, np.linspace(0.0, x_max, n + 1), [x_max] * 3]
     nb = len(t) - 4
-    # I_i = Σ_{j ≥ i} B_j as coefficients: an upper-triangular ones matrix, i = 2 .. nb-1
-    coef = np.triu(np.ones((nb, nb)))[:, 2:]
+    # I_i = Σ_{j ≥ i} B_j as coefficients (row j, column i: 1 where j ≥ i), i = 2 .. nb-1
+    coef = np.tril(np.ones((nb, nb)))[:, 2:]
     b0 = BSpline(t, coef, 3, extrapolate=False)
     return b0, b0.antiderivative(1), b0.antiderivative(2)
 
@@ -129,6 +129,17 @@ class FreeFormModel(PhysicsModel):
         super().__post_init__()
         self._base_laws = {k: v for k, v in self._base_laws.items() if k not in self.families}
 
+    @classmethod
+    def extend(
+        cls, model: PhysicsModel, params: Mapping[str, float], families, spec: FreeFormSpec
+    ) -> FreeFormModel:
+        """``model`` with ``families`` following the free-form law of ``spec``."""
+        return cls(
+            model.network, dict(params), model.family_parameters, model._base_laws,
+            model._base_terms, model.parametric_laws, tuple(families), spec.coefficients,
+            spec.x_max, spec.sign,
+        )  # fmt: skip
+
     def with_params(self, params: Mapping[str, float]) -> FreeFormModel:
         new = FreeFormModel(
             self.network, {**self.params, **dict(params)}, self.family_parameters,
@@ -191,11 +202,9 @@ class FreeFormSpec(PhysicsSpec):
     def prepare(self, experiment, params):
         sim, model, setup = super().prepare(experiment, params)
         p = self.resolve(params)
-        new = FreeFormModel(
-            model.network, p, model.family_parameters, model._base_laws, model._base_terms,
-            model.parametric_laws, SPRING_SETS[self.springs][0], self.coefficients,
-            self.x_max, self.sign,
-        )  # fmt: skip
+        if type(model) is not PhysicsModel:
+            raise ValueError(f"{self.name}: the free-form law sits on a PhysicsModel only")
+        new = FreeFormModel.extend(model, p, SPRING_SETS[self.springs][0], self)
         return sim, new, setup
 
     def law(self, params: Mapping[str, float]) -> FreeFormLaw:
