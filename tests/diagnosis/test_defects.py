@@ -104,3 +104,46 @@ def test_missing_dic_vertices_are_named(searched):
             (line,) = [w for w in s.warnings if w.startswith(f"{exp} shapes.csv")]
             assert f"{len(lost)} of " in line and f"at {u} mm" in line
             assert f"({lost[0][0]}, {lost[0][1]})" in line
+
+
+def test_shape_warnings_name_missing_vertices_and_frames():
+    from dataclasses import replace
+
+    import numpy as np
+
+    from bipanto.diagnosis.defects import shape_warnings
+    from bipanto.experiments.recordings import Shapes
+
+    rec = load_dataset(ROOT / "data" / "defect-none")["A1"]
+    sh = rec.shapes
+    drop = (sh.displacement == 28.0) & (sh.row == 4) & (sh.col == 7)
+    keep = ~drop & (sh.displacement != 40.0)
+    thin = replace(
+        rec, shapes=Shapes(sh.displacement[keep], sh.row[keep], sh.col[keep], sh.xy[keep])
+    )
+    (line,) = shape_warnings(thin)
+    assert line == (
+        "A1 shapes.csv: 1 of 100 vertices missing at 28 mm: (4, 7); the search uses the others"
+    )
+    assert shape_warnings(rec) == [] and np.sum(keep) == 199
+
+
+def test_field_residual_jacobian_matches_finite_differences():
+    import numpy as np
+
+    from bipanto.diagnosis.defects import FieldSettings
+    from bipanto.identification.evaluator import Evaluator
+    from bipanto.physics.defects import DefectSpec
+
+    ds = load_dataset(ROOT / "data" / "defect-fused").subset(["A1"])
+    n = "f_pin@A1[5,3]"
+    ev = Evaluator(ds, DefectSpec(factors=(n,)), FieldSettings({"A1": 0.025}, {"A1": 0.02}, 12))
+    p = {**PAPER_PARAMS, n: 3.0}
+    e = ev.evaluate(p, jacobian=["k_r1", n])
+    J = e.matrix(["k_r1", n])
+    assert J.shape == (600 + ds["A1"].displacement.size, 2)
+    for c, name in enumerate(["k_r1", n]):
+        h = 1e-4 * p[name]
+        a, b = ev.evaluate({**p, name: p[name] + h}), ev.evaluate({**p, name: p[name] - h})
+        fd = (a.vector() - b.vector()) / (2 * h)
+        np.testing.assert_allclose(J[:, c], fd, atol=1e-4 * np.abs(fd).max())

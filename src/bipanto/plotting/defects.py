@@ -47,13 +47,19 @@ def defect_map(search, experiment: str, path: str | os.PathLike) -> Path:
         cols, rows = np.meshgrid(np.arange(m1), np.arange(n1))
         sc = ax.scatter(cols.ravel(), rows.ravel(), c=res.ravel(), s=60, cmap="viridis")
         fig.colorbar(sc, ax=ax, label="RMS vertex residual (mm)")
-        shown = search.defects or search.flagged
-        for d in (d for d in shown if d.experiment == experiment):
-            i, j = d.cell
-            color = FAMILY_COLORS[d.family]
-            ax.add_patch(Rectangle((j, i), 1, 1, fill=False, lw=2.5, ec=color))
-            ax.text(j + 0.5, i + 0.5, f"{d.family}\n×{d.factor:.3g}", ha="center",
-                    va="center", fontsize=7, color=color)  # fmt: skip
+        shown = [d for d in (search.defects or search.flagged) if d.experiment == experiment]
+        by_cell: dict[tuple[int, int], list] = {}
+        for d in shown:
+            by_cell.setdefault(tuple(d.cell), []).append(d)
+        for (i, j), ds in by_cell.items():
+            for k, d in enumerate(ds):  # one outline per family, nested
+                g = 0.07 * k
+                ax.add_patch(
+                    Rectangle((j + g, i + g), 1 - 2 * g, 1 - 2 * g, fill=False, lw=2.5,
+                              ec=FAMILY_COLORS[d.family])
+                )  # fmt: skip
+            text = "\n".join(f"{d.family} ×{d.factor:.3g}" for d in ds)
+            ax.text(j + 0.5, i + 0.5, text, ha="center", va="center", fontsize=7)
         ax.set_xticks(range(m1))
         ax.set_yticks(range(n1))
         ax.set_xlabel("vertex column")
