@@ -3,7 +3,8 @@
 The pins there stiffen and saturate, tangent stiffness ``k (1 + a tanh²(s/s1))``
 (``tests/diagnosis/truth/freeform-saturating.json``), a shape none of the
 parametric forms has; the free form is a monotone cubic spline. With ``CI=true``
-the reduced form fits A1 and A3 only and chooses between 1 and 2 intervals.
+the reduced form solves on coarser paths (20 increments) and chooses between 1 and
+2 intervals (3 otherwise).
 """
 
 from __future__ import annotations
@@ -29,14 +30,13 @@ CI = os.environ.get("CI") == "true"
 @pytest.fixture(scope="module")
 def law():
     ds = load_dataset(ROOT / "data" / "freeform-saturating")
-    if CI:
-        ds = ds.subset(["A1", "A3"])
+    steps = 20 if CI else 40
     truth = json.loads((ROOT / "tests/diagnosis/truth/freeform-saturating.json").read_text())
     sigma = {r.name: estimate_noise(*r.loading_curve()) for r in ds}
-    base = fit(
-        ds, "levenberg-marquardt", dict(PAPER_PARAMS), settings=DenseSettings(sigma, steps=40)
-    )
-    ff = fit_freeform(ds, "pins", sigma, base, intervals=(1, 2) if CI else (1, 2, 3))
+    settings = DenseSettings(sigma, steps=steps)
+    base = fit(ds, "levenberg-marquardt", dict(PAPER_PARAMS), settings=settings)
+    intervals = (1, 2) if CI else (1, 2, 3)
+    ff = fit_freeform(ds, "pins", sigma, base, intervals=intervals, steps=steps)
     return truth, base, ff
 
 

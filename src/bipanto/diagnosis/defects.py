@@ -56,8 +56,10 @@ from .selection import Comparison, compare
 
 #: at most this many cells flagged per specimen and search
 MAX_CELLS = 4
-#: path increments of the search and refit solves (forces are splined between states)
-STEPS = 40
+#: path increments of the search and refit solves; forces are splined between states
+#: (on the blind A1/B1 sets the whitened residuals differ from 80 increments by < 0.003
+#: at 20, < 2e-4 at 40)
+STEPS = 20
 
 
 @dataclass(frozen=True)

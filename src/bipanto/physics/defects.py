@@ -278,9 +278,9 @@ class DefectModel(PhysicsModel):
                     shape=(n, mi),
                 )
                 D = D + U @ W
-        D = D.tocsc()
+        D = D.toarray()  # (n_dof, n_factors): the solver stacks the columns anyway
         for k, name in enumerate(self.factors):
-            out[name] = D[:, k].toarray().ravel()
+            out[name] = D[:, k]
         return out
 
     def _family_terms(self, family: str):
