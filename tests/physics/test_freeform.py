@@ -58,3 +58,16 @@ def test_model_sensitivities_match_finite_differences():
         np.testing.assert_allclose(
             res.force_sensitivity[n], dF, rtol=1e-5, atol=1e-4 * abs(dF).max()
         )
+
+
+def test_parametric_stiffness_of_an_accepted_form():
+    from bipanto.physics import NonlinearPinsSpec
+    from bipanto.physics.freeform import parametric_stiffness
+
+    s = np.linspace(-0.8, 0.8, 9)
+    p = {**PAPER_PARAMS, "c_r1": 0.4}
+    got = parametric_stiffness(NonlinearPinsSpec(), preset("A1"), p, "pin", s)
+    # cubic form: psi_s = k s (1 + c (s/s0)²), s0 = 0.5 rad, so psi_ss = k (1 + 3 c (s/s0)²)
+    np.testing.assert_allclose(got, PAPER_PARAMS["k_r1"] * (1 + 3 * 0.4 * (s / 0.5) ** 2))
+    hooke = parametric_stiffness(NonlinearPinsSpec(), preset("A1"), p, "bar", s)
+    np.testing.assert_allclose(hooke, PAPER_PARAMS["k_e"])

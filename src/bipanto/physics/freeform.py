@@ -212,3 +212,21 @@ class FreeFormSpec(PhysicsSpec):
         return FreeFormLaw(
             self.x_max, tuple(self.sign * float(params[c]) for c in self.coefficients)
         )
+
+
+def parametric_stiffness(
+    spec: PhysicsSpec, experiment, params: Mapping[str, float], family: str, s: np.ndarray
+) -> np.ndarray:
+    """Tangent stiffness ``psi_ss(s)`` of ``family`` under a parametric-law spec.
+
+    For drawing an accepted parametric form beside a free-form curve
+    (:func:`~bipanto.plotting.defects.freeform_plot`); Hookean when the spec
+    sets no law on the family or its coefficient is 0.
+    """
+    from ..model import DEFAULT_FAMILY_PARAMETERS
+
+    s = np.asarray(s, float)
+    k = float(params[DEFAULT_FAMILY_PARAMETERS[family]])
+    pl = spec.parametric_laws(experiment).get(family)
+    law = pl.law(params[pl.parameter]) if pl is not None else None
+    return k * np.ones_like(s) if law is None else law(s, np.full_like(s, k))[2]
