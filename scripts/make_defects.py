@@ -60,6 +60,7 @@ from bipanto.experiments.recordings import DataSet, Recording, Shapes
 from bipanto.io.atomic import write_text
 from bipanto.lattice.bipantographic import CELL_BARS
 from bipanto.model import DEFAULT_FAMILY_PARAMETERS as FAMILIES
+from bipanto.synthetic.recordings import vertex_shapes
 
 ROOT = Path(__file__).resolve().parents[1]
 U_MAX = 40.0
@@ -199,22 +200,16 @@ def recording(t: Test, base: dict, rng: np.random.Generator, seed: int, truth: d
     force = clean + rng.normal(0.0, NOISE_N, u.size)
     shapes = None
     if t.dic:
-        net = preset(t.name).network
-        ij = np.argwhere(net.vertex_ids >= 0)
-        ids = net.vertex_ids[ij[:, 0], ij[:, 1]]
-        origin = net.X[net.vertex(0, 0)]
-        xy = np.concatenate([xs[k][ids] - origin for k in range(len(us))])
-        xy = xy + rng.normal(0.0, SHAPE_NOISE_MM, xy.shape)
-        su = np.repeat(us, len(ids))
-        row, col = np.tile(ij[:, 0], len(us)), np.tile(ij[:, 1], len(us))
-        keep = np.ones(su.size, bool)
+        sh = vertex_shapes(preset(t.name).network, us, xs, SHAPE_NOISE_MM, rng)
+        keep = np.ones(sh.displacement.size, bool)
         if t.missing:  # DIC loses some vertices in the middle frame
-            lost = rng.choice(len(ids), t.missing, replace=False) + len(ids)
+            frame = np.flatnonzero(sh.displacement == us[1])
+            lost = rng.choice(frame, t.missing, replace=False)
             keep[lost] = False
             truth["missing_vertices_at_mm"] = {
-                f"{us[1]:g}": sorted([[int(row[k]), int(col[k])] for k in lost])
+                f"{us[1]:g}": sorted([[int(sh.row[k]), int(sh.col[k])] for k in lost])
             }
-        shapes = Shapes(su[keep], row[keep], col[keep], xy[keep])
+        shapes = Shapes(sh.displacement[keep], sh.row[keep], sh.col[keep], sh.xy[keep])
     source = (
         f"synthetic, not measured: scripts/make_defects.py, seed {seed}; {u.size} samples at "
         f"random displacements to {U_MAX:g} mm, force noise sigma={NOISE_N} N"
