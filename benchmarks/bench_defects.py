@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _timing import median_time
 
 from bipanto import PAPER_PARAMS
 from bipanto.diagnosis.defects import find_defects, fit_freeform
@@ -97,11 +98,32 @@ def freeform(executor) -> dict:
     }
 
 
+def sensitivity_cost() -> dict:
+    """Wall time of one A1 evaluation with all 246 Jacobian columns against 3 columns."""
+    from bipanto.diagnosis.defects import STEPS, FieldSettings
+    from bipanto.identification.evaluator import Evaluator
+    from bipanto.physics.defects import DefectSpec, all_factor_names
+
+    ds = load_dataset(ROOT / "data" / "defect-none").subset(["A1"])
+    names = all_factor_names("A1", 9, 9)
+    settings = FieldSettings({"A1": 0.025}, {"A1": 0.02}, STEPS)
+    base = ["k_e", "k_r1", "k_r2"]
+    p = {**PAPER_PARAMS, **dict.fromkeys(names, 1.0)}
+    t_all, _ = median_time(
+        lambda: Evaluator(ds, DefectSpec(factors=tuple(names)), settings).evaluate(p, base + names),
+        3,
+    )
+    t_base, _ = median_time(lambda: Evaluator(ds, DefectSpec(), settings).evaluate(p, base), 3)
+    return {"columns": len(names) + 3, "all_columns_s": t_all, "base_columns_s": t_base,
+            "ratio": t_all / t_base}  # fmt: skip
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sets", default=",".join(SETS))
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--freeform", action="store_true")
+    p.add_argument("--sensitivity", action="store_true", help="time the 246-column Jacobian")
     p.add_argument("--out", type=Path)
     a = p.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
@@ -112,6 +134,10 @@ def main() -> None:
             r = run(name, executor)
             out.append(r)
             print(json.dumps(r, default=float), flush=True)
+        if a.sensitivity:
+            r = sensitivity_cost()
+            out.append({"sensitivity": r})
+            print(json.dumps(r), flush=True)
         if a.freeform:
             r = freeform(executor)
             out.append({"freeform": r})
