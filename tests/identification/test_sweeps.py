@@ -198,6 +198,16 @@ def test_replicates_add_seeded_noise_of_the_given_level(clean_pair) -> None:
         np.testing.assert_array_equal(r.displacement, c.displacement)
 
 
+def test_sweeps_take_fixed_flags_and_bounds_from_parameters(pair) -> None:
+    held = Parameters.for_spec(BaseSpec(), TRUTH, fixed=("k_r2",))
+    res = bootstrap(pair, held, 2, seed=2, noise=0.025)
+    assert res.varied == ["k_e", "k_r1"] and all(set(s) == {"k_e", "k_r1"} for s in res.samples)
+    box = Parameters.for_spec(BaseSpec(), TRUTH, bounds={"k_e": (11.0, 13.0)})
+    ms = multistart(pair, 2, seed=0, params=box, box=3.0)
+    assert all(11.0 <= s["k_e"] <= 13.0 for s in ms.starts)  # starts clipped into the bounds
+    assert all(11.0 <= f.values["k_e"] <= 13.0 for f in ms.fits if f is not None)
+
+
 def test_bootstrap_spread_matches_the_jacobian_errors(pair, tmp_path: Path) -> None:
     res = bootstrap(pair, TRUTH, 6, seed=2, noise=0.025)
     assert isinstance(res, BootstrapResult) and len(res.used) == 6 and not any(res.errors)

@@ -80,10 +80,10 @@ def register(subparsers) -> dict:
     return {"multistart": run_multistart, "bootstrap": run_bootstrap}
 
 
-def _fit_options_of(args, spec, settings, fixed):
+def _fit_options_of(args, spec, settings):
     from ..identification.sweeps import FitOptions
 
-    return FitOptions(args.method, spec, settings, tuple(fixed), None, args.max_evaluations)
+    return FitOptions(args.method, spec, settings, args.max_evaluations)
 
 
 def _fixed(args, names: tuple[str, ...], cmd: str) -> list[str]:
@@ -107,6 +107,7 @@ def _write(args, result, stem: str, plot) -> list[str]:
 
 
 def run_multistart(args: argparse.Namespace) -> int:
+    from ..identification.parameters import Parameters
     from ..identification.sweeps import RunOptions, multistart
     from ..modelspec import BaseSpec
     from ..plotting.sweeps import plot_multistart
@@ -127,9 +128,9 @@ def run_multistart(args: argparse.Namespace) -> int:
                 ds,
                 n,
                 args.seed,
-                center=center,
+                params=Parameters.for_spec(spec, center, fixed),
                 box=args.box,
-                options=_fit_options_of(args, spec, settings, fixed),
+                options=_fit_options_of(args, spec, settings),
                 run=RunOptions(
                     args.workers,
                     args.dask,
@@ -190,7 +191,7 @@ def run_bootstrap(args: argparse.Namespace) -> int:
 
     def body() -> int:
         make_out(args.out, "bootstrap")
-        centre = params
+        centre = None if params is None else Parameters.for_spec(spec, params, fixed)
         ex = make_executor(args.workers, args.dask)  # one pool or cluster for both stages
         try:
             if centre is None:
@@ -209,14 +210,14 @@ def run_bootstrap(args: argparse.Namespace) -> int:
                 first.save(args.out / "fit.json")
                 share(args.out, ["fit.json"])
                 print(first.report())
-                centre = first.values
+                centre = first.params
             res = bootstrap(
                 ds,
                 centre,
                 n,
                 args.seed,
                 noise=noise,
-                options=_fit_options_of(args, spec, settings, fixed),
+                options=_fit_options_of(args, spec, settings),
                 run=RunOptions(
                     executor=ex,
                     checkpoint=args.out / BOOTSTRAP_CHECKPOINT,

@@ -114,10 +114,6 @@ class FitOptions:
         Model specification (default the paper's model).
     settings : CostSettings
         Cost settings (default eq. 20 with 20 points).
-    fixed : tuple of str
-        Parameters held at their start.
-    bounds : dict or None
-        ``name -> (min, max)``.
     max_evaluations : int or None
         Evaluation budget of each fit.
     tolerances : dict or None
@@ -127,19 +123,16 @@ class FitOptions:
     method: str = "least-squares"
     spec: ModelSpec = field(default_factory=BaseSpec)
     settings: CostSettings = field(default_factory=CostSettings)
-    fixed: tuple[str, ...] = ()
-    bounds: Mapping[str, tuple[float, float]] | None = None
     max_evaluations: int | None = None
     tolerances: Mapping[str, float] | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "fixed", tuple(self.fixed))
         if self.method not in METHODS:
             raise ValueError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
 
-    def parameters(self, start: Mapping[str, float] | None) -> Parameters:
-        """Start values (default the paper's start), bounds and fixed flags of the spec."""
-        return Parameters.for_spec(self.spec, start, self.fixed, self.bounds)
+    def parameters(self, params: Parameters | Mapping[str, float] | None) -> Parameters:
+        """``params`` as :class:`~.parameters.Parameters` of the spec (a mapping: start values)."""
+        return params if isinstance(params, Parameters) else Parameters.for_spec(self.spec, params)
 
 
 @dataclass(frozen=True)
@@ -441,7 +434,7 @@ def multistart(
     n_starts: int,
     seed: int = 0,
     *,
-    center: Mapping[str, float] | None = None,
+    params: Parameters | Mapping[str, float] | None = None,
     box: float = 4.0,
     options: FitOptions | None = None,
     run: RunOptions | None = None,
@@ -457,8 +450,10 @@ def multistart(
     seed : int
         Start ``k`` is drawn from ``default_rng([seed, k])`` (see :func:`draw_starts`):
         the first starts do not change when ``n_starts`` grows.
-    center : mapping, optional
-        Centre of the box (default the paper's start 20, 10, 50).
+    params : Parameters or mapping, optional
+        Centre of the box (its values; default the paper's start 20, 10, 50),
+        bounds (starts are clipped into them) and vary flags; a mapping gives
+        the centre values only.
     box : float
         Log-uniform range factor: ``[c/box, c·box]`` per varied parameter.
     options : FitOptions
@@ -476,7 +471,7 @@ def multistart(
     check_sweep_args(dataset, n_starts, seed)
     o, ro = options or FitOptions(), run or RunOptions()
     spec, settings, method = o.spec, o.settings, o.method
-    base = o.parameters(center)
+    base = o.parameters(params)
     starts = draw_starts(base, n_starts, seed, box)
     fp = sweep_fingerprint("multistart", dataset, base, o)
     cp, cpdir = _checkpoints(ro.checkpoint, fp, ro.restart, "multi-start sweep")
@@ -542,7 +537,7 @@ def _bootstrap_task(job: tuple) -> dict:
 
 def bootstrap(
     dataset: DataSet,
-    params: Mapping[str, float],
+    params: Parameters | Mapping[str, float],
     n: int,
     seed: int = 0,
     *,
@@ -563,8 +558,10 @@ def bootstrap(
     ----------
     dataset : DataSet
         Validated recordings (force-only cost: shapes are not resampled).
-    params : mapping
-        All model parameters (usually the fitted values).
+    params : Parameters or mapping
+        All model parameters (usually the fitted ones, ``FitResult.params``):
+        their values are resampled; bounds and vary flags (a
+        :class:`~.parameters.Parameters`) hold in every refit.
     n : int
         Replicates.
     seed : int
@@ -590,12 +587,15 @@ def bootstrap(
     spec, settings, method = o.spec, o.settings, o.method
     if any(settings.weight(r.name) > 0 for r in dataset):
         raise ValueError("the bootstrap resamples force records only; use shape_weight = 0")
-    centre = {k: float(v) for k, v in params.items()}
+    centre = {
+        k: float(v)
+        for k, v in (params.values if isinstance(params, Parameters) else params).items()
+    }
     missing = [p for p in spec.parameters if p not in centre]
     if missing:
         raise ValueError(f"params lacks {', '.join(missing)}")
     mode, sig = noise_levels(dataset, noise)
-    p0 = o.parameters({**centre, **dict(start or {})})
+    p0 = o.parameters(params).with_values({**centre, **dict(start or {})})
     varied = p0.varying
     fp = sweep_fingerprint(
         "bootstrap", dataset, p0, o, params=centre, start=p0.values, noise_N=sig, seed=seed
