@@ -195,7 +195,7 @@ def test_04_recovers_the_generating_stiffnesses(t04):
 
     ls = t04["ls"]
     for name, true in bipanto.PAPER_PARAMS.items():
-        assert abs(ls.params[name] / true - 1) < 0.02, (name, ls.params[name])
+        assert abs(ls.values[name] / true - 1) < 0.02, (name, ls.values[name])
 
 
 def test_04_prediction_cost_is_at_noise_level(t04):
