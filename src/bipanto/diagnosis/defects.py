@@ -527,10 +527,13 @@ def refit_defects(
     """Refit ``search.flagged`` jointly with the base stiffnesses and test them (in place).
 
     Both the defect model and the baseline (no factors) are fitted by bounded
-    Levenberg–Marquardt on the forces and DIC positions of every experiment;
-    :func:`~.selection.compare` tests the defects beyond noise (each factor's
-    Wald z against 1, passed to it as ``f − 1`` with null 0). Sets
-    ``search.defects``, ``refit``, ``baseline``, ``comparison``, ``accepted``.
+    Levenberg–Marquardt on the forces and DIC positions of every experiment. A
+    flagged factor whose Wald z against 1 is not beyond noise (two-sided, at
+    ``α/(m·q)`` for ``q`` factors) is dropped, least significant first, and the rest
+    refitted; :func:`~.selection.compare` then tests what is left against the
+    baseline (each factor passed to it as ``f − 1`` with null 0). Sets
+    ``search.defects`` (most significant first), ``refit``, ``baseline``,
+    ``comparison``, ``accepted``.
     """
     base = spec or PhysicsSpec()
     settings = FieldSettings(sigma, search.shape_sigma, steps)
@@ -538,22 +541,34 @@ def refit_defects(
     kw = {"settings": settings, "lm": lm, "executor": executor}
     s0 = {k: float(start[k]) for k in base.parameters}
     bfit = fit(dataset, "levenberg-marquardt", Parameters.for_spec(base, s0), spec=base, **kw)
-    names = tuple(d.parameter for d in search.flagged)
-    dspec = DefectSpec(factors=names, base=base)
+    names = [d.parameter for d in search.flagged]
     guess = {d.parameter: min(max(d.factor, 0.05), 50.0) for d in search.flagged}
-    dstart = {**bfit.values, **guess}
-    dfit = fit(dataset, "levenberg-marquardt", Parameters.for_spec(dspec, dstart), spec=dspec, **kw)
-    v, se = dfit.values, dfit.stderr
-    shifted = {n: v[n] - 1.0 for n in names}
-    order = sorted(names, key=lambda n: -abs(math.log(v[n])) / max(se.get(n, math.inf), 1e-300))
+    values = {**bfit.values, **guess}
+    while names:
+        # backward elimination: refit, drop the least significant factor unless it is
+        # beyond noise at α/(m·q), refit without it (factors of one cell are correlated)
+        dspec = DefectSpec(factors=tuple(names), base=base)
+        params = Parameters.for_spec(dspec, {k: values[k] for k in dspec.parameters})
+        dfit = fit(dataset, "levenberg-marquardt", params, spec=dspec, **kw)
+        values, se = dfit.values, dfit.stderr
+        z = {n: abs(values[n] - 1.0) / se[n] if se.get(n, 0) > 0 else 0.0 for n in names}
+        worst = min(names, key=z.get)
+        if 2 * stats.norm.sf(z[worst]) < alpha / (max(m, 1) * len(names)):
+            break
+        names.remove(worst)
+    search.baseline = bfit
+    if not names:
+        search.defects, search.accepted = [], False
+        return search
+    order = sorted(names, key=lambda n: -z[n])
+    shifted = {n: values[n] - 1.0 for n in names}
     cmp = compare(bfit.statistics, dfit.statistics, shifted, order, alpha, m)
     found = []
-    for n in names if cmp.accepted else ():
+    for n in order if cmp.accepted else ():
         fam, exp, i, j = parse_factor_name(n)
-        found.append(Defect(exp, (i, j), fam, float(v[n]), float(se.get(n, math.nan))))
+        found.append(Defect(exp, (i, j), fam, float(values[n]), float(se.get(n, math.nan))))
     search.defects = found
-    search.refit, search.baseline, search.comparison = dfit, bfit, cmp
-    search.accepted = cmp.accepted
+    search.refit, search.comparison, search.accepted = dfit, cmp, cmp.accepted
     return search
 
 
