@@ -38,10 +38,9 @@ from typing import ClassVar
 
 import numpy as np
 from scipy import stats
-from scipy.interpolate import CubicSpline
 
 from ..experiments.recordings import DataSet, Recording
-from ..identification.cost import dense_path
+from ..identification.cost import DenseSettings, DenseTarget
 from ..identification.evaluator import Evaluator
 from ..identification.executors import Executor
 from ..identification.optimize import LMOptions, fit
@@ -212,22 +211,18 @@ class FieldSettings:
     fd_floor: ClassVar[float] = 1e-3
 
     def target(self, rec: Recording) -> FieldTarget:
-        """The target of a recording."""
-        path = dense_path(rec, self.steps)
-        u, f = rec.loading_curve()
+        """The target of a recording: its dense force target plus the DIC samples."""
+        dense = DenseSettings(self.sigma, self.steps, self.options).target(rec)
         nodes, idx, xy, su = np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2)), np.zeros(0)
         origin = np.zeros(2)
         sx = self.shape_sigma.get(rec.name)
         if rec.shapes is not None and sx is not None:
-            sh, net = rec.shapes, rec.experiment().network
+            sh, net, path = rec.shapes, rec.experiment().network, dense.path
             keep = sh.displacement > 0
             nodes, xy, su = sh.nodes(net)[keep], sh.xy[keep], sh.displacement[keep]
             idx = np.clip(np.searchsorted(path, su - 1e-9 * rec.u_max), 0, path.size - 1)
             origin = net.X[net.vertex(0, 0)].astype(float)
-        return FieldTarget(
-            rec.name, rec.build_args, path, u, f, float(self.sigma[rec.name]),
-            nodes, idx, xy, origin, float(sx or 1.0), np.repeat(su, 2),
-        )  # fmt: skip
+        return FieldTarget(dense, nodes, idx, xy, origin, float(sx or 1.0), np.repeat(su, 2))
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready description."""
@@ -241,18 +236,14 @@ class FieldSettings:
 
 @dataclass(frozen=True, eq=False)
 class FieldTarget:
-    """One experiment's forces and DIC positions (see :class:`FieldSettings`).
+    """One experiment's forces (its :class:`~bipanto.identification.cost.DenseTarget`)
+    and DIC positions (see :class:`FieldSettings`).
 
     ``u`` is the displacement of every residual (DIC ones first), so the
     hold-out of the largest displacements covers both kinds.
     """
 
-    name: str
-    build_args: tuple
-    path: np.ndarray
-    u_force: np.ndarray
-    measured: np.ndarray
-    sigma: float
+    dense: DenseTarget
     shape_nodes: np.ndarray
     shape_index: np.ndarray
     shape_xy: np.ndarray
@@ -262,20 +253,22 @@ class FieldTarget:
     keep = np.zeros(0, int)
     inspect = None
 
+    name = property(lambda self: self.dense.name)
+    build_args = property(lambda self: self.dense.build_args)
+    path = property(lambda self: self.dense.path)
+    measured = property(lambda self: self.dense.measured)
+    sigma = property(lambda self: self.dense.sigma)
+    f_max = property(lambda self: self.dense.f_max)
+
     @property
     def weight(self) -> float:
         """1 when DIC positions are compared (so finite differences include them)."""
         return 1.0 if self.shape_nodes.size else 0.0
 
     @property
-    def f_max(self) -> float:
-        """Largest measured |force|, N."""
-        return float(np.max(np.abs(self.measured)))
-
-    @property
     def u(self) -> np.ndarray:
         """Displacement of each residual, mm."""
-        return np.r_[self.u_shape, self.u_force]
+        return np.r_[self.u_shape, self.dense.u]
 
     def finer(self) -> None:
         """No retry on a finer path."""
@@ -283,19 +276,12 @@ class FieldTarget:
 
     def compare(self, force, shape_xy, dforce, dshape, names) -> tuple:
         """``(F_sim at the samples, residuals, ∂r/∂p or None)`` of one simulation."""
-        Y = np.stack([force] + [dforce[n] for n in names], axis=1)
-        if np.all(np.isfinite(Y)):
-            Z = CubicSpline(np.r_[0.0, self.path], np.vstack([np.zeros((1, Y.shape[1])), Y]))(
-                self.u_force
-            )
-        else:
-            Z = np.full((self.u_force.size, Y.shape[1]), np.nan)
+        sim, rf, jf = self.dense.compare(force, None, dforce, None, names)
         rx = ((shape_xy - self.shape_origin - self.shape_xy) / self.shape_sigma).ravel()
-        r = np.r_[rx, (Z[:, 0] - self.measured) / self.sigma]
         if not names:
-            return Z[:, 0], r, None
+            return sim, np.r_[rx, rf], None
         Jx = np.stack([np.asarray(dshape[n]).ravel() for n in names], axis=1) / self.shape_sigma
-        return Z[:, 0], r, np.vstack([Jx.reshape(rx.size, len(names)), Z[:, 1:] / self.sigma])
+        return sim, np.r_[rx, rf], np.vstack([Jx.reshape(rx.size, len(names)), jf])
 
 
 def shape_warnings(rec: Recording) -> list[str]:
@@ -620,7 +606,6 @@ def fit_freeform(
     with ``x`` the ``quantile`` of the family's strains at the largest displacement
     of the fitted model.
     """
-    from ..identification.cost import DenseSettings
     from ..physics.freeform import FreeFormSpec
     from ..physics.spring_laws import SPRING_SETS
 
