@@ -53,8 +53,8 @@ class _nothing:
 def test_located_cell_family_direction(searched):
     name, truth, s = searched
     located = [d for d in truth["defects"] if d["dic"]]
-    if not located:
-        assert s.defects == [] and s.flagged == []
+    if not located:  # nothing to locate: at most specimen-wide factors (no DIC)
+        assert s.defects == [] and all(d.cell == (-1, -1) for d in s.flagged)
         return
     assert s.accepted
     (true,) = located
@@ -95,6 +95,10 @@ def test_force_only_specimen_is_not_located(searched):
     assert found == blind
     for f in s.findings:
         assert "cannot locate" in f.message and "shapes.csv" in f.message
+        # the specimen-wide factor keeps it from biasing the shared stiffnesses (checked
+        # by the base-stiffness test); fused pins there stiffen it
+        assert f.family in ("bar", "pin", "bend") and f.factor > 1
+        assert f.factor - 1 > 3 * f.stderr
 
 
 def test_missing_dic_vertices_are_named(searched):

@@ -96,3 +96,17 @@ def test_defect_stiffens_its_specimen_only_and_composes_with_a_law():
     b = spec.simulate(preset("A1"), {**p, "c_r1": 0.5 - h}, U)
     dF = (a.force - b.force) / (2 * h)
     np.testing.assert_allclose(fused.force_sensitivity["c_r1"], dF, rtol=1e-5, atol=1e-4 * dF.max())
+
+
+def test_specimen_wide_factor_is_the_family_stiffness_scaled():
+    n = "f_pin@A1[*]"
+    assert parse_factor_name(n) == ("pin", "A1", -1, -1) and factor_name("pin", "A1", -1, -1) == n
+    p = {**PAPER_PARAMS, n: 1.5}
+    res = DefectSpec(factors=(n,)).simulate(preset("A1"), p, U, sensitivities=True)
+    ref = PhysicsSpec().simulate(
+        preset("A1"), {**PAPER_PARAMS, "k_r1": 1.5 * PAPER_PARAMS["k_r1"]}, U, sensitivities=True
+    )
+    np.testing.assert_allclose(res.force, ref.force, rtol=1e-12)
+    # d/df (f k_r1) = k_r1 d/dk_r1
+    dk = ref.force_sensitivity["k_r1"] * PAPER_PARAMS["k_r1"]
+    np.testing.assert_allclose(res.force_sensitivity[n], dk, rtol=1e-9)

@@ -48,7 +48,13 @@ from ..identification.parameters import Parameter, Parameters
 from ..identification.result import FitResult
 from ..identification.stats import MAD_TO_SD
 from ..modelspec import BASE_PARAMETERS
-from ..physics.defects import FAMILIES, DefectSpec, all_factor_names, parse_factor_name
+from ..physics.defects import (
+    FAMILIES,
+    DefectSpec,
+    all_factor_names,
+    factor_name,
+    parse_factor_name,
+)
 from ..physics.spec_base import PhysicsSpec
 from ..solver.options import NewtonOptions
 from .selection import Comparison, compare
@@ -87,8 +93,8 @@ class Defect:
 
     @property
     def parameter(self) -> str:
-        """The factor's parameter name, e.g. ``f_pin@B1[3,4]``."""
-        return f"f_{self.family}@{self.experiment}[{self.cell[0]},{self.cell[1]}]"
+        """The factor's parameter name, e.g. ``f_pin@B1[3,4]`` (``[*]``: cell ``(-1, -1)``)."""
+        return factor_name(self.family, self.experiment, *self.cell)
 
     def describe(self) -> str:
         """One report line naming the cell in the specimen's row/column terms."""
@@ -113,12 +119,20 @@ class Defect:
 
 @dataclass(frozen=True)
 class Finding:
-    """A specimen-level finding the search cannot locate to a cell (e.g. no DIC)."""
+    """A specimen-level finding the search cannot locate to a cell (e.g. no DIC).
+
+    ``family``, ``factor`` and ``stderr`` give the specimen-wide factor
+    (``f_<family>@<experiment>[*]``) that the refit accepted, if any: it keeps the
+    specimen from biasing the shared base stiffnesses.
+    """
 
     experiment: str
     message: str
     rms_ratio: float
     p_value: float
+    family: str = ""
+    factor: float = math.nan
+    stderr: float = math.nan
 
 
 @dataclass
@@ -420,7 +434,8 @@ def find_defects(
     for rec in dataset:
         notes += shape_warnings(rec)
         if rec.shapes is None or not np.any(rec.shapes.displacement > 0):
-            findings += _force_only(rec, base, start, sigma, steps, alpha, executor)
+            found = _force_only(rec, base, start, sigma, steps, alpha, executor)
+            findings += [found] if found is not None else []
             continue
         names = all_factor_names(rec.name, rec.rows, rec.columns, families)
         dspec = DefectSpec(factors=tuple(names), base=base)
@@ -454,11 +469,28 @@ def find_defects(
         for j, d in zip(chosen, step):
             fam, exp, i, c = parse_factor_name(names[j])
             flagged.append(Defect(exp, (i, c), fam, float(np.exp(np.clip(d, -4.6, 6.9)))))
+    for f in findings:  # after the DIC specimens: their σ_x whiten their positions
+        flagged += _specimen_factors(
+            dataset, f.experiment, base, start, sigma, sx_of, steps, families, executor
+        )
     out = DefectSearch([], flagged, findings, notes, sx_of, gains=gains_of, residual_map=maps)
     for n in notes:
         warnings.warn(n, RuntimeWarning, stacklevel=2)
     if refit and flagged:
         refit_defects(dataset, out, start, sigma, base, alpha, m, steps, iterations, executor)
+        whole = {d.experiment: d for d in out.defects if d.cell == (-1, -1)}
+        out.defects = [d for d in out.defects if d.cell != (-1, -1)]
+        for k, f in enumerate(out.findings):
+            d = whole.get(f.experiment)
+            if d is not None:
+                msg = (
+                    f"{f.message}; over the whole specimen its {d.family} family is "
+                    f"×{d.factor:.3g} ± {d.stderr:.2g} (a specimen-level factor, refitted "
+                    "with the shared stiffnesses)"
+                )
+                out.findings[k] = Finding(
+                    f.experiment, msg, f.rms_ratio, f.p_value, d.family, d.factor, d.stderr
+                )
     out.wall_s = time.perf_counter() - t0
     return out
 
@@ -482,20 +514,44 @@ def _residual_after(r: np.ndarray, J: np.ndarray, chosen: list[int]) -> np.ndarr
     return r + A @ step
 
 
-def _force_only(rec, base, start, sigma, steps, alpha, executor) -> list[Finding]:
+def _force_only(rec, base, start, sigma, steps, alpha, executor) -> Finding | None:
     """A specimen-level finding when a specimen without DIC misfits beyond noise."""
     ev = Evaluator(DataSet((rec,)), base, FieldSettings(sigma, {}, steps), executor).evaluate(start)
     r = ev.vector()
     chi2, n = float(r @ r), r.size
     p = float(stats.chi2.sf(chi2, n)) if math.isfinite(chi2) else 0.0
     if p >= alpha:
-        return []
+        return None
     msg = (
         f"{rec.name}: the force misfits beyond noise (RMS/σ = {math.sqrt(chi2 / n):.3g}, "
         f"p = {p:.2g}) but the recording has no DIC positions (shapes.csv): the force "
         "alone cannot locate a defect to a cell"
     )
-    return [Finding(rec.name, msg, math.sqrt(chi2 / n), p)]
+    return Finding(rec.name, msg, math.sqrt(chi2 / n), p)
+
+
+def _specimen_factors(dataset, experiment, base, start, sigma, sx, steps, families, executor):
+    """The family whose specimen-wide factor ``[*]`` best explains ``experiment``'s force.
+
+    Linearised on the whole data set, with the shared base stiffnesses (alone, a
+    specimen-wide factor is the same as the base stiffness of its family); the
+    extended BIC decides, as for cells. Returns ``[]`` or one :class:`Defect`
+    with cell ``(-1, -1)``.
+    """
+    names = [factor_name(f, experiment, -1, -1) for f in families]
+    dspec = DefectSpec(factors=tuple(names), base=base)
+    ev = Evaluator(dataset, dspec, FieldSettings(sigma, sx, steps), executor).evaluate(
+        {**start, **dict.fromkeys(names, 1.0)}, jacobian=[*BASE_PARAMETERS, *names]
+    )
+    if not ev.ok:
+        return []
+    J = ev.matrix([*BASE_PARAMETERS, *names])
+    J[:, :3] *= np.array([start[k] for k in BASE_PARAMETERS])
+    chosen, step, _ = _omp(ev.vector(), J[:, :3], J[:, 3:], 1)
+    return [
+        Defect(experiment, (-1, -1), families[j], float(np.exp(np.clip(d, -2.3, 2.3))))
+        for j, d in zip(chosen, step)
+    ]
 
 
 def refit_defects(

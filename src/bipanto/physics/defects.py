@@ -11,7 +11,9 @@ Parameter names
 ---------------
 ``f_<family>@<experiment>[<row>,<col>]``, e.g. ``f_pin@B1[3,4]``: the factor on
 the family's stiffness in cell ``(row, col)`` of experiment ``B1`` (row 0 at
-the bottom, column 0 at the left clamp, as in ``shapes.csv``). Families
+the bottom, column 0 at the left clamp, as in ``shapes.csv``); ``f_pin@B1[*]``
+scales the family in every cell of the specimen (a specimen-level finding, when
+the data cannot say which cell). Families
 (:data:`FAMILIES`):
 
 =========  ======================================  ==========  ===========
@@ -66,7 +68,9 @@ FAMILIES: dict[str, tuple[tuple[str, ...], str]] = {
 #: default (start, lower, upper) of a factor: 1/100 (nearly broken) to 1000 (fused)
 FACTOR_BOUNDS: Bounds = (1.0, 0.01, 1000.0)
 
-_NAME = re.compile(r"^f_(?P<family>[a-z]+)@(?P<experiment>.+)\[(?P<row>\d+),(?P<col>\d+)\]$")
+_NAME = re.compile(
+    r"^f_(?P<family>[a-z]+)@(?P<experiment>.+)\[(?:(?P<row>\d+),(?P<col>\d+)|(?P<all>\*))\]$"
+)
 
 
 class DefectError(ValueError):
@@ -74,20 +78,27 @@ class DefectError(ValueError):
 
 
 def factor_name(family: str, experiment: str, row: int, col: int) -> str:
-    """``f_<family>@<experiment>[<row>,<col>]`` (see the module docstring)."""
+    """``f_<family>@<experiment>[<row>,<col>]``; ``row = col = -1``: ``[*]`` (every cell)."""
     if family not in FAMILIES:
         raise DefectError(f"defect family must be one of {tuple(FAMILIES)}, got {family!r}")
+    if row == col == -1:
+        return f"f_{family}@{experiment}[*]"
     return f"f_{family}@{experiment}[{int(row)},{int(col)}]"
 
 
 def parse_factor_name(name: str) -> tuple[str, str, int, int]:
-    """``(family, experiment, row, col)`` of a factor name; :class:`DefectError` if malformed."""
+    """``(family, experiment, row, col)`` of a factor name (``-1, -1`` for ``[*]``).
+
+    Raises :class:`DefectError` if malformed.
+    """
     m = _NAME.match(name)
     if m is None or m["family"] not in FAMILIES:
         raise DefectError(
             f"defect parameter {name!r} must read f_<family>@<experiment>[<row>,<col>] "
             f"with family one of {', '.join(FAMILIES)}"
         )
+    if m["all"]:
+        return m["family"], m["experiment"], -1, -1
     return m["family"], m["experiment"], int(m["row"]), int(m["col"])
 
 
@@ -175,7 +186,7 @@ class DefectModel(PhysicsModel):
         n1, m1 = net.vertex_ids.shape if net.vertex_ids is not None else (0, 0)
         parsed = [parse_factor_name(n) for n in self.factors]
         for name, (_, _, i, j) in zip(self.factors, parsed):
-            if not (0 <= i < n1 - 1 and 0 <= j < m1 - 1):
+            if not (0 <= i < n1 - 1 and 0 <= j < m1 - 1) and (i, j) != (-1, -1):
                 raise DefectError(
                     f"{name}: cell ({i}, {j}) outside the {n1 - 1} × {m1 - 1} cells of the specimen"
                 )
@@ -217,10 +228,17 @@ class DefectModel(PhysicsModel):
         for fam in FAMILIES:  # three families, each vectorised over all springs and cells
             m1 = net.vertex_ids.shape[1] - 1
             cells = np.array(
-                [i * m1 + j if f == fam else -1 for f, _, i, j in self._parsed], dtype=np.int64
+                [i * m1 + j if f == fam and i >= 0 else -1 for f, _, i, j in self._parsed],
+                dtype=np.int64,
             )
             if np.any(cells >= 0):
                 W = W + cell_weights(net, kind, mask, fam, cells)
+            whole = [k for k, (f, _, i, _) in enumerate(self._parsed) if f == fam and i < 0]
+            if whole:  # a specimen-wide factor: every spring of the family, weight 1
+                rows = np.flatnonzero(np.isin(labels[mask], FAMILIES[fam][0]))
+                ones = np.ones(rows.size * len(whole))
+                cols = np.repeat(whole, rows.size)
+                W = W + sp.csr_matrix((ones, (np.tile(rows, len(whole)), cols)), shape=W.shape)
         return W.tocsr()
 
     def multipliers(self, kind: str) -> np.ndarray:
