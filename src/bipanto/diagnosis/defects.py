@@ -377,12 +377,18 @@ def find_defects(
     """Locate print defects to the cell and refit them (see the module docstring).
 
     Contract for the diagnosis pipeline: call it after the model fit (baseline or
-    accepted joint model) with that fit's parameters and the record noise; put
+    accepted joint model, ``spec`` its :class:`~bipanto.physics.spec_base.PhysicsSpec`)
+    with that fit's parameters and the record noise; put
     ``result.to_dict()["defects"]`` into ``diagnosis.json`` as ``defects`` and
-    ``"local_defect"`` into the verdict when ``result.accepted``; pass
-    ``result.findings`` and ``result.warnings`` to the report; the refit is
-    ``result.refit`` (spec :class:`~bipanto.physics.defects.DefectSpec`, name
-    ``"local_defect"``). Nothing is written and no process pool is opened.
+    ``"local_defect"`` into the verdict when ``result.accepted and result.defects``;
+    pass ``result.findings`` (specimens without DIC: a message, and the
+    specimen-wide factor the refit kept, if any), ``result.warnings`` and
+    ``Defect.describe()`` lines to the report; the refit is ``result.refit`` (spec
+    :class:`~bipanto.physics.defects.DefectSpec`, name ``"local_defect"``), tested
+    against ``result.baseline``; both are fitted on forces *and* DIC positions
+    (:class:`FieldSettings`), so their statistics are not comparable with the
+    force-only dense χ² of the other candidates. Nothing is written and no
+    process pool is opened.
 
     Parameters
     ----------
