@@ -16,16 +16,18 @@ evaluator and :func:`~bipanto.identification.fit`). May import
   evaluation, per experiment;
 * :mod:`~bipanto.diagnosis.screening`, :mod:`~bipanto.diagnosis.selection` —
   candidate signatures and the tests of a candidate against the baseline;
-* :mod:`~bipanto.diagnosis.models` — fitting the baseline and each candidate;
+* :mod:`~bipanto.diagnosis.models` — options, candidates as terms, fitting the
+  baseline and joint models;
 * :mod:`~bipanto.diagnosis.pipeline` — :func:`diagnose`: baseline fit, locate,
-  screen, refit each candidate, rank, accept only beyond noise;
+  forward selection of a joint model (screen, refit, accept only beyond noise),
+  what stays unexplained;
 * :mod:`~bipanto.diagnosis.result` — the records (:class:`Mismatch`,
   :class:`Diagnosis` ...) and their JSON round trip;
 * :mod:`~bipanto.diagnosis.concealed` — synthetic data sets with one concealed effect.
 """
 
 from .crossings import CrossingReport, crossings
-from .pipeline import DiagnosisError, candidate_specs, diagnose
+from .pipeline import DiagnosisError, DiagnosisOptions, candidate_terms, diagnose
 from .positions import PositionMismatch, cell_index, position_residuals
 from .residuals import block_chi2, lag1_test, locate, onset, runs_test, scan
 from .result import NO_PHYSICS_NEEDED, CandidateResult, Diagnosis, Mismatch, ModelFit
@@ -37,13 +39,14 @@ __all__ = [
     "CrossingReport",
     "Diagnosis",
     "DiagnosisError",
+    "DiagnosisOptions",
     "Mismatch",
     "ModelFit",
     "PositionMismatch",
     "StateFlag",
     "StateMeasures",
     "block_chi2",
-    "candidate_specs",
+    "candidate_terms",
     "cell_index",
     "crossings",
     "diagnose",

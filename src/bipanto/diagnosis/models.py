@@ -1,17 +1,22 @@
-"""Fitting the models of a diagnosis: the baseline, and each candidate from it.
+"""Fitting the models of a diagnosis: the baseline, and joint models extending it.
 
-* :func:`candidate_specs` — candidate names to the specs the diagnosis fits;
+* :class:`DiagnosisOptions` — every setting of a diagnosis, validated;
+* :func:`candidate_terms` — candidate names to the :class:`Term` s of the
+  forward selection, :func:`joint_spec` — several terms as one model spec;
 * :func:`fit_model` — a model fitted and summarised on the dense records
   (:class:`~.result.ModelFit`);
-* :func:`refit_candidate` — one candidate from the baseline fit and its tests
-  against the baseline; failures are reported, never raised.
+* :func:`extend` — the current model with one more term, refitted and tested
+  against it; failures are reported, never raised.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
 
 from ..experiments import PAPER_PARAMS
 from ..experiments.recordings import DataSet
@@ -21,12 +26,20 @@ from ..identification.executors import Executor
 from ..identification.optimize import METHODS, FitError, LMOptions, fit
 from ..identification.parameters import Parameters
 from ..identification.stats import dense_statistics
-from ..modelspec import BASE_PARAMETERS, ModelSpec
-from ..physics import CANDIDATES, ClampComplianceSpec, ContactSettings, candidate, start_parameters
+from ..modelspec import BASE_PARAMETERS, BaseSpec, ModelSpec
+from ..physics import (
+    CANDIDATES,
+    FORMS,
+    ClampComplianceSpec,
+    Combined,
+    ContactSettings,
+    PhysicsSpec,
+    candidate,
+)
 from ..physics.contact_fit import FittedThicknessContactSpec
-from ..physics.spec_base import PhysicsSpec
+from ..physics.instrument import InstrumentSpec
 from . import dense
-from .result import CandidateResult, ModelFit, Screening
+from .result import CandidateResult, ModelFit
 from .selection import compare
 
 
@@ -51,30 +64,51 @@ BASE_RANGE = 5.0
 MAX_EVALUATIONS = 25
 #: refit steps of a candidate the screening finds acting in the wrong direction
 SHORT_REFIT = 2
+#: instrument candidates -> the instrument kind fitted per test (physics.instrument)
+INSTRUMENT_CANDIDATES = {"slack": "u_slack", "force_offset": "f_offset"}
+#: every candidate name the diagnosis knows (the default list)
+CANDIDATE_NAMES = (*CANDIDATES, *INSTRUMENT_CANDIDATES)
 
 
 @dataclass(frozen=True)
 class DiagnosisOptions:
-    """How the diagnosis fits its models (see :func:`~.pipeline.diagnose`).
+    """Every setting of a diagnosis (see :func:`~.pipeline.diagnose`), validated.
 
     Attributes
     ----------
     method
         Optimiser of the baseline fit on the paper cost.
     settings
-        Paper-cost settings of the fits.
+        Paper-cost settings of the fits (default: 20 points, eq. 20).
     max_evaluations
         Evaluation budget of the baseline fit.
     fit_progress
         A tqdm bar over the baseline fit's evaluations.
     steps
-        Path increments of the dense evaluations.
+        Path increments of the dense evaluations (refits iterate on half of them).
     polish
         Levenberg–Marquardt steps on the dense χ² after the baseline's paper-cost fit.
     tail
         Fraction of each experiment's largest displacements held out.
     iterations
-        Levenberg–Marquardt steps of each candidate refit (dense χ²).
+        Levenberg–Marquardt steps of each refit (dense χ²).
+    form_iterations
+        Steps of the refit of each further law form (from the first form's optimum).
+    alpha
+        Family-wise level of the acceptance tests (Bonferroni over candidates).
+    floor
+        RMS/σ at which the forward selection stops (the noise floor).
+    refits
+        Candidates refitted per forward step (the strongest by their screening score).
+    max_terms
+        Largest number of effects in the joint model.
+    start
+        Start of the baseline fit (default the paper's start 20, 10, 50).
+    contact
+        Touch rule for crossings and gaps of the state flags (default all
+        pairs; its ``thickness`` is the near-contact gap, default 1 mm).
+    figures
+        Write PNG figures with the report (when writing to a directory).
     """
 
     method: str = "least-squares"
@@ -85,16 +119,85 @@ class DiagnosisOptions:
     polish: int = 6
     tail: float = 0.25
     iterations: int = 12
+    form_iterations: int = 4
+    alpha: float = 0.01
+    floor: float = 1.2
+    refits: int = 3
+    max_terms: int = 3
+    start: Mapping[str, float] | None = None
+    contact: ContactSettings = field(default_factory=lambda: ContactSettings(thickness=1.0))
+    figures: bool = True
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
-        for name in ("max_evaluations", "steps", "polish", "iterations"):
+        for name in (
+            "max_evaluations",
+            "steps",
+            "polish",
+            "iterations",
+            "form_iterations",
+            "refits",
+            "max_terms",
+        ):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v >= 1):
-                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+            if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
+                raise ValueError(f"DiagnosisOptions.{name} must be an integer >= 1, got {v!r}")
         if not 0 <= self.tail < 1:
-            raise ValueError(f"tail must lie in [0, 1), got {self.tail!r}")
+            raise ValueError(f"DiagnosisOptions.tail must lie in [0, 1), got {self.tail!r}")
+        if not 0 < self.alpha < 1:
+            raise ValueError(f"DiagnosisOptions.alpha must lie in (0, 1), got {self.alpha!r}")
+        if not self.floor > 0:
+            raise ValueError(f"DiagnosisOptions.floor must be > 0, got {self.floor!r}")
+        if not isinstance(self.settings, CostSettings):
+            raise TypeError("DiagnosisOptions.settings must be a CostSettings")
+        if not isinstance(self.contact, ContactSettings):
+            raise TypeError("DiagnosisOptions.contact must be a ContactSettings")
+
+    def to_dict(self) -> dict:
+        """JSON-ready (the settings of a run, in ``diagnosis.json``)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["settings"] = self.settings.to_dict()
+        d["contact_gap_mm"] = d.pop("contact").thickness
+        d["start"] = dict(self.start) if self.start else None
+        return d
+
+
+@dataclass(frozen=True)
+class Term:
+    """One candidate of the forward selection.
+
+    Attributes
+    ----------
+    name
+        Candidate name.
+    spec
+        Its physics (``None`` for an instrument effect).
+    kind
+        Instrument kind (``"u_slack"``, ``"f_offset"``) or ``""``.
+    forms
+        Further law forms the data choose among (specs differing in ``form``).
+    """
+
+    name: str
+    spec: ModelSpec | None = None
+    kind: str = ""
+    forms: tuple = ()
+
+    @property
+    def form(self) -> str:
+        """The law form (``""`` for other candidates)."""
+        return getattr(self.spec, "form", "") if self.forms or hasattr(self.spec, "form") else ""
+
+
+def joint_spec(terms: Sequence[Term], experiments: Sequence[str]) -> ModelSpec:
+    """The baseline with every term: physics combined, instruments per test."""
+    parts = tuple(t.spec for t in terms if t.spec is not None)
+    kinds = tuple(t.kind for t in terms if t.kind)
+    if len(parts) > 1 and not all(isinstance(p, PhysicsSpec) for p in parts):
+        raise ValueError("only physics specs (PhysicsSpec) can be combined into a joint model")
+    phys = BaseSpec() if not parts else parts[0] if len(parts) == 1 else Combined(parts)
+    return InstrumentSpec(phys, tuple(experiments), kinds) if kinds else phys
 
 
 def candidate_bounds(base: Mapping[str, float]) -> dict[str, tuple[float, float]]:
@@ -106,22 +209,32 @@ def candidate_bounds(base: Mapping[str, float]) -> dict[str, tuple[float, float]
     }
 
 
-def candidate_specs(candidates: Sequence[str | ModelSpec] | None) -> list[ModelSpec]:
-    """Candidate specs from names (default: all of :data:`~bipanto.physics.CANDIDATES`).
+def candidate_terms(candidates: Sequence[str | ModelSpec] | None) -> list[Term]:
+    """Candidates from names (default :data:`CANDIDATE_NAMES`) or spec objects.
 
-    ``"self_contact"`` becomes :class:`~bipanto.physics.contact_fit.FittedThicknessContactSpec`
-    (contact distance fitted); other names their default spec; spec objects
-    are used as given.
+    ``"self_contact"`` fits its contact distance
+    (:class:`~bipanto.physics.contact_fit.FittedThicknessContactSpec`); the law
+    candidates try every form of :data:`~bipanto.physics.laws.FORMS`; ``"slack"``
+    and ``"force_offset"`` are one instrument value per test; spec objects are
+    used as given.
     """
-    out: list[ModelSpec] = []
-    for c in list(CANDIDATES) if candidates is None else list(candidates):
-        if isinstance(c, str):
-            if c not in CANDIDATES:
-                raise KeyError(f"unknown candidate {c!r}; known: {', '.join(CANDIDATES)}")
-            out.append(DEFAULT_SPECS[c]() if c in DEFAULT_SPECS else candidate(c))
+    out: list[Term] = []
+    for c in CANDIDATE_NAMES if candidates is None else list(candidates):
+        if not isinstance(c, str):
+            out.append(Term(getattr(c, "name", type(c).__name__), c))
+        elif c in INSTRUMENT_CANDIDATES:
+            out.append(Term(c, None, INSTRUMENT_CANDIDATES[c]))
+        elif c not in CANDIDATES:
+            raise KeyError(f"unknown candidate {c!r}; known: {', '.join(CANDIDATE_NAMES)}")
         else:
-            out.append(c)
-    names = [getattr(s, "name", "?") for s in out]
+            spec = DEFAULT_SPECS[c]() if c in DEFAULT_SPECS else candidate(c)
+            forms = (
+                tuple(replace(spec, form=f) for f in FORMS if f != spec.form)
+                if (hasattr(spec, "form"))
+                else ()
+            )
+            out.append(Term(c, spec, "", forms))
+    names = [t.name for t in out]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ValueError(f"candidate(s) given twice: {', '.join(dup)}")
@@ -142,6 +255,7 @@ def fit_model(
     contact: ContactSettings | None = None,
     bounds: dict | None = None,
     short: int | None = None,
+    physics: str | list[str] | None = None,
 ) -> tuple[ModelFit, dense.DenseEval]:
     """Fit ``spec`` and summarise it on the dense records.
 
@@ -166,13 +280,19 @@ def fit_model(
             progress=opts.fit_progress,
             bounds=bounds,
         )
-        start = fr.params
+        start = fr.values
         summary = {
             k: getattr(fr, k)
-            for k in ("params", "cost", "evaluations", "solves", "success", "message", "wall_s")
+            for k in ("cost", "evaluations", "solves", "success", "message", "wall_s")
         }
+        summary["params"] = fr.values
         summary.update(stderr=dict(fr.stderr), method=fr.method)
-    params = Parameters.for_spec(spec, start, bounds=bounds)
+    names = spec.parameters
+    params = Parameters.for_spec(
+        spec,
+        {k: v for k, v in start.items() if k in names},
+        bounds={k: v for k, v in (bounds or {}).items() if k in names},
+    )
     steps = opts.steps if baseline else max(opts.steps // 2, 20)  # candidates: coarser path
     its = opts.polish if baseline else (opts.iterations if short is None else short)
     lm = fit(
@@ -199,9 +319,17 @@ def fit_model(
     else:
         summary = lm_summary
     de = dense.evaluate(
-        ds, spec, lm.params, sigma, executor, names=params.varying, steps=opts.steps,
-        flag=flag, contact=contact, keep=keep,
-    )  # fmt: skip
+        ds,
+        spec,
+        lm.values,
+        sigma,
+        executor,
+        names=params.varying,
+        steps=opts.steps,
+        flag=flag,
+        contact=contact,
+        keep=keep,
+    )
     if not baseline and not de.ok:
         raise FitError(
             f"{spec.name}: the refitted model fails on the full path: "
@@ -210,7 +338,7 @@ def fit_model(
     st = dense_statistics(de.evaluation, params, opts.tail)
     kev = Evaluator(ds, spec, opts.settings, executor).evaluate(de.params)
     model = ModelFit(
-        "baseline" if baseline else getattr(spec, "name", "?"),
+        physics or ("baseline" if baseline else [getattr(spec, "name", "?")]),
         dict(de.params),
         list(params.varying),
         kev.cost,
@@ -222,48 +350,49 @@ def fit_model(
     return model, de
 
 
-def refit_candidate(
+def form_start(spec: ModelSpec, coefficient: str, c: float) -> float | None:
+    """Start of a law form's coefficient from another form's fitted ``c`` (same
+    secant stiffness at ``s0`` to leading order; ``None`` when the form cannot follow)."""
+    form = getattr(spec, "form", "")
+    v = {"cubic": c, "quadratic": c, "saturating": 2 * c}.get(form)
+    if form == "exponential":  # k sinh(a s)/a = k s (1 + a² s²/6 + ...): hardening only
+        v = math.sqrt(6 * c) if c > 0 else None
+    if v is None:
+        return None
+    _, lo, hi = spec.extra_defaults[coefficient]
+    return float(np.clip(v, lo + 0.02 * (hi - lo), hi - 0.02 * (hi - lo)))
+
+
+def extend(
     ds: DataSet,
+    current: ModelFit,
     spec: ModelSpec,
-    scr: Screening,
-    base: ModelFit,
+    name: str,
+    start: Mapping[str, float],
+    bounds: Mapping[str, tuple[float, float]],
     sigma: Mapping[str, float],
     executor: Executor,
     opts: DiagnosisOptions,
-    alpha: float,
     m: int,
+    short: int | None = None,
 ) -> tuple[CandidateResult, dense.DenseEval | None]:
-    """One candidate refit and its dense evaluation; any failure is reported, not raised."""
+    """The current model extended to ``spec``, refitted and tested against ``current``
+    at level ``alpha/m``; any failure is reported, not raised."""
     t0 = time.perf_counter()
-    name = getattr(spec, "name", type(spec).__name__)
     try:
-        bp = {k: base.params[k] for k in BASE_PARAMETERS}
-        default = (
-            start_parameters(spec, bp)
-            if isinstance(spec, PhysicsSpec)
-            else {**bp, **{k: v[0] for k, v in spec.extra_defaults.items()}}
+        model, de = fit_model(
+            ds,
+            spec,
+            start,
+            sigma,
+            executor,
+            opts,
+            bounds=dict(bounds),
+            short=short,
+            physics=name.split("+"),
         )
-        start = dict(scr.start) if scr.start and not scr.failure else default
-        bounds = candidate_bounds(bp)
-        short = SHORT_REFIT if not scr.failure and not scr.direction_ok else None
-        try:
-            model, de = fit_model(
-                ds, spec, start, sigma, executor, opts, bounds=bounds, short=short
-            )
-        except FitError:
-            if start == default:
-                raise
-            model, de = fit_model(
-                ds, spec, default, sigma, executor, opts, bounds=bounds, short=short
-            )
-            model.fit["note"] = "the screening start failed; refitted from the default start"
-        if short is not None:
-            model.fit["note"] = (
-                f"screening: the residual asks for the opposite direction; "
-                f"short refit ({short} steps)"
-            )
-        extras = [p for p in model.varied if p not in BASE_PARAMETERS]
-        comp = compare(base.stats, model.stats, model.params, extras, alpha, m)
+        new = [p for p in model.varied if p not in current.varied]
+        comp = compare(current.stats, model.stats, model.params, new, opts.alpha, m)
         return CandidateResult(
             name, True, "", model, comp, comp.accepted, model.stats.bic, time.perf_counter() - t0
         ), de

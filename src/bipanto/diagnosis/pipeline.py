@@ -7,12 +7,18 @@ b. **locate**: every recorded sample against the simulated curve
    (:mod:`~.dense`), the noise σ from the record itself, :func:`~.residuals.locate`
    per experiment, node-wise position residuals where ``shapes.csv`` exists,
    and :func:`~.states.flag_states` on the baseline path;
-c. **screening** of each candidate by its force signature (:mod:`~.screening`);
-d. a **refit** with each candidate from the baseline parameters (a failing
-   candidate is reported with its reason; the others still run);
-e. **ranking** by BIC on the dense records, with held-out predictions;
-f. **acceptance** only beyond noise (:mod:`~.selection`: F test at ``α/m``,
-   Wald z of the extra parameter, better hold-out), verdict best first.
+c. **forward selection** of a joint model: at the current model (first the
+   baseline) every remaining candidate is **screened** by its force signature
+   (:mod:`~.screening`), the strongest few are **refitted** jointly with the
+   current effects from the current optimum (law candidates in every form of
+   :data:`~bipanto.physics.laws.FORMS`, the data choose by χ²; a failing
+   candidate is reported with its reason), and the best by BIC is added when
+   **accepted** beyond noise (:mod:`~.selection`: F test at ``α/m`` with ``m``
+   the number of candidates, Wald z of its parameter, better hold-out);
+   earlier members are re-tested once a later one is in and dropped when no
+   longer needed; until RMS/σ reaches the noise floor or nothing more helps;
+d. **unexplained**: residual still systematic under the final model, and
+   sudden force drops or jumps, located (:func:`~.residuals.find_unexplained`).
 """
 
 from __future__ import annotations
@@ -20,35 +26,40 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from ..experiments import PAPER_START
 from ..experiments.recordings import DataSet, load_dataset
-from ..identification.cost import DENSE_STEPS, CostSettings
 from ..identification.executors import make_executor
 from ..identification.parameters import Parameters
 from ..identification.stats import estimate_noise
 from ..modelspec import BaseSpec, ModelSpec
-from ..physics import ContactSettings
+from ..physics.instrument import instrument_name
 from . import dense
 from .models import (
     BASE_RANGE,
-    MAX_EVALUATIONS,
+    SHORT_REFIT,
     DiagnosisError,
     DiagnosisOptions,
-    candidate_specs,
+    Term,
+    candidate_bounds,
+    candidate_terms,
+    extend,
     fit_model,
-    refit_candidate,
+    form_start,
+    joint_spec,
 )
 from .positions import position_residuals
-from .residuals import locate
+from .residuals import find_unexplained, locate
 from .result import Diagnosis, Mismatch, Screening, StateRecord
-from .screening import screen
-from .summary import conclusion, rank, select
+from .screening import SCREEN_STEPS, screen
+from .selection import compare
+from .summary import conclusion
 
-__all__ = ["DiagnosisError", "candidate_specs", "diagnose"]
+__all__ = ["DiagnosisError", "DiagnosisOptions", "candidate_terms", "diagnose"]
 
 
 class _Stages:
@@ -108,26 +119,183 @@ def _locate(
     return found, pos
 
 
+def _screen_all(ds, cur, cur_dense, members, terms, mismatches, executor, sigma, opts):
+    """Screening of every remaining term at the current model."""
+    params = Parameters.for_spec(joint_spec(members, ds.names), cur.params)
+    out = {}
+    for t in terms:
+        try:
+            spec = joint_spec([*members, t], ds.names)
+            out[t.name] = screen(
+                ds,
+                cur_dense,
+                params,
+                spec,
+                mismatches,
+                executor,
+                sigma,
+                min(SCREEN_STEPS, opts.steps),
+                name=t.name,
+            )
+        except Exception as err:  # screening is advisory: the refit still runs
+            out[t.name] = Screening(
+                t.name, "", math.nan, math.nan, math.nan, failure=f"{type(err).__name__}: {err}"
+            )
+    return out
+
+
+def _refit(ds, cur, members, t, scr, bounds, sigma, executor, opts, m):
+    """``cur`` extended by ``t`` (every law form tried; the data choose by χ²)."""
+    name = "+".join([*(x.name for x in members), t.name])
+    spec = joint_spec([*members, t], ds.names)
+    start = {**cur.params, **(scr.start if not scr.failure else {})}
+    short = SHORT_REFIT if not scr.failure and not scr.direction_ok else None
+    res, de = extend(ds, cur, spec, name, start, bounds, sigma, executor, opts, m, short)
+    if res.ok and short is not None:
+        res.model.fit["note"] = (
+            f"screening: the residual asks for the opposite direction; short refit ({short} steps)"
+        )
+    res.physics, res.form, chosen = t.name, t.form, t
+    if not (t.forms and res.ok):
+        return res, de, chosen
+    (coef,) = [k for k in t.spec.extra_defaults]
+    tried = {t.form: res.model.stats.chi2}
+    for alt in t.forms:
+        c0 = form_start(alt, coef, res.model.params[coef])
+        if c0 is None:
+            continue
+        at = Term(t.name, alt, "", t.forms)
+        r2, d2 = extend(
+            ds,
+            cur,
+            joint_spec([*members, at], ds.names),
+            name,
+            {**res.model.params, coef: c0},
+            bounds,
+            sigma,
+            executor,
+            replace(opts, iterations=opts.form_iterations),
+            m,
+        )
+        if r2.ok:
+            tried[alt.form] = r2.model.stats.chi2
+            if r2.model.stats.chi2 < res.model.stats.chi2:
+                res, de, chosen = r2, d2, at
+                res.physics, res.form = t.name, alt.form
+    res.model.fit["forms"] = tried
+    return res, de, chosen
+
+
+def _forward(ds, terms, base, base_dense, sigma, executor, opts, mismatches, stages):
+    """Forward selection of a joint model (see :func:`diagnose`)."""
+    bounds = candidate_bounds(base.params)
+    m = len(terms)
+    members: list[Term] = []
+    cur, cur_dense = base, base_dense
+    records, screenings, steps = [], [], [_step(0, "", base, base)]
+    remaining = list(terms)
+    while remaining and cur.stats.rms_ratio > opts.floor and len(members) < opts.max_terms:
+        k = len(members) + 1
+        stages.start(f"step {k}: screening")
+        scr = _screen_all(ds, cur, cur_dense, members, remaining, mismatches, executor, sigma, opts)
+        for v in scr.values():
+            v.step = k
+        screenings += scr.values()
+        stages.stop(", ".join(f"{n} S = {v.statistic:.3g}" for n, v in scr.items()))
+        ok = sorted(
+            (t for t in remaining if math.isfinite(scr[t.name].statistic)),
+            key=lambda t: -scr[t.name].statistic,
+        )
+        tried = ok[: opts.refits] + [t for t in remaining if t not in ok]
+        results = []
+        for t in tried:
+            stages.start(f"step {k}: refit {t.name}")
+            r, de, chosen = _refit(
+                ds, cur, members, t, scr[t.name], bounds, sigma, executor, opts, m
+            )
+            r.step = k
+            results.append((r, de, chosen))
+            stages.stop(
+                f"RMS/σ = {r.model.stats.rms_ratio:.3g}, accepted = {r.accepted}"
+                if r.ok
+                else f"FAILED: {r.failure}"
+            )
+        records += [r for r, _, _ in results]
+        acc = [x for x in results if x[0].accepted]
+        if not acc:
+            break
+        best, cur_dense, chosen = min(acc, key=lambda x: x[0].criterion)
+        best.needed = True
+        prev, cur = cur, best.model
+        members.append(chosen)
+        remaining = [t for t in remaining if t.name != chosen.name]
+        steps.append(_step(k, chosen.name, cur, prev, best))
+        # an earlier member may be redundant once a later one is in: drop it unless
+        # removing it makes the joint fit worse beyond noise
+        for old in list(members[:-1]) if len(members) > 1 else []:
+            rest = [x for x in members if x is not old]
+            spec = joint_spec(rest, ds.names)
+            stages.start(f"step {k}: re-test {old.name}")
+            r, de = extend(
+                ds,
+                cur,
+                spec,
+                "+".join(x.name for x in rest),
+                cur.params,
+                bounds,
+                sigma,
+                executor,
+                replace(opts, iterations=opts.form_iterations),
+                m,
+            )
+            drop = (
+                r.ok
+                and not compare(
+                    r.model.stats,
+                    cur.stats,
+                    cur.params,
+                    [p for p in cur.varied if p not in r.model.varied],
+                    opts.alpha,
+                    m,
+                ).accepted
+            )
+            stages.stop(f"dropped: {drop}")
+            if drop:
+                members, cur, cur_dense = rest, r.model, de
+                steps.append(_step(k, f"-{old.name}", cur, steps[-1]["model"]))
+                for c in records:
+                    if c.physics == old.name:
+                        c.needed, c.note = False, f"dropped once {chosen.name} was in"
+    return members, cur, cur_dense, records, screenings, steps
+
+
+def _step(k, added, model, prev, res=None) -> dict:
+    """One forward step in the record (the model is dropped before saving)."""
+    st = model.stats
+    return {
+        "step": k,
+        "added": added,
+        "physics": model.physics,
+        "cost": model.cost,
+        "chi2": st.chi2,
+        "rms_ratio": st.rms_ratio,
+        "bic": st.bic,
+        "delta_chi2": prev.stats.chi2 - st.chi2,
+        "f_statistic": res.comparison.f_statistic if res else math.nan,
+        "form": res.form if res else "",
+        "model": model,
+    }
+
+
 def diagnose(
     dataset: DataSet | str | Path,
+    options: DiagnosisOptions | None = None,
     *,
     candidates: Sequence[str | ModelSpec] | None = None,
-    method: str = "least-squares",
-    workers: int = 1,
     out: str | Path | None = None,
     progress: bool | Callable[[str], None] = False,
-    alpha: float = 0.01,
-    tail: float = 0.25,
-    steps: int = DENSE_STEPS,
-    polish_steps: int = 6,
-    iterations: int = 12,
-    settings: CostSettings | None = None,
-    start: Mapping[str, float] | None = None,
-    contact: ContactSettings | None = None,
+    workers: int = 1,
     dask: str | None = None,
-    max_evaluations: int | None = None,
-    figures: bool = True,
-    floor: float = 1.2,
 ) -> Diagnosis:
     """Diagnose what the baseline model misses in a data set (see module docstring).
 
@@ -135,42 +303,18 @@ def diagnose(
     ----------
     dataset
         Recordings, or a data set directory.
+    options
+        Every setting of the fits and tests (:class:`~.models.DiagnosisOptions`).
     candidates
-        Candidate names (default all four of :data:`~bipanto.physics.CANDIDATES`)
-        or :class:`~bipanto.modelspec.ModelSpec` objects.
-    method
-        Optimiser of the baseline fit (``"least-squares"`` or ``"nelder-mead"``).
-    workers, dask
-        Worker processes or a Dask scheduler for the solves.
+        Candidate names (default all of :data:`~.models.CANDIDATE_NAMES`) or
+        :class:`~bipanto.modelspec.ModelSpec` objects.
     out
         Directory for ``diagnosis.json`` (every fit's parameters, statistics and
         optimiser summary), ``report.md`` and the PNG figures.
     progress
         ``True``: a tqdm bar over stages; a callable receives one line per stage.
-    alpha
-        Family-wise level of the acceptance tests (Bonferroni over candidates).
-    tail
-        Fraction of each experiment's largest displacements held out.
-    steps
-        Path increments of the dense evaluations.
-    polish_steps
-        Levenberg–Marquardt steps on the dense χ² after the baseline's paper-cost fit.
-    iterations
-        Levenberg–Marquardt steps of each candidate refit (dense χ²).
-    settings
-        Paper-cost settings of the fits (default: 20 points, eq. 20).
-    start
-        Start of the baseline fit (default the paper's start 20, 10, 50).
-    contact
-        Touch rule for crossings and gaps of the state flags (default all pairs;
-        its ``thickness`` is the near-contact gap, default 1 mm).
-    max_evaluations
-        Evaluation budget of the baseline fit (default :data:`MAX_EVALUATIONS`).
-    figures
-        Write PNG figures with the report (``out`` only).
-    floor
-        RMS/σ up to which the best accepted candidate counts as fitting to noise
-        (the other accepted ones are then not needed, :func:`~.summary.select`).
+    workers, dask
+        Worker processes or a Dask scheduler for the solves.
 
     Returns
     -------
@@ -178,22 +322,12 @@ def diagnose(
     """
     t0 = time.perf_counter()
     ds = dataset if isinstance(dataset, DataSet) else load_dataset(dataset)
-    specs = candidate_specs(candidates)
-    if not 0 < alpha < 1:
-        raise ValueError(f"alpha must lie in (0, 1), got {alpha}")
-    settings = settings or CostSettings()
-    contact = contact or ContactSettings(thickness=1.0)
-    opts = DiagnosisOptions(
-        method,
-        settings,
-        max_evaluations or MAX_EVALUATIONS,
-        progress is True,
-        steps,
-        polish_steps,
-        tail,
-        iterations,
-    )
-    stages = _Stages(progress, 4 + len(specs))
+    opts = options or DiagnosisOptions()
+    if not isinstance(opts, DiagnosisOptions):
+        raise TypeError(f"options must be a DiagnosisOptions, got {type(opts).__name__}")
+    opts = replace(opts, fit_progress=opts.fit_progress or progress is True)
+    terms = candidate_terms(candidates)
+    stages = _Stages(progress, 4 + 4 * len(terms))
     executor = make_executor(workers, dask)
     try:
         sigma = {r.name: estimate_noise(*r.loading_curve()) for r in ds}
@@ -213,63 +347,43 @@ def diagnose(
             base, base_dense = fit_model(
                 ds,
                 BaseSpec(),
-                dict(start or PAPER_START),
+                dict(opts.start or PAPER_START),
                 sigma,
                 executor,
                 opts,
                 baseline=True,
                 flag=True,
                 keep=keep,
-                contact=contact,
+                contact=opts.contact,
             )
         except Exception as err:
             raise DiagnosisError(f"the baseline model cannot be fitted: {err}") from err
         stages.stop(f"K = {base.cost:.4g}, RMS/σ = {base.stats.rms_ratio:.3g}")
         stages.start("locate")
-        mismatches, positions = _locate(ds, base_dense, alpha)
+        mismatches, positions = _locate(ds, base_dense, opts.alpha)
         states = [
             StateRecord(f.experiment, f.kind, f.from_mm, f.to_mm, f.signal, f.value, f.threshold)
             for e in base_dense.experiments.values()
             for f in e.flags
         ]
         stages.stop(f"{len(mismatches)} mismatch findings")
-        base_params = Parameters.for_spec(BaseSpec(), base.params)
-        screening: list[Screening] = []
-        stages.start("screening")
-        for spec in specs:
-            try:
-                screening.append(
-                    screen(ds, base_dense, base_params, spec, mismatches, executor, sigma)
-                )
-            except Exception as err:  # screening is advisory: the refit still runs
-                screening.append(
-                    Screening(
-                        getattr(spec, "name", "?"),
-                        "",
-                        math.nan,
-                        math.nan,
-                        math.nan,
-                        failure=f"{type(err).__name__}: {err}",
-                    )
-                )
-        stages.stop(", ".join(f"{s.physics} S = {s.statistic:.3g}" for s in screening))
-        results, dense_fits = [], {"baseline": base_dense}
-        for spec, scr in zip(specs, screening):
-            name = getattr(spec, "name", type(spec).__name__)
-            stages.start(f"refit {name}")
-            r, dense_fits[name] = refit_candidate(
-                ds, spec, scr, base, sigma, executor, opts, alpha, len(specs)
+        members, improved, imp_dense, records, screening, steps = _forward(
+            ds, terms, base, base_dense, sigma, executor, opts, mismatches, stages
+        )
+        if not members:
+            improved = replace(base, physics=[])
+        verdict = [t.name for t in members]
+        unexplained = find_unexplained(imp_dense, opts.alpha, positions)
+        partial = verdict if unexplained else []
+        ranked = sorted(records, key=lambda c: (c.step, not c.ok, not c.accepted, c.criterion))
+        ranking = [
+            n
+            for n, _ in sorted(
+                [("baseline", base.stats.bic)]
+                + [(c.physics, c.criterion) for c in ranked if c.step == 1],
+                key=lambda x: x[1],
             )
-            results.append(r)
-            stages.stop(
-                f"RMS/σ = {r.model.stats.rms_ratio:.3g}, accepted = {r.accepted}"
-                if r.ok
-                else f"FAILED: {r.failure}"
-            )
-        ranked, ranking = rank(base, results)
-        verdict = select(ranked, floor)
-        improved = ranked[[c.physics for c in ranked].index(verdict[0])].model if verdict else base
-        curves = _curves(base_dense, dense_fits[improved.physics])
+        ]
         diag = Diagnosis(
             str(ds.path or ""),
             ds.names,
@@ -283,31 +397,40 @@ def diagnose(
             ranking,
             verdict,
             improved,
-            conclusion(base, ranked, verdict, mismatches, screening, sigma, alpha),
-            alpha,
+            conclusion(
+                base,
+                improved,
+                ranked,
+                verdict,
+                steps,
+                unexplained,
+                mismatches,
+                screening,
+                sigma,
+                opts.alpha,
+            ),
+            opts.alpha,
             {
-                "method": method,
+                **opts.to_dict(),
                 "workers": workers,
-                "tail": tail,
-                "steps": steps,
-                "polish_steps": polish_steps,
-                "iterations": iterations,
-                "settings": settings.to_dict(),
-                "candidates": [getattr(s, "name", "?") for s in specs],
-                "contact_gap_mm": contact.thickness,
-                "floor": floor,
-                "max_evaluations": opts.max_evaluations,
                 "base_range": BASE_RANGE,
+                "candidates": [t.name for t in terms],
             },
             dict(stages.times),
             time.perf_counter() - t0,
-            curves,
+            _curves(base_dense, imp_dense),
+            [{k: v for k, v in st.items() if k != "model"} for st in steps],
+            _instrument(improved.params, ds.names),
+            unexplained,
+            {t.name: t.form for t in members if t.form},
+            partial,
         )
         if out is not None:
             stages.start("report")
             from .report import write_outputs
 
-            write_outputs(diag, Path(out), ds, specs, figures=figures)
+            specs = [joint_spec(members, ds.names)] if members else []
+            write_outputs(diag, Path(out), ds, specs, figures=opts.figures)
             stages.stop()
     finally:
         executor.close()
@@ -317,6 +440,21 @@ def diagnose(
     if out is not None:
         diag.save(Path(out) / "diagnosis.json")
     return diag
+
+
+def _instrument(params: Mapping[str, float], names: Sequence[str]) -> dict:
+    """``{experiment: {u_slack, f_offset}}`` of the fitted instrument values (if any)."""
+    out = {
+        n: {
+            k: max(params[instrument_name(k, n)], 0.0)
+            if k == "u_slack"
+            else params[instrument_name(k, n)]
+            for k in ("u_slack", "f_offset")
+            if instrument_name(k, n) in params
+        }
+        for n in names
+    }
+    return {n: v for n, v in out.items() if v}
 
 
 def _curves(base: dense.DenseEval, improved: dense.DenseEval) -> dict[str, dict[str, list[float]]]:

@@ -10,6 +10,7 @@ from ..experiments.recordings import DataSet
 from ..io.atomic import write_text
 from ..modelspec import ModelSpec
 from .result import NO_PHYSICS_NEEDED, Diagnosis, ModelFit
+from .summary import where
 
 
 def _params(m: ModelFit) -> str:
@@ -18,6 +19,16 @@ def _params(m: ModelFit) -> str:
         + (f" ± {m.stats.stderr[k]:.2g}" if math.isfinite(m.stats.stderr.get(k, math.nan)) else "")
         for k, v in m.params.items()
     )
+
+
+def _step_rows(d: Diagnosis) -> list[str]:
+    """One line per forward step: what it added, cost, RMS/σ, BIC."""
+    return [
+        f"{s['step']}: {s['added'] or 'baseline'}{' (' + s['form'] + ')' if s['form'] else ''}"
+        f" — K = {s['cost']:.4g}, χ² = {s['chi2']:.5g}, RMS/σ = {s['rms_ratio']:.3g}, "
+        f"BIC = {s['bic']:.6g}"
+        for s in d.steps
+    ]
 
 
 def text_report(d: Diagnosis) -> str:
@@ -65,26 +76,32 @@ def text_report(d: Diagnosis) -> str:
         lines.append(
             f"    {s.physics:20s} S = {s.statistic:10.4g}  ρ = {s.correlation:+.2f}  {imp}"
         )
-    lines.append("  refits (best first):")
+    lines.append("  refits (per forward step, best first):")
     for c in d.candidates:
         if not c.ok:
-            lines.append(f"    {c.physics:20s} FAILED: {c.failure}")
+            lines.append(f"    {c.step} {c.physics:20s} FAILED: {c.failure}")
             continue
         m, k = c.model, c.comparison
         lines.append(
-            f"    {c.physics:20s} {'ACCEPTED' if c.accepted else 'rejected'}  K = "
-            f"{m.cost:.4g}  RMS/σ = {m.stats.rms_ratio:.3g}  BIC = {m.stats.bic:.6g}"
-            f"  F = {k.f_statistic:.3g} (p = {k.f_p:.2g})  z({k.null_parameter}) = "
-            f"{k.z:.3g}  hold-out {m.stats.holdout_tail:.3g} vs "
-            f"{b.stats.holdout_tail:.3g}"
+            f"    {c.step} {c.physics + (' (' + c.form + ')' if c.form else ''):20s} "
+            f"{'ACCEPTED' if c.accepted else 'rejected'}  K = {m.cost:.4g}  RMS/σ = "
+            f"{m.stats.rms_ratio:.3g}  BIC = {m.stats.bic:.6g}  F = {k.f_statistic:.3g} "
+            f"(p = {k.f_p:.2g})  z({k.null_parameter}) = {k.z:.3g}  hold-out "
+            f"{m.stats.holdout_tail:.3g}"
         )
         lines.append(f"      {_params(m)}")
         if k.reasons or c.note:
             lines.append("      " + "; ".join(k.reasons + ([c.note] if c.note else [])))
+    lines += ["  forward steps:"] + [f"    {row}" for row in _step_rows(d)]
     lines.append(
-        f"  improved fit ({d.improved.physics}): K = {d.improved.cost:.5g}, RMS/σ = "
-        f"{d.improved.stats.rms_ratio:.3g}"
+        f"  improved fit ({'+'.join(d.improved.physics) or 'baseline'}): K = "
+        f"{d.improved.cost:.5g}, RMS/σ = {d.improved.stats.rms_ratio:.3g}"
     )
+    lines += [
+        f"  instrument {n}: " + ", ".join(f"{k} = {v:.3g}" for k, v in x.items())
+        for n, x in d.instrument.items()
+    ]
+    lines += [f"  unexplained: {where([u])}" for u in d.unexplained]
     lines.append("  " + d.conclusion)
     lines.append(
         "  wall time "
@@ -115,9 +132,9 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         "",
         "## Cost per experiment, before and after",
         "",
-        f"Baseline vs improved fit ({i.physics}). K_i is the paper's cost (eq. 20) of "
-        "one experiment; RMS/σ compares every recorded sample with the noise estimated "
-        "from the record itself (1 = noise floor).",
+        f"Baseline vs improved fit ({'+'.join(i.physics) or 'baseline'}). K_i is the "
+        "paper's cost (eq. 20) of one experiment; RMS/σ compares every recorded sample "
+        "with the noise estimated from the record itself (1 = noise floor).",
         "",
         "| experiment | σ (mN) | K_i before | K_i after | RMS/σ before | RMS/σ after |",
         "|---|---|---|---|---|---|",
@@ -133,30 +150,41 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         f"| all | | {b.cost:.4g} | {i.cost:.4g} | {b.stats.rms_ratio:.3g} | "
         f"{i.stats.rms_ratio:.3g} |",
         "",
-        "## Candidates",
+        "## Forward selection",
         "",
-        "Hold-out: mean squared error (σ² units) of the largest 25 % of each record "
-        "predicted from the rest; LOEO: of each experiment predicted from the others "
-        "(both by one Gauss–Newton step from the full fit).",
+        *[f"{k + 1}. {row}" for k, row in enumerate(_step_rows(d))],
         "",
-        "| physics | accepted | K | RMS/σ | BIC | F (p) | z of extra | hold-out | LOEO | "
+        "## Refits",
+        "",
+        "Each refit extends the model of its step's start. Hold-out: mean squared "
+        "error (σ² units) of the largest 25 % of each record predicted from the rest; "
+        "LOEO: of each experiment predicted from the others (both by one Gauss–Newton "
+        "step from the full fit).",
+        "",
+        "| step | physics | accepted | K | RMS/σ | BIC | F (p) | z of extra | hold-out | LOEO | "
         "parameters |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-        f"| baseline | — | {b.cost:.4g} | {b.stats.rms_ratio:.3g} | {b.stats.bic:.6g} | — "
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+        f"| 0 | baseline | — | {b.cost:.4g} | {b.stats.rms_ratio:.3g} | {b.stats.bic:.6g} | — "
         f"| — | {b.stats.holdout_tail:.3g} | {b.stats.holdout_loeo:.3g} | {_params(b)} |",
     ]
     for c in d.candidates:
         if not c.ok:
-            out.append(f"| {c.physics} | failed | | | | | | | | {c.failure} |")
+            out.append(f"| {c.step} | {c.physics} | failed | | | | | | | | {c.failure} |")
             continue
         m, k = c.model, c.comparison
         yes = ("**yes**" if c.needed else "yes (not needed)") if c.accepted else "no"
         out.append(
-            f"| {c.physics} | {yes} | {m.cost:.4g} | "
-            f"{m.stats.rms_ratio:.3g} | {m.stats.bic:.6g} | {k.f_statistic:.3g} "
+            f"| {c.step} | {c.physics}{' (' + c.form + ')' if c.form else ''} | {yes} | "
+            f"{m.cost:.4g} | {m.stats.rms_ratio:.3g} | {m.stats.bic:.6g} | {k.f_statistic:.3g} "
             f"({k.f_p:.2g}) | {k.z:.3g} ({k.null_parameter}) | "
             f"{m.stats.holdout_tail:.3g} | {m.stats.holdout_loeo:.3g} | {_params(m)} |"
         )
+    out += [
+        f"- instrument {n}: " + ", ".join(f"{k} = {v:.3g}" for k, v in x.items())
+        for n, x in d.instrument.items()
+    ]
+    if d.unexplained:
+        out += ["", "## Unexplained", ""] + [f"- {where([u])}" for u in d.unexplained]
     if i.extras:
         out += [
             "",
@@ -188,12 +216,12 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         "",
         "## Screening",
         "",
-        "| physics | signature | S | ρ | implied |",
-        "|---|---|---|---|---|",
+        "| step | physics | signature | S | ρ | implied |",
+        "|---|---|---|---|---|---|",
     ]
     for s in d.screening:
         out.append(
-            f"| {s.physics} | {s.signature or s.failure} | {s.statistic:.4g} | "
+            f"| {s.step} | {s.physics} | {s.signature or s.failure} | {s.statistic:.4g} | "
             f"{s.correlation:+.2f} | "
             + ", ".join(f"{k} ≈ {v:.3g}" for k, v in s.implied.items())
             + " |"

@@ -237,3 +237,62 @@ def locate(
                 )
             )
     return sorted(found, key=lambda m: (m.from_mm, m.p_value))
+
+
+def events(u: np.ndarray, residual: np.ndarray, sigma: float, alpha: float = 0.01) -> list[tuple]:
+    """Sudden force drops or jumps: residual steps between neighbouring samples.
+
+    Under white noise ``(e_{k+1} − e_k)/(σ√2) ~ N(0, 1)``; a step beyond the
+    two-sided Bonferroni bound over the ``n − 1`` pairs is an event the smooth
+    model does not follow. Returns ``(u_k, u_{k+1}, step N)`` per event
+    (step = measured minus simulated change: negative for a drop).
+    """
+    u, e = _series(u, residual)
+    z = np.diff(e) / (sigma * np.sqrt(2.0))
+    bound = stats.norm.isf(alpha / (2 * max(z.size, 1)))
+    return [
+        (float(u[k]), float(u[k + 1]), float(np.diff(e)[k]))
+        for k in np.flatnonzero(np.abs(z) > bound)
+    ]
+
+
+def find_unexplained(final, alpha: float = 0.01, positions: list | None = None) -> list[dict]:
+    """What the final model leaves: sudden events, then systematic residual, located.
+
+    ``final`` is the final model's :class:`~.dense.DenseEval`. Per experiment:
+    every event of :func:`events` (with the RMS/σ of the residual after it),
+    else the range of the significant :func:`locate` findings with its RMS/σ;
+    the baseline's position mismatch of that experiment (``positions``) adds
+    the rows and columns where the DIC residual concentrates.
+    """
+    out = []
+    for name, e in final.experiments.items():
+        r = e.residual
+        cells = next((p.signal for p in positions or [] if p.experiment == name), None)
+        found = [
+            {
+                "experiment": name,
+                "from_mm": a,
+                "to_mm": b,
+                "signal": f"sudden force {'drop' if s < 0 else 'jump'} of {abs(s):.3g} N "
+                f"({abs(s) / e.sigma:.3g} σ) between neighbouring samples",
+                "rms_ratio": float(np.sqrt(np.mean(r[e.u >= b] ** 2)) / e.sigma),
+            }
+            for a, b, s in events(e.u, r, e.sigma, alpha)
+        ]
+        ms = [] if found else locate(name, e.u, r, e.sigma, alpha)
+        if ms:
+            lo, hi = min(m.from_mm for m in ms), max(m.to_mm for m in ms)
+            sel = (e.u >= lo) & (e.u <= hi)
+            worst = min(ms, key=lambda m: m.p_value)
+            found.append(
+                {
+                    "experiment": name,
+                    "from_mm": lo,
+                    "to_mm": hi,
+                    "signal": f"systematic residual: {worst.signal}",
+                    "rms_ratio": float(np.sqrt(np.mean(r[sel] ** 2)) / e.sigma),
+                }
+            )
+        out += [{**f, "cells": cells} if cells else f for f in found]
+    return out

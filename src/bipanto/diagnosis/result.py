@@ -68,6 +68,8 @@ class Screening:
         other: to first order no amount of it improves on the baseline.
     failure
         Why the screening could not be done (empty when it was).
+    step
+        Forward step it was screened at (1: against the baseline).
     """
 
     physics: str
@@ -80,6 +82,7 @@ class Screening:
     evidence: list[str] = field(default_factory=list)
     direction_ok: bool = True
     failure: str = ""
+    step: int = 1
 
 
 @dataclass
@@ -89,7 +92,7 @@ class ModelFit:
     Attributes
     ----------
     physics
-        ``"baseline"`` or the candidate name.
+        ``"baseline"``, or the effects of a joint model (a list of names).
     params
         Final parameters (the paper-cost fit, polished on the dense records).
     varied
@@ -107,7 +110,7 @@ class ModelFit:
         Time spent on this model, s.
     """
 
-    physics: str
+    physics: str | list[str]
     params: dict[str, float]
     varied: list[str]
     cost: float
@@ -130,12 +133,12 @@ class ModelFit:
 
 @dataclass
 class CandidateResult:
-    """A candidate's refit and its test against the baseline.
+    """A candidate's joint refit and its test against the model it extends.
 
     Attributes
     ----------
     physics
-        Candidate name.
+        Candidate name (the term added; ``model.physics`` lists the joint model).
     ok
         The refit ran to the end.
     failure
@@ -143,7 +146,7 @@ class CandidateResult:
     model
         The refit (``None`` when it failed).
     comparison
-        Tests against the baseline (``None`` when it failed).
+        Tests against the model it extends (``None`` when it failed).
     accepted
         Improvement beyond noise, significant extra parameter, better hold-out.
     criterion
@@ -151,10 +154,13 @@ class CandidateResult:
     wall_s
         Time spent, s.
     needed
-        In the verdict: the best accepted candidate, or any accepted one when
-        the best does not reach the noise floor.
+        Added to the joint model at its step (and not dropped later).
     note
         Why an accepted candidate is not needed.
+    step
+        Forward step (1: the baseline extended by this candidate alone).
+    form
+        Law form chosen by the data (law candidates), else ``""``.
     """
 
     physics: str
@@ -167,6 +173,8 @@ class CandidateResult:
     wall_s: float = 0.0
     needed: bool = False
     note: str = ""
+    step: int = 1
+    form: str = ""
 
     def to_dict(self) -> dict:
         """JSON-ready, with the headline numbers also at the top level."""
@@ -182,6 +190,8 @@ class CandidateResult:
             "cost": m.cost if m else math.inf,
             "params": dict(m.params) if m else {},
             "rms_ratio": m.stats.rms_ratio if m else math.inf,
+            "step": self.step,
+            "form": self.form,
         }
         return {
             **head,
@@ -203,6 +213,8 @@ class CandidateResult:
             d.get("wall_s", 0.0),
             d.get("needed", False),
             d.get("note", ""),
+            d.get("step", 1),
+            d.get("form", ""),
         )
 
 
@@ -240,15 +252,18 @@ class Diagnosis:
     states
         Unphysical states of the baseline simulation (crossings, near contact, ...).
     screening
-        Cheap evidence per candidate (before refitting).
+        Cheap evidence per candidate and forward step (before refitting).
     candidates
-        Refits, best (lowest criterion) first; failed ones last.
+        Refits by forward step, in a step accepted and best (lowest BIC) first,
+        failed ones last.
     ranking
-        Model names by criterion, ``"baseline"`` included.
+        Model names of the first step by criterion, ``"baseline"`` included.
     verdict
-        Accepted candidates, best first (``[]``: none needed or none helps).
+        Every effect of the accepted joint model, most important first (``[]``:
+        none needed or none helps).
     improved
-        The best accepted candidate's fit, or the baseline.
+        The accepted joint fit (``physics`` lists its effects), or the baseline's
+        with ``physics == []``.
     conclusion
         What was found and why, in words.
     alpha
@@ -262,6 +277,19 @@ class Diagnosis:
     curves
         Experiment -> ``{"u", "measured", "baseline", "improved"}`` at the
         recorded samples (for figures).
+    steps
+        The forward selection: per step the term added (``-name`` when dropped),
+        paper cost, χ², RMS/σ, BIC, χ² drop, F statistic and law form.
+    instrument
+        ``{experiment: {u_slack (mm), f_offset (N)}}`` of the joint fit's
+        instrument effects (empty when none is in).
+    unexplained
+        ``[{experiment, from_mm, to_mm, signal, rms_ratio[, cells]}]``: what the
+        joint fit leaves beyond noise (systematic residual, sudden events).
+    forms
+        Law candidate of the verdict -> its form.
+    partial
+        Effects of the verdict that leave systematic residual (see ``unexplained``).
     """
 
     dataset: str
@@ -282,6 +310,11 @@ class Diagnosis:
     stages: dict[str, float] = field(default_factory=dict)
     wall_s: float = 0.0
     curves: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+    steps: list[dict[str, Any]] = field(default_factory=list)
+    instrument: dict[str, dict[str, float]] = field(default_factory=dict)
+    unexplained: list[dict[str, Any]] = field(default_factory=list)
+    forms: dict[str, str] = field(default_factory=dict)
+    partial: list[str] = field(default_factory=list)
 
     @property
     def needs_physics(self) -> bool:
@@ -292,12 +325,16 @@ class Diagnosis:
     def fits_to_noise(self) -> bool:
         """No candidate needed, and no mismatch located (or the baseline's RMS
         residual within 10 % of the noise: isolated findings that no physics explains)."""
-        return not self.verdict and (not self.mismatches or self.baseline.stats.rms_ratio <= 1.1)
+        return (
+            not self.verdict
+            and not self.unexplained
+            and (not self.mismatches or self.baseline.stats.rms_ratio <= 1.1)
+        )
 
-    def candidate(self, physics: str) -> CandidateResult:
-        """The result of one candidate by name."""
+    def candidate(self, physics: str, step: int = 1) -> CandidateResult:
+        """The refit of one candidate by name at a forward step."""
         for c in self.candidates:
-            if c.physics == physics:
+            if c.physics == physics and c.step == step:
                 return c
         raise KeyError(f"no candidate {physics!r} (have {', '.join(self.ranking)})")
 
@@ -306,7 +343,6 @@ class Diagnosis:
         d = {f.name: getattr(self, f.name) for f in fields(self)}
         d["baseline"] = asdict(self.baseline)
         d["improved"] = asdict(self.improved)
-        d["improved"]["physics"] = self.improved.physics
         d["candidates"] = [c.to_dict() for c in self.candidates]
         for k in ("mismatches", "positions", "states", "screening"):
             d[k] = [asdict(x) for x in d[k]]

@@ -1,8 +1,9 @@
-"""Cheap screening: does the baseline residual look like a candidate's signature?
+"""Cheap screening: does the current residual look like a candidate's signature?
 
 Before refitting anything, each candidate's *signature* ``g(u)`` — how its
-physics would change the simulated force at the baseline fit — is compared
-with the baseline residual ``r`` (whitened, over every sample):
+physics would change the simulated force at the current fit (the baseline, or
+the joint model of the forward selection so far) — is compared with the
+current residual ``r`` (whitened, over every sample):
 
 * nested candidates (a law coefficient with null ``c = 0``): ``g = dF/dc`` at
   ``c = 0`` from the solver's sensitivities — for ``nonlinear_extension`` the
@@ -12,11 +13,14 @@ with the baseline residual ``r`` (whitened, over every sample):
   by ``C F``);
 * ``self_contact`` (not nested: any contact stops bars passing through each
   other): ``g = F_contact − F_baseline`` at the candidate's start, with the
-  contact distance started at the baseline's bar gap where the residual sets in.
+  contact distance started at the baseline's bar gap where the residual sets in;
+* ``slack`` and ``force_offset`` (one value per test): one column per
+  experiment, ``−dF/du`` and ``1`` (``∂G/∂u_slack``, ``∂G/∂f_offset`` at 0).
 
 The score statistic is the ``χ²`` reduction of adding ``β g`` to the
 linearised baseline (base Jacobian ``J`` projected out):
-``S = (g⊥·r⊥)²/(g⊥·g⊥) ~ χ²(1)`` under the baseline (Rao's score test).
+``S = (g⊥·r⊥)²/(g⊥·g⊥) ~ χ²(1)`` under the current model (Rao's score test;
+``χ²(q)`` for ``q`` columns).
 ``β`` is the implied extra parameter (``c``, ``C``, or the fraction of the start's
 contact effect). Nested refits start at the null (the baseline optimum itself);
 the clamp refit starts at the implied ``k_clamp = 1/β`` when that is plausible.
@@ -34,9 +38,7 @@ from scipy.interpolate import CubicSpline
 from ..experiments.recordings import DataSet
 from ..identification.executors import Executor
 from ..identification.parameters import Parameters
-from ..modelspec import BASE_PARAMETERS, ModelSpec
-from ..physics import start_parameters
-from ..physics.spec_base import PhysicsSpec
+from ..modelspec import ModelSpec
 from .dense import DenseEval, evaluate
 from .result import Mismatch, Screening
 from .selection import NULLS
@@ -47,17 +49,23 @@ SCREEN_STEPS = 50
 PLAUSIBLE_CLAMP = (3.0, 1000.0)
 
 
-def score(r: np.ndarray, J: np.ndarray, g: np.ndarray) -> tuple[float, float, float]:
-    """``(S, β, ρ)`` of signature ``g`` against residual ``r`` with ``J`` projected out."""
+def score(r: np.ndarray, J: np.ndarray, g: np.ndarray) -> tuple[float, np.ndarray, float]:
+    """``(S, β, ρ)`` of signature column(s) ``g`` against ``r`` with ``J`` projected out.
+
+    ``g`` is ``(n,)`` or ``(n, q)``; ``S = r⊥ᵀ G⊥ (G⊥ᵀG⊥)⁺ G⊥ᵀ r⊥ ~ χ²(q)``, ``β``
+    the implied values ``(q,)`` and ``ρ`` the partial correlation of the fitted
+    signature with the residual.
+    """
+    G = g.reshape(g.shape[0], -1)
     Q, _ = np.linalg.qr(J) if J.size else (np.zeros((r.size, 0)), None)
-    gp = g - Q @ (Q.T @ g)
-    rp = r - Q @ (Q.T @ r)
-    gg = float(gp @ gp)
-    if not (gg > 0 and np.isfinite(gg)):
-        return 0.0, 0.0, 0.0
-    gr = float(gp @ rp)
-    rho = -gr / math.sqrt(gg * max(float(rp @ rp), 1e-300))
-    return gr * gr / gg, -gr / gg, rho
+    gp, rp = G - Q @ (Q.T @ G), r - Q @ (Q.T @ r)
+    if not (np.all(np.isfinite(gp)) and np.any(gp)):
+        return 0.0, np.zeros(G.shape[1]), 0.0
+    beta = -np.linalg.lstsq(gp, rp, rcond=None)[0]
+    fit = -gp @ beta
+    S = float(fit @ fit)
+    rho = math.sqrt(S / max(float(rp @ rp), 1e-300)) * (np.sign(beta[0]) if beta.size == 1 else 1)
+    return S, beta, float(rho)
 
 
 def contact_onset_gap(
@@ -89,13 +97,21 @@ def contact_onset_gap(
     return (float(np.median(gaps)) if gaps else None), words
 
 
-def _clamp_signature(base: DenseEval) -> np.ndarray:
-    """``−F dF/du`` at the recorded displacements (N²·mm⁻¹ per unit compliance)."""
-    out = []
-    for e in base.experiments.values():
-        s = CubicSpline(np.r_[0.0, e.path], np.r_[0.0, e.path_force])
-        out.append(-s(e.u) * s(e.u, 1) / e.sigma)
-    return np.concatenate(out)
+def _path_slope(e) -> tuple[np.ndarray, np.ndarray]:
+    """``(F, dF/du)`` of the specimen's simulated path at the recorded displacements."""
+    sp = CubicSpline(np.r_[0.0, e.path], np.r_[0.0, e.path_force])
+    return sp(e.u), sp(e.u, 1)
+
+
+def _per_experiment(base: DenseEval, column) -> np.ndarray:
+    """One signature column per experiment, zero outside it ``(n, n_experiments)``."""
+    cols = [
+        np.concatenate(
+            [column(e) / e.sigma if e is x else 0.0 * e.u for e in base.experiments.values()]
+        )
+        for x in base.experiments.values()
+    ]
+    return np.stack(cols, axis=1)
 
 
 def screen(
@@ -107,46 +123,59 @@ def screen(
     executor: Executor,
     sigma: Mapping[str, float],
     steps: int = SCREEN_STEPS,
+    name: str | None = None,
 ) -> Screening:
-    """Screening evidence of one candidate spec at the baseline fit ``base``."""
-    name = getattr(spec, "name", type(spec).__name__)
+    """Screening evidence for extending the current model ``base`` to ``spec``.
+
+    ``base`` is the current model's dense evaluation (with its Jacobian over
+    ``parameters.varying``); ``spec`` the current model plus one candidate,
+    whose new parameters are the ones ``parameters`` lacks.
+    """
+    name = name or getattr(spec, "name", type(spec).__name__)
     bev = base.evaluation
     r = bev.vector()
     J = bev.matrix(parameters.varying) * parameters.chain_factors(bev.params)[None, :]
-    extras = [p for p in spec.parameters if p not in BASE_PARAMETERS]
-    bp = {k: base.params[k] for k in BASE_PARAMETERS}
-    start = (
-        dict(start_parameters(spec, bp))
-        if isinstance(spec, PhysicsSpec)
-        else {**bp, **{k: v[0] for k, v in spec.extra_defaults.items()}}
-    )
+    new = [p for p in spec.parameters if p not in parameters]
+    start = {**parameters.values, **{k: spec.extra_defaults[k][0] for k in new}}
     evidence: list[str] = []
-    nested = [p for p in extras if NULLS.get(p, ("", 0))[0] == "linear" and p not in ("t_c", "k_c")]
     implied: dict[str, float] = {}
     direction_ok = True
-    if name == "clamp_compliance" or (extras == ["k_clamp"]):
-        g, sig = _clamp_signature(base), "dF/dC at C = 1/k_clamp = 0 (= −F dF/du)"
+    kinds = {p.split("[")[0] for p in new}
+    if kinds <= {"u_slack", "f_offset"} and len(kinds) == 1:
+        if kinds == {"u_slack"}:  # dG/du_slack at 0: minus the path's slope
+            g, sig = _per_experiment(base, lambda e: -_path_slope(e)[1]), "dG/du_slack = −dF/du"
+        else:
+            g, sig = _per_experiment(base, lambda e: np.ones_like(e.u)), "dG/df_offset = 1"
+        S, beta, rho = score(r, J, g)
+        implied = {p: float(b) for p, b in zip(new, beta)}
+        if kinds == {"u_slack"} and not np.any(beta > 0):
+            direction_ok = False
+            evidence.append("the residual asks for a negative slack in every test")
+    elif new == ["k_clamp"]:
+        g = np.concatenate(
+            [-np.prod(_path_slope(e), axis=0) / e.sigma for e in base.experiments.values()]
+        )
+        sig = "dF/dC at C = 1/k_clamp = 0 (= −F dF/du)"
         S, beta, rho = score(r, J, g)
         lo, hi = spec.extra_defaults["k_clamp"][1:]
         start["k_clamp"] = float(np.clip(PLAUSIBLE_CLAMP[1], lo, hi))  # near the null
-        if beta > 0:
-            implied["k_clamp"] = 1.0 / beta
-            if max(lo, PLAUSIBLE_CLAMP[0]) <= 1.0 / beta <= min(hi, PLAUSIBLE_CLAMP[1]):
-                start["k_clamp"] = 1.0 / beta
+        if beta[0] > 0:
+            implied["k_clamp"] = 1.0 / beta[0]
+            if max(lo, PLAUSIBLE_CLAMP[0]) <= 1.0 / beta[0] <= min(hi, PLAUSIBLE_CLAMP[1]):
+                start["k_clamp"] = 1.0 / beta[0]
         else:
             direction_ok = False
             evidence.append("the residual pattern has the sign of a negative compliance")
-    elif len(nested) == 1 and len(extras) == 1:
-        p = nested[0]
+    elif len(new) == 1 and NULLS.get(new[0], ("", 1.0)) == ("linear", 0.0) and new[0] != "k_c":
+        p = new[0]
         ev = evaluate(dataset, spec, {**start, p: 0.0}, sigma, executor, names=(p,), steps=steps)
         _raise_failed(ev)
-        g = ev.evaluation.matrix((p,))[:, 0]
-        sig = f"dF/d{p} at {p} = 0"
+        g, sig = ev.evaluation.matrix((p,))[:, 0], f"dF/d{p} at {p} = 0"
         S, beta, rho = score(r, J, g)
-        implied[p] = beta
-        start[p] = 0.0  # the null: the refit starts exactly at the baseline optimum
+        implied[p] = float(beta[0])
+        start[p] = 0.0  # the null: the refit starts exactly at the current optimum
     else:
-        if "t_c" in extras:  # the gap at the onset is evidence, not a start: a biased
+        if "t_c" in new:  # the gap at the onset is evidence, not a start: a biased
             _, words = contact_onset_gap(base, mismatches)  # baseline moves the onset
             evidence += words
         ev = evaluate(dataset, spec, start, sigma, executor, steps=steps)
@@ -157,13 +186,13 @@ def screen(
                 for e, b in zip(ev.experiments.values(), base.experiments.values())
             ]
         )
-        sig = "F(candidate at its start) − F(baseline)"
+        sig = "F(candidate at its start) − F(current)"
         S, beta, rho = score(r, J, g)
-        implied["effect_fraction"] = beta
-        if beta <= 0 and "k_c" in extras:
+        implied["effect_fraction"] = float(beta[0])
+        if beta[0] <= 0 and "k_c" in new:
             direction_ok = False
             evidence.append("the residual asks for less force where contact would add force")
-    p_value = float(stats.chi2.sf(S, 1))
+    p_value = float(stats.chi2.sf(S, max(len(new), 1)))
     return Screening(
         name, sig, float(S), p_value, float(rho), implied, start, evidence, direction_ok
     )

@@ -26,6 +26,10 @@ from ..identification.stats import FitStatistics
 NULLS: dict[str, tuple[str, float]] = {
     "c_e": ("linear", 0.0),
     "c_r": ("linear", 0.0),
+    "c_r1": ("linear", 0.0),
+    "c_r2": ("linear", 0.0),
+    "u_slack": ("linear", 0.0),
+    "f_offset": ("linear", 0.0),
     "k_clamp": ("inverse", 0.0),
     "t_c": ("linear", 0.0),
     "k_c": ("linear", 0.0),
@@ -76,17 +80,29 @@ class Comparison:
 def null_z(
     params: Mapping[str, float], stderr: Mapping[str, float], extras: list[str]
 ) -> tuple[str, float]:
-    """The tested extra parameter and its Wald z against the null value."""
-    for nm in sorted(extras, key=lambda x: list(NULLS).index(x) if x in NULLS else 99):
+    """The tested extra parameter and its Wald z against the null value.
+
+    The first extra of :data:`NULLS` order; of per-test parameters (``u_slack[A1]``,
+    ``f_offset[B1]``, …) the one furthest from its null.
+    """
+    best: tuple[str, float] = ("", math.nan)
+    order = list(NULLS)
+    for nm in sorted(
+        extras, key=lambda x: order.index(x.split("[")[0]) if x.split("[")[0] in NULLS else 99
+    ):
         if nm not in stderr:
             continue
-        kind, null = NULLS.get(nm, ("linear", 0.0))
+        kind, null = NULLS.get(nm.split("[")[0], ("linear", 0.0))
         v, se = float(params[nm]), float(stderr[nm])
+        v = max(v, 0.0) if nm.startswith("u_slack") else v  # the map clips the slack at 0
         if kind == "inverse":  # compliance 1/k: se(1/k) = se(k)/k², z = k/se(k)
             v, se = 1.0 / v, se / (v * v)
         z = abs(v - null) / se if se > 0 else (math.inf if v != null else 0.0)
-        return nm, float(z)
-    return "", math.nan
+        if "[" not in nm:
+            return nm, float(z)
+        if not z <= best[1]:
+            best = (nm, float(z))
+    return best
 
 
 def compare(
@@ -122,7 +138,9 @@ def compare(
     fp = float(stats.f.sf(F, q, dof)) if F > 0 else 1.0
     lp = float(stats.chi2.sf(d, q)) if d > 0 else 1.0
     name, z = null_z(params, cand.stderr, extras)
-    zp = float(2 * stats.norm.sf(z)) if math.isfinite(z) else math.nan
+    # the largest of q per-test z values: Bonferroni over the tests
+    nz = sum("[" in x for x in extras) if "[" in name else 1
+    zp = float(min(1.0, 2 * nz * stats.norm.sf(z))) if math.isfinite(z) else math.nan
     gain = base.holdout_tail - cand.holdout_tail
     if not fp < level:
         reasons.append(f"improvement not beyond noise (F = {F:.3g}, p = {fp:.2g} ≥ {level:.2g})")

@@ -15,6 +15,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -283,12 +284,15 @@ class Evaluator:
     def _finite_differences(self, plist: dict[int, dict[str, float]], base: dict, jac: tuple):
         """``{k: {(experiment, param): (dF (p,), dxy (s, 2))}}`` for derivatives not analytic."""
         s = self.settings
+        skip = set(getattr(self.spec, "instrument_parameters", ()))  # mapped, not solved
         jobs, keys = [], []
         for k, p in plist.items():
             for i, (t, sim) in enumerate(base[k]):
                 need_shape = t.weight > 0 and t.shape_nodes.size > 0
                 for name in jac:
-                    if name in sim.dforce and (not need_shape or name in sim.dshape):
+                    if name in skip or (
+                        name in sim.dforce and (not need_shape or name in sim.dshape)
+                    ):
                         continue
                     h = s.fd_step * max(abs(p[name]), s.fd_floor)
                     steps = (h, -h) if s.fd_scheme == "central" else (h,)
@@ -317,16 +321,21 @@ class Evaluator:
         for t, sim in done:
             if not sim.complete:
                 failed[t.name] = sim.message
-            dF = {n: fd[(t.name, n)][0] if (t.name, n) in fd else sim.dforce[n] for n in jac}
+            dF = {n: fd[(t.name, n)][0] if (t.name, n) in fd else sim.dforce.get(n) for n in jac}
             dX = {
                 n: fd[(t.name, n)][1]
                 if (t.name, n) in fd
                 else sim.dshape.get(n, np.zeros((t.shape_nodes.size, 2)))
                 for n in jac
             }
-            simulated[t.name], residuals[t.name], J = t.compare(
-                sim.force, sim.shape_xy, dF, dX, jac
+            # a spec behind each test's instrument (grip slack, load-cell offset) maps
+            # the specimen's record to the recorded one (physics.instrument)
+            compare = (
+                partial(self.spec.compare, t, params)
+                if hasattr(self.spec, "instrument_parameters")
+                else t.compare
             )
+            simulated[t.name], residuals[t.name], J = compare(sim.force, sim.shape_xy, dF, dX, jac)
             if jac:
                 jacobian[t.name] = J
         nsolve = len(done) + len(fd) * (2 if self.settings.fd_scheme == "central" else 1)

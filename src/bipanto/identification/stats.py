@@ -34,7 +34,8 @@ MAD_TO_SD = 1.482602218505602
 def estimate_noise(u: np.ndarray, f: np.ndarray, window: int = 20) -> float:
     """Load-cell noise σ of a dense record, N, from local cubic fits.
 
-    The record is cut into consecutive windows of ``window`` samples; a cubic
+    The record is cut into consecutive windows of ``window`` samples (at most a
+    sixth of the record, at least 8: sparse records); a cubic
     in ``u`` is fitted to each and ``σ² = Σ SSE / Σ (w − 4)``. A smooth curve
     is a cubic to within ``O(h⁴ F⁗)`` over a few millimetres, so this is
     unbiased for white noise and uses ~80 % of the samples' degrees of
@@ -52,7 +53,9 @@ def estimate_noise(u: np.ndarray, f: np.ndarray, window: int = 20) -> float:
     u, f = np.asarray(u, float), np.asarray(f, float)
     if u.size < 8:
         return math.nan
-    window = max(6, min(int(window), u.size))
+    # a sparse record spans much of its curve in one window, where a cubic no longer
+    # follows the curve: at most a sixth of the samples per window (at least 8)
+    window = max(6, min(int(window), u.size, max(8, u.size // 6)))
     edges = np.arange(0, u.size + 1, window)
     edges[-1] = u.size
     keep = np.ones(u.size, bool)

@@ -39,12 +39,20 @@ Example::
     u = np.linspace(2.5, 50, 20)
     path = simulate(preset("A1"), PAPER_PARAMS, inst.simulation_path(u), sensitivities=True)
     g = inst.response(u, path)      # g.force, g.force_u_slack, g.force_params["k_e"], ...
+
+:class:`InstrumentSpec` puts a model spec behind the instruments of several
+tests: parameters ``u_slack[A1]``, ``f_offset[B1]``, … (one per experiment and
+kind), which the :class:`~bipanto.identification.evaluator.Evaluator` applies to
+every simulated record through :meth:`InstrumentSpec.compare` — the solves
+never see them, and their derivatives are those of :meth:`Instrument.response`
+(no finite differences).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
@@ -53,6 +61,13 @@ from scipy.interpolate import CubicHermiteSpline, CubicSpline
 INSTRUMENT_PARAMETERS: dict[str, tuple[str, tuple[float, float, float]]] = {
     "u_slack": ("mm", (0.0, 0.0, 5.0)),
     "f_offset": ("N", (0.0, -2.0, 2.0)),
+}
+#: fit bounds of :class:`InstrumentSpec`: the slack's lower bound lies just below 0
+#: so that it is optimised on a linear scale and can reach its null ``u_slack = 0``
+#: (a log scale never does); the map clips negative values to 0
+FIT_BOUNDS: dict[str, tuple[float, float, float]] = {
+    "u_slack": (0.0, -0.05, 5.0),
+    "f_offset": (0.0, -2.0, 2.0),
 }
 
 
@@ -219,3 +234,113 @@ class Instrument:
         slope = on * slope
         params = {p: on * vals[:, 1 + i] for i, p in enumerate(names)}
         return InstrumentResponse(u, v, engaged, force, -slope, np.ones_like(u), params, slope)
+
+
+def instrument_name(kind: str, experiment: str) -> str:
+    """Parameter name of one test's instrument value, e.g. ``u_slack[A1]``."""
+    return f"{kind}[{experiment}]"
+
+
+@dataclass(frozen=True)
+class InstrumentSpec:
+    """A model spec seen through each test's instrument (a ModelSpec).
+
+    Attributes
+    ----------
+    physics
+        The specimen's model spec (its parameters come first).
+    experiments
+        Experiment names with their own instrument values.
+    kinds
+        Fitted instrument kinds, a subset of ``("u_slack", "f_offset")``.
+    """
+
+    physics: object
+    experiments: tuple[str, ...] = ()
+    kinds: tuple[str, ...] = ("u_slack", "f_offset")
+
+    def __post_init__(self) -> None:
+        bad = [k for k in self.kinds if k not in INSTRUMENT_PARAMETERS]
+        if bad:
+            raise InstrumentError(
+                f"unknown instrument kind(s) {', '.join(bad)}; known: u_slack, f_offset"
+            )
+
+    @property
+    def name(self) -> str:
+        """The physics' name (the instrument is not physics)."""
+        return self.physics.name
+
+    @property
+    def instrument_parameters(self) -> tuple[str, ...]:
+        """``kind[experiment]`` names, kinds outer."""
+        return tuple(instrument_name(k, e) for k in self.kinds for e in self.experiments)
+
+    @property
+    def extra_defaults(self) -> dict[str, tuple[float, float, float]]:
+        out = dict(self.physics.extra_defaults)
+        for k in self.kinds:
+            out.update({instrument_name(k, e): FIT_BOUNDS[k] for e in self.experiments})
+        return out
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        return (*self.physics.parameters, *self.instrument_parameters)
+
+    def instrument(self, experiment: str, params: Mapping[str, float]) -> Instrument:
+        """The instrument of one test (negative fitted slack clipped to 0)."""
+        u = float(params.get(instrument_name("u_slack", experiment), 0.0))
+        return Instrument(
+            max(u, 0.0), float(params.get(instrument_name("f_offset", experiment), 0.0))
+        )
+
+    def simulate(self, experiment, params, displacements, sensitivities=False, options=None):
+        """The specimen's own record (instrument parameters are not passed on)."""
+        own = {k: v for k, v in params.items() if k not in self.instrument_parameters}
+        return self.physics.simulate(experiment, own, displacements, sensitivities, options)
+
+    def compare(
+        self,
+        target,
+        params: Mapping[str, float],
+        force: np.ndarray,
+        shape_xy: np.ndarray,
+        dforce: Mapping[str, np.ndarray],
+        dshape: Mapping[str, np.ndarray],
+        names: Sequence[str],
+    ) -> tuple:
+        """A target's ``compare`` of the recorded response ``G`` instead of ``F_sim``.
+
+        ``force`` and ``dforce`` are the specimen's along ``target.path``; a
+        dense target (with ``sigma``) is compared at every sample through
+        :meth:`Instrument.response`; the paper's target at its path points.
+        Instrument columns of other experiments are zero; shapes are not mapped.
+        """
+        inst = self.instrument(target.name, params)
+        phys = [n for n in names if n not in self.instrument_parameters]
+        rec = SimpleNamespace(
+            displacement=target.path, force=force, force_sensitivity={n: dforce[n] for n in phys}
+        )
+        dense = hasattr(target, "sigma")
+        u = target.u if dense else target.path
+        if not np.all(np.isfinite(force)):
+            g = SimpleNamespace(force=np.full(u.size, np.nan), sensitivities=lambda: {})
+        else:
+            g = inst.response(u, rec)
+        own = {instrument_name(k, target.name): k for k in ("u_slack", "f_offset")}
+        gs = g.sensitivities()
+
+        def column(n: str) -> np.ndarray:
+            if n in own:
+                col = gs.get(own[n], np.full(u.size, np.nan))
+                # a clipped slack does not move G: its derivative is 0 below the null
+                return col * (params.get(n, 0.0) >= 0) if own[n] == "u_slack" else col
+            return gs.get(n, np.full(u.size, np.nan) if n in phys else np.zeros(u.size))
+
+        dG = {n: column(n) for n in names}
+        if not dense:
+            dX = {n: dshape.get(n, np.zeros_like(shape_xy)) for n in names}
+            return target.compare(g.force, shape_xy, dG, dX, names)
+        r = (g.force - target.measured) / target.sigma
+        J = np.stack([dG[n] for n in names], axis=1) / target.sigma if names else None
+        return g.force, r, J

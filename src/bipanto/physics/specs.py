@@ -7,13 +7,15 @@ name                        physics                                            e
 ==========================  =================================================  ===========
 ``"self_contact"``          bars may not pass through each other               ``k_c``
 ``"nonlinear_extension"``   bars stiffen/soften with stretch                   ``c_e``
-``"nonlinear_rotation"``    pins and/or bending stiffen/soften with rotation   ``c_r``
+``"nonlinear_rotation"``    pins stiffen/soften with rotation                  ``c_r1``
+``"nonlinear_bending"``     fibre bending stiffens/softens with rotation       ``c_r2``
 ``"clamp_compliance"``      machine drives the clamp through a series spring   ``k_clamp``
 ==========================  =================================================  ===========
 
-These four are :data:`CANDIDATES` (the diagnosis's list). :data:`EXTENSIONS`
-adds the per-family laws of :mod:`~bipanto.physics.spring_laws`,
-``"nonlinear_rotation_pins"`` (``c_r1``) and ``"nonlinear_bending"`` (``c_r2``).
+These five are :data:`CANDIDATES` (the diagnosis's physics; the laws are the
+per-family ones of :mod:`~bipanto.physics.spring_laws`). :data:`EXTENSIONS`
+adds ``"nonlinear_hinges"`` (:class:`NonlinearRotationSpec`, one law on pins
+and/or bending, ``c_r``).
 
 Specs are frozen dataclasses holding settings only (picklable); models are
 built inside :meth:`PhysicsSpec.simulate`. Missing extras in ``params`` take
@@ -181,7 +183,7 @@ class NonlinearRotationSpec(PhysicsSpec):
         ``(start, lower, upper)`` of the coefficient; default from :data:`ROTATION_LAW_BOUNDS`.
     """
 
-    name: str = "nonlinear_rotation"
+    name: str = "nonlinear_hinges"
     form: str = "cubic"
     angle_scale: float = 0.5
     hinges: str = "all"
@@ -230,20 +232,18 @@ class ClampComplianceSpec(PhysicsSpec):
         return super().prepare(experiment, params)
 
 
-#: the candidate physics by name
+#: the candidate physics by name (each law acts on one spring family)
 CANDIDATES: dict[str, type[PhysicsSpec]] = {
     "self_contact": SelfContactSpec,
     "nonlinear_extension": NonlinearExtensionSpec,
-    "nonlinear_rotation": NonlinearRotationSpec,
+    "nonlinear_rotation": NonlinearPinsSpec,
+    "nonlinear_bending": NonlinearBendingSpec,
     "clamp_compliance": ClampComplianceSpec,
 }
-
-
-#: every named model extension: the candidates and the per-family laws
+#: every named model extension: the candidates and the all-hinges law
 EXTENSIONS: dict[str, type[PhysicsSpec]] = {
     **CANDIDATES,
-    "nonlinear_rotation_pins": NonlinearPinsSpec,
-    "nonlinear_bending": NonlinearBendingSpec,
+    "nonlinear_hinges": NonlinearRotationSpec,
 }
 
 

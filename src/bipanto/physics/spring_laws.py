@@ -14,7 +14,7 @@ different families can be fitted side by side (:class:`~.spec_base.Combined`):
 
 Hardening is ``c > 0`` and softening ``c < 0`` for the cubic, quadratic (in
 tension) and saturating forms; the exponential form only hardens. The named
-specs :class:`NonlinearPinsSpec` (``"nonlinear_rotation_pins"``) and
+specs :class:`NonlinearPinsSpec` (``"nonlinear_rotation"``) and
 :class:`NonlinearBendingSpec` (``"nonlinear_bending"``) are the pins-only and
 bending-only cases; bars only is :class:`~.specs.NonlinearExtensionSpec`.
 ``∂F/∂c`` comes from the law's coefficient derivative by implicit
@@ -122,7 +122,7 @@ class SpringLawSpec(PhysicsSpec):
 class NonlinearPinsSpec(SpringLawSpec):
     """Only the pins (``k_r1``) stiffen or soften with rotation (coefficient ``c_r1``)."""
 
-    name: str = "nonlinear_rotation_pins"
+    name: str = "nonlinear_rotation"
     springs: str = "pins"
 
 

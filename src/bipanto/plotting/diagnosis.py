@@ -49,13 +49,13 @@ def force_curves(d, path: str | os.PathLike) -> Path:
             ax.plot(
                 c["u"], c["baseline"], "--", color=BEFORE_COLOR, label=f"baseline (RMS {rb:.3g}σ)"
             )
-            if d.improved.physics != "baseline":
+            if d.verdict:
                 ax.plot(
                     c["u"],
                     c["improved"],
                     "-",
                     color=SIM_COLOR,
-                    label=f"{d.improved.physics} ({ri:.3g}σ)",
+                    label=f"{'+'.join(d.verdict)} ({ri:.3g}σ)",
                 )
             ax.set_title(name)
             ax.set_xlabel("displacement u (mm)")
@@ -77,14 +77,14 @@ def residual_plot(d, path: str | os.PathLike) -> Path:
             ax.plot(
                 u, m - np.asarray(c["baseline"]), ".", color=BEFORE_COLOR, ms=2, label="baseline"
             )
-            if d.improved.physics != "baseline":
+            if d.verdict:
                 ax.plot(
                     u,
                     m - np.asarray(c["improved"]),
                     ".",
                     color=SIM_COLOR,
                     ms=2,
-                    label=d.improved.physics,
+                    label="+".join(d.verdict),
                 )
             for mm in d.mismatches:
                 if mm.experiment == name and mm.signal.startswith("onset"):
@@ -165,10 +165,10 @@ def worst_shape(d, ds: DataSet, specs: Sequence[ModelSpec], path: str | os.PathL
     exp = ds[name].experiment()
     panels = [("baseline", _state(BaseSpec(), exp, d.baseline.params, u))]
     gap = float(d.improved.params.get("t_c", d.settings.get("contact_gap_mm", 1.0)))
-    if d.improved.physics != "baseline":
-        spec = next((s for s in specs if getattr(s, "name", "") == d.improved.physics), None)
+    if d.verdict:
+        spec = specs[0] if specs else None  # the joint model of the verdict
         if spec is not None:
-            panels.append((d.improved.physics, _state(spec, exp, d.improved.params, u)))
+            panels.append(("+".join(d.verdict), _state(spec, exp, d.improved.params, u)))
     panels = [(t, x) for t, x in panels if x is not None]
     if not panels:
         return None
