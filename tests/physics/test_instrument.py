@@ -152,3 +152,60 @@ def test_exact_path_slope_is_used_when_the_record_carries_it():
     rec.extras = {"force_slope": np.ones(3)}
     with pytest.raises(InstrumentError, match="force_slope"):
         inst.response(v, rec)
+
+
+def _slack_offset_set():
+    """A1 of ``data/openworld-slack-offset`` (generated with a smooth toe of its own,
+    scripts/make_openworld.py — not this module's kinked map)."""
+    from pathlib import Path
+
+    from bipanto.experiments.recordings import load_dataset
+    from bipanto.identification.stats import estimate_noise
+
+    root = Path(__file__).resolve().parents[2] / "data" / "openworld-slack-offset"
+    ds = load_dataset(root).subset(["A1"])
+    return ds, {r.name: estimate_noise(*r.loading_curve()) for r in ds}
+
+
+@pytest.mark.parametrize("kind", ["dense", "paper"])
+def test_instrument_spec_jacobian_matches_central_differences(kind):
+    from bipanto.identification.cost import CostSettings, DenseSettings
+    from bipanto.identification.evaluator import Evaluator
+    from bipanto.modelspec import BaseSpec
+    from bipanto.physics.instrument import InstrumentSpec
+
+    ds, sigma = _slack_offset_set()
+    spec = InstrumentSpec(BaseSpec(), ("A1",))
+    assert spec.parameters[3:] == ("u_slack[A1]", "f_offset[A1]")
+    settings = DenseSettings(sigma, 40) if kind == "dense" else CostSettings()
+    ev = Evaluator(ds, spec, settings)
+    p = {**PAPER_PARAMS, "u_slack[A1]": 0.9, "f_offset[A1]": 0.12}
+    e = ev.evaluate(p, list(p))
+    # the instrument is mapped, never solved: one solve (with sensitivities) per test
+    assert ev.solves == 1
+    J = e.matrix(list(p))
+    for i, n in enumerate(p):
+        h = 1e-6 * max(abs(p[n]), 1.0)
+        fd = (ev.evaluate({**p, n: p[n] + h}).vector() - ev.evaluate({**p, n: p[n] - h}).vector())
+        assert_close(J[:, i], fd / (2 * h), rtol=1e-4, atol_frac=1e-5, what=n)
+    # G = F_sim(u - 0.9) + 0.12: the offset column is 1/σ (dense) or constant (paper)
+    col = J[:, list(p).index("f_offset[A1]")]
+    assert np.ptp(col) < 1e-12 * abs(col).max() if kind == "dense" else col.any()
+
+
+def test_instrument_spec_reduces_to_the_physics_at_zero():
+    from bipanto.identification.cost import DenseSettings
+    from bipanto.identification.evaluator import Evaluator
+    from bipanto.modelspec import BaseSpec
+    from bipanto.physics.instrument import InstrumentSpec
+
+    ds, sigma = _slack_offset_set()
+    zero = {**PAPER_PARAMS, "u_slack[A1]": 0.0, "f_offset[A1]": 0.0}
+    a = Evaluator(ds, InstrumentSpec(BaseSpec(), ("A1",)), DenseSettings(sigma, 40)).evaluate(zero)
+    b = Evaluator(ds, BaseSpec(), DenseSettings(sigma, 40)).evaluate(PAPER_PARAMS)
+    assert_close(a.vector(), b.vector(), rtol=1e-12, atol_frac=1e-12)
+    # a negative fitted slack is clipped (the toe cannot be negative)
+    neg = InstrumentSpec(BaseSpec(), ("A1",)).instrument("A1", {"u_slack[A1]": -0.01})
+    assert neg.u_slack == 0.0
+    with pytest.raises(InstrumentError, match="unknown instrument kind"):
+        InstrumentSpec(BaseSpec(), ("A1",), ("backlash",))

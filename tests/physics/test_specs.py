@@ -29,6 +29,7 @@ def test_registry_names():
         "self_contact",
         "nonlinear_extension",
         "nonlinear_rotation",
+        "nonlinear_bending",
         "clamp_compliance",
     }
     for name, cls in CANDIDATES.items():

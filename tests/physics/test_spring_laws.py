@@ -117,13 +117,11 @@ def test_pins_and_bending_combine_with_their_own_coefficients(base):
 
 
 def test_registry_and_validation():
-    assert set(CANDIDATES) == {
-        "self_contact",
-        "nonlinear_extension",
-        "nonlinear_rotation",
-        "clamp_compliance",
-    }  # the diagnosis's list is unchanged
-    assert set(EXTENSIONS) - set(CANDIDATES) == {"nonlinear_rotation_pins", "nonlinear_bending"}
+    # the diagnosis's laws act on one family each: pins, bending, bars
+    assert CANDIDATES["nonlinear_rotation"] is NonlinearPinsSpec
+    assert CANDIDATES["nonlinear_bending"] is NonlinearBendingSpec
+    assert set(EXTENSIONS) - set(CANDIDATES) == {"nonlinear_hinges"}
+    assert candidate("nonlinear_rotation").parameter == "c_r1"
     spec = candidate("nonlinear_bending", form="saturating")
     assert spec.name == "nonlinear_bending" and spec.extra_defaults == {"c_r2": (0.0, -10.0, 0.15)}
     assert NonlinearPinsSpec().parameter == "c_r1"

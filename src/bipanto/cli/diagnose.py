@@ -20,6 +20,7 @@ def register(subparsers) -> dict:
     """Add ``diagnose``; returns ``{"diagnose": handler}``."""
     from ..physics import CANDIDATES
 
+    CANDIDATES = (*CANDIDATES, "slack", "force_offset")  # diagnosis.models.CANDIDATE_NAMES
     p = subparsers.add_parser(
         "diagnose",
         help="find what the baseline model misses in a data set",
@@ -58,10 +59,10 @@ def register(subparsers) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``bipanto diagnose``."""
-    from ..diagnosis.pipeline import DiagnosisError, diagnose
+    from ..diagnosis.models import CANDIDATE_NAMES as CANDIDATES
+    from ..diagnosis.pipeline import DiagnosisError, DiagnosisOptions, diagnose
     from ..diagnosis.result import NO_PHYSICS_NEEDED
     from ..experiments.recordings import RecordingError, load_dataset
-    from ..physics import CANDIDATES
 
     names = split_names(args.candidates)
     unknown = [n for n in names if n not in CANDIDATES]
@@ -82,17 +83,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"[diagnose] {line}", file=sys.stderr, flush=True)
 
     try:
+        opts = DiagnosisOptions(args.method, alpha=args.alpha, figures=not args.no_figures)
         d = diagnose(
-            ds,
-            candidates=names,
-            method=args.method,
-            workers=args.workers,
-            dask=args.dask,
-            alpha=args.alpha,
-            out=args.out,
+            ds, opts, candidates=names, workers=args.workers, dask=args.dask, out=args.out,
             progress=say,
-            figures=not args.no_figures,
-        )
+        )  # fmt: skip
     except DiagnosisError as err:
         raise CLIError(f"bipanto diagnose: {err}") from None
     print(d.report())
