@@ -55,7 +55,9 @@ def test_failed_candidate_is_reported_and_the_others_run(small):
     assert d.candidates[-1].physics == "broken_physics"  # failed ones last
     rot = d.candidate("nonlinear_rotation")
     assert rot.ok and rot.model is not None and not rot.accepted
-    assert d.verdict == [] and d.improved.physics == "baseline"
+    assert d.verdict == [] and d.improved.physics == []
+    assert d.unexplained == [] and d.instrument == {}
+    assert [s["step"] for s in d.steps] == [0]  # nothing added
     assert "broken_physics" in d.conclusion
     scr = {s.physics: s for s in d.screening}
     assert "not implemented" in scr["broken_physics"].failure

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from bipanto.diagnosis import diagnose
+from bipanto.diagnosis import DiagnosisOptions, diagnose
 from bipanto.diagnosis.concealed import Concealment, make_dataset
 from bipanto.experiments.recordings import load_dataset
 
@@ -46,7 +46,7 @@ def committed(request, tmp_path_factory):
     name = request.param
     ds = load_dataset(ROOT / "data" / f"concealed-{name}").subset(SUBSETS[name])
     out = tmp_path_factory.mktemp(name) if name == "contact" else None
-    d = diagnose(ds, workers=2, steps=STEPS, out=out)
+    d = diagnose(ds, DiagnosisOptions(steps=STEPS), workers=2, out=out)
     return name, _truth(name), d, out
 
 
@@ -60,9 +60,9 @@ def test_names_the_concealed_effect_first(committed):
     if truth.effect == "none":
         assert d.verdict == [] and not d.mismatches
         assert not any(c.accepted for c in d.candidates)
-        assert d.improved.physics == "baseline"
+        assert d.improved.physics == []
     else:
-        assert d.verdict[:1] == _expected(truth.effect)
+        assert d.verdict == _expected(truth.effect)  # that one, and only that
         assert d.candidates[0].physics == truth.effect  # also ranked first
         assert d.baseline.stats.rms_ratio > 3  # the effect is far beyond noise
 
@@ -150,7 +150,8 @@ VARIATIONS = {
 @pytest.mark.parametrize("case", list(VARIATIONS))
 def test_variations_are_diagnosed(case):
     truth, candidates = VARIATIONS[case]
-    d = diagnose(make_dataset(truth), candidates=candidates, workers=2, steps=STEPS)
+    d = diagnose(make_dataset(truth), DiagnosisOptions(steps=STEPS), candidates=candidates,
+                 workers=2)  # fmt: skip
     assert d.verdict[:1] == [truth.effect]
     assert d.improved.stats.rms_ratio < NOISE_FLOOR
     for k, v in truth.base.items():

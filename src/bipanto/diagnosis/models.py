@@ -97,7 +97,8 @@ class DiagnosisOptions:
     alpha
         Family-wise level of the acceptance tests (Bonferroni over candidates).
     floor
-        RMS/σ at which the forward selection stops (the noise floor).
+        RMS/σ at which the forward selection stops (the noise floor; the
+        first step always runs).
     refits
         Candidates refitted per forward step (the strongest by their screening score).
     max_terms
@@ -360,7 +361,7 @@ def form_start(spec: ModelSpec, coefficient: str, c: float) -> float | None:
     if v is None:
         return None
     _, lo, hi = spec.extra_defaults[coefficient]
-    return float(np.clip(v, lo + 0.02 * (hi - lo), hi - 0.02 * (hi - lo)))
+    return float(np.clip(v, lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo)))
 
 
 def extend(

@@ -61,6 +61,10 @@ from .summary import conclusion
 
 __all__ = ["DiagnosisError", "DiagnosisOptions", "candidate_terms", "diagnose"]
 
+#: candidates whose screening score is below this fraction of the step's best are
+#: not refitted (to first order they explain less than that of the residual)
+RELATIVE_SCORE = 0.05
+
 
 class _Stages:
     """Wall time per stage and progress reports."""
@@ -194,7 +198,13 @@ def _forward(ds, terms, base, base_dense, sigma, executor, opts, mismatches, sta
     cur, cur_dense = base, base_dense
     records, screenings, steps = [], [], [_step(0, "", base, base)]
     remaining = list(terms)
-    while remaining and cur.stats.rms_ratio > opts.floor and len(members) < opts.max_terms:
+    # step 1 always runs (a baseline near the floor can still miss an effect beyond
+    # noise); later steps only while the joint fit is above the noise floor
+    while (
+        remaining
+        and len(members) < opts.max_terms
+        and (not members or cur.stats.rms_ratio > opts.floor)
+    ):
         k = len(members) + 1
         stages.start(f"step {k}: screening")
         scr = _screen_all(ds, cur, cur_dense, members, remaining, mismatches, executor, sigma, opts)
@@ -206,9 +216,15 @@ def _forward(ds, terms, base, base_dense, sigma, executor, opts, mismatches, sta
             (t for t in remaining if math.isfinite(scr[t.name].statistic)),
             key=lambda t: -scr[t.name].statistic,
         )
-        tried = ok[: opts.refits] + [t for t in remaining if t not in ok]
+        # the strongest few, and any whose score explains at least RELATIVE_SCORE of
+        # the best's to first order; failed screenings are refitted all the same
+        top = scr[ok[0].name].statistic if ok else 0.0
+        tried = [t for t in ok[: opts.refits] if scr[t.name].statistic >= RELATIVE_SCORE * top]
+        tried += [t for t in remaining if t not in ok]
         results = []
         for t in tried:
+            if any(r.accepted and r.model.stats.rms_ratio <= opts.floor for r, _, _ in results):
+                break  # a stronger candidate already reaches the noise floor
             stages.start(f"step {k}: refit {t.name}")
             r, de, chosen = _refit(
                 ds, cur, members, t, scr[t.name], bounds, sigma, executor, opts, m

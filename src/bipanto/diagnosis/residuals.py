@@ -281,8 +281,10 @@ def find_unexplained(final, alpha: float = 0.01, positions: list | None = None) 
             for a, b, s in events(e.u, r, e.sigma, alpha)
         ]
         ms = [] if found else locate(name, e.u, r, e.sigma, alpha)
-        if ms:
-            lo, hi = min(m.from_mm for m in ms), max(m.to_mm for m in ms)
+        if ms:  # from the onset if there is one, else over the significant windows
+            on = [m for m in ms if m.signal.startswith("onset")]
+            span = on or [m for m in ms if m.to_mm - m.from_mm < np.ptp(e.u)] or ms
+            lo, hi = min(m.from_mm for m in span), max(m.to_mm for m in span)
             sel = (e.u >= lo) & (e.u <= hi)
             worst = min(ms, key=lambda m: m.p_value)
             found.append(
