@@ -1,16 +1,20 @@
-"""Diagnosis benchmark: five experiments, the four candidates, wall time per stage.
+"""Diagnosis benchmark: every candidate and the joint steps, wall time per stage.
 
 Runs :func:`bipanto.diagnosis.diagnose` on a five-experiment data set (default
-``data/concealed-contact``; ``--all`` runs the four ``data/concealed-*`` sets)
-with ``--workers`` processes and prints the wall time of each stage (baseline
-fit, locate, screening, each candidate refit, report), the verdict, the RMS
-residual over the noise before and after, and whether the total meets the
-target (≤ 300 s on 2 cores). The machine load at the start is printed too: on
-a shared machine the times scale with it.
+``data/concealed-contact``; ``--all`` runs the four ``data/concealed-*`` sets,
+``--openworld`` the eight ``data/openworld-*`` sets against their truths in
+``tests/diagnosis/truth``) with ``--workers`` processes and prints the wall
+time of each stage (baseline fit, locate, each forward step's screening and
+refits, report), the verdict, the RMS residual over the noise before and
+after, base-stiffness errors (open-world sets), and whether the total meets
+the target (≤ 120 s on 2 cores). The machine's load (start and end) and the
+CPU time of this process and its workers are printed too: on a shared machine
+the times scale with the load.
 
 Usage::
 
-    python benchmarks/bench_diagnose.py [--dataset DIR | --all] [--workers 2] [--out f.json]
+    python benchmarks/bench_diagnose.py [--dataset DIR | --all | --openworld] [--workers 2]
+        [--steps 50] [--out f.json]
 """
 
 from __future__ import annotations
@@ -18,30 +22,50 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import time
 from pathlib import Path
 
-from bipanto.diagnosis import diagnose
+from bipanto.diagnosis import DiagnosisOptions, diagnose
 from bipanto.experiments.recordings import load_dataset
 from bipanto.io.atomic import write_text
 
 ROOT = Path(__file__).resolve().parents[1]
-TARGET_S = 300.0
+TARGET_S = 120.0
+
+
+def _cpu_s() -> float:
+    """CPU time of this process and its finished workers, s."""
+    own, kids = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def run(path: Path, workers: int, steps: int, report: Path | None) -> dict:
     """One diagnosis; returns its timings and headline results."""
     ds = load_dataset(path)
-    t0 = time.perf_counter()
+    t0, c0, load0 = time.perf_counter(), _cpu_s(), os.getloadavg()[0]
     d = diagnose(
         ds,
+        DiagnosisOptions(steps=steps),
         workers=workers,
-        steps=steps,
         out=report,
         progress=lambda line: print(f"  {line}", flush=True),
     )
     wall = time.perf_counter() - t0
+    truth_file = ROOT / "tests" / "diagnosis" / "truth" / f"{path.name}.json"
+    truth = json.loads(truth_file.read_text("utf-8")) if truth_file.exists() else {}
+    base = truth.get("base", {})
     return {
+        "expected": truth.get("expected_candidates"),
+        "base_error": {k: d.improved.params[k] / v - 1 for k, v in base.items()},
+        "forms": d.forms,
+        "instrument": d.instrument,
+        "unexplained": d.unexplained,
+        "cost_before": d.baseline.cost,
+        "cost_after": d.improved.cost,
+        "cpu_s": _cpu_s() - c0,
+        "load_start": load0,
+        "load_end": os.getloadavg()[0],
         "dataset": str(path),
         "experiments": ds.names,
         "workers": workers,
@@ -59,12 +83,14 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--dataset", type=Path, default=ROOT / "data" / "concealed-contact")
     p.add_argument("--all", action="store_true", help="the four data/concealed-* sets")
+    p.add_argument("--openworld", action="store_true", help="the eight data/openworld-* sets")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--steps", type=int, default=100, help="dense path increments")
     p.add_argument("--report", type=Path, help="also write the report into this directory")
     p.add_argument("--out", type=Path, help="write the results as JSON")
     a = p.parse_args()
-    sets = sorted((ROOT / "data").glob("concealed-*")) if a.all else [a.dataset]
+    pattern = "concealed-*" if a.all else "openworld-*" if a.openworld else None
+    sets = sorted((ROOT / "data").glob(pattern)) if pattern else [a.dataset]
     print(
         f"load average at start: {', '.join(f'{x:.2f}' for x in os.getloadavg())} "
         f"on {os.cpu_count()} cores"
@@ -76,9 +102,13 @@ def main() -> None:
         r = run(path, a.workers, a.steps, rep)
         results.append(r)
         stages = ", ".join(f"{k} {v:.1f} s" for k, v in r["stages_s"].items())
+        errs = ", ".join(f"{k} {100 * v:+.1f} %" for k, v in r["base_error"].items())
         print(
-            f"  => verdict {r['verdict'] or '[]'}; RMS/σ {r['rms_ratio_before']:.3g} -> "
-            f"{r['rms_ratio_after']:.3g}; total {r['total_s']:.1f} s "
+            f"  => verdict {r['verdict'] or '[]'} (expected {r['expected']}); RMS/σ "
+            f"{r['rms_ratio_before']:.3g} -> {r['rms_ratio_after']:.3g}; K "
+            f"{r['cost_before']:.4g} -> {r['cost_after']:.4g}; {errs}\n"
+            f"     total {r['total_s']:.1f} s, CPU {r['cpu_s']:.1f} s, load "
+            f"{r['load_start']:.2f} -> {r['load_end']:.2f} "
             f"({'meets' if r['meets_target'] else 'MISSES'} the {TARGET_S:.0f} s target)\n"
             f"     {stages}"
         )

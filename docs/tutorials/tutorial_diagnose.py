@@ -8,7 +8,8 @@ is added? We walk through one case, ``data/concealed-contact`` — synthetic
 records (not measured; see its README) with one concealed effect — from the
 mismatch plot to the improved fit, first by hand with the building blocks, then
 with :func:`bipanto.diagnosis.diagnose`, which does all of it (for every
-candidate) and decides only on evidence beyond noise.
+candidate, and for several effects at once) and decides only on evidence
+beyond noise.
 
 Units throughout: mm, N; ``k_e`` in N/mm, ``k_r1`` and ``k_r2`` in N·mm/rad.
 """
@@ -25,7 +26,8 @@ import matplotlib.pyplot as plt
 from _settings import FAST, OUT, show
 
 import bipanto
-from bipanto.diagnosis import candidate_specs, dense, diagnose, locate
+from bipanto.diagnosis import DiagnosisOptions, candidate_terms, dense, diagnose, locate
+from bipanto.diagnosis.models import joint_spec
 from bipanto.experiments.recordings import load_dataset
 from bipanto.identification import estimate_noise, fit
 from bipanto.modelspec import BaseSpec
@@ -62,7 +64,7 @@ sigma = {r.name: estimate_noise(r.displacement, r.force) for r in ds}
 ev = dense.evaluate(
     ds,
     BaseSpec(),
-    base.params,
+    base.values,
     sigma,
     steps=STEPS,
     flag=True,
@@ -103,21 +105,22 @@ crossing = {
 # %%
 # The whole diagnosis
 # -------------------
-# :func:`~bipanto.diagnosis.diagnose` repeats the steps above, screens each
-# candidate by its force signature against the residual, refits each one on the
-# dense records, ranks them by BIC and accepts one only if the F test against
-# the baseline is significant at 1 % (Bonferroni), its extra parameter differs
-# from its null value, and it predicts the held-out largest displacements better.
-# (``start=base.params``: its baseline fit starts where ours ended.)
-d = diagnose(
-    ds,
-    candidates=["self_contact", "nonlinear_extension"],
-    steps=STEPS,
-    start=base.params,
-    polish_steps=3 if FAST else 6,
-    out=OUT / "diagnosis",
-)
+# :func:`~bipanto.diagnosis.diagnose` repeats the steps above as a forward
+# selection: it screens each candidate by its force signature against the
+# residual, refits the strongest on the dense records (a law in each of its
+# forms), and adds the best by BIC only if the F test against the current model
+# is significant at 1 % (Bonferroni over the candidates), its extra parameter
+# differs from its null value, and it predicts the held-out largest
+# displacements better; then it screens again at the joint fit, until the noise
+# floor is reached or nothing more helps. Whatever stays systematic is listed,
+# located, as ``unexplained``. Every setting is a field of
+# :class:`~bipanto.diagnosis.DiagnosisOptions` (``start=base.values``: its
+# baseline fit starts where ours ended).
+opts = DiagnosisOptions(steps=STEPS, start=base.values, polish=3 if FAST else 6)
+d = diagnose(ds, opts, candidates=["self_contact", "nonlinear_extension"], out=OUT / "diagnosis")
 print(d.report())
+print("forward steps:", [(s["added"], round(s["rms_ratio"], 3)) for s in d.steps])
+print("unexplained:", d.unexplained)
 
 # %%
 # Before and after
@@ -130,7 +133,8 @@ show(plots.residual_plot(d, OUT / "residuals.png"))
 # %%
 # The deformed sheet where the baseline misses most: crossing bars red, bars
 # within the fitted contact distance orange.
-shape = plots.worst_shape(d, ds, candidate_specs(["self_contact"]), OUT / "shape.png")
+terms = [t for t in candidate_terms(None) if t.name in d.verdict]
+shape = plots.worst_shape(d, ds, [joint_spec(terms, ds.names)], OUT / "shape.png")
 if shape is not None:
     show(shape)
 
