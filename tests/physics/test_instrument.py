@@ -186,7 +186,7 @@ def test_instrument_spec_jacobian_matches_central_differences(kind):
     J = e.matrix(list(p))
     for i, n in enumerate(p):
         h = 1e-6 * max(abs(p[n]), 1.0)
-        fd = (ev.evaluate({**p, n: p[n] + h}).vector() - ev.evaluate({**p, n: p[n] - h}).vector())
+        fd = ev.evaluate({**p, n: p[n] + h}).vector() - ev.evaluate({**p, n: p[n] - h}).vector()
         assert_close(J[:, i], fd / (2 * h), rtol=1e-4, atol_frac=1e-5, what=n)
     # G = F_sim(u - 0.9) + 0.12: the offset column is 1/σ (dense) or constant (paper)
     col = J[:, list(p).index("f_offset[A1]")]

@@ -110,6 +110,10 @@ class DiagnosisOptions:
         pairs; its ``thickness`` is the near-contact gap, default 1 mm).
     figures
         Write PNG figures with the report (when writing to a directory).
+    censor
+        Compare models only before each record's first sudden event (a force
+        drop or jump beyond noise, :func:`~.residuals.events`); the event is
+        reported as unexplained.
     """
 
     method: str = "least-squares"
@@ -128,6 +132,7 @@ class DiagnosisOptions:
     start: Mapping[str, float] | None = None
     contact: ContactSettings = field(default_factory=lambda: ContactSettings(thickness=1.0))
     figures: bool = True
+    censor: bool = True
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:

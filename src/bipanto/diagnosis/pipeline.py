@@ -53,7 +53,7 @@ from .models import (
     joint_spec,
 )
 from .positions import position_residuals
-from .residuals import find_unexplained, locate
+from .residuals import censor, find_unexplained, locate
 from .result import Diagnosis, Mismatch, Screening, StateRecord
 from .screening import SCREEN_STEPS, screen
 from .selection import compare
@@ -64,6 +64,9 @@ __all__ = ["DiagnosisError", "DiagnosisOptions", "candidate_terms", "diagnose"]
 #: candidates whose screening score is below this fraction of the step's best are
 #: not refitted (to first order they explain less than that of the residual)
 RELATIVE_SCORE = 0.05
+#: a law's further forms are fitted when its first form's χ² is within this factor
+#: of the best refit of the step so far (otherwise it is no contender in any form)
+FORM_RANGE = 2.0
 
 
 class _Stages:
@@ -148,8 +151,9 @@ def _screen_all(ds, cur, cur_dense, members, terms, mismatches, executor, sigma,
     return out
 
 
-def _refit(ds, cur, members, t, scr, bounds, sigma, executor, opts, m):
-    """``cur`` extended by ``t`` (every law form tried; the data choose by χ²)."""
+def _refit(ds, cur, members, t, scr, bounds, sigma, executor, opts, m, best=math.inf):
+    """``cur`` extended by ``t``; a law is refitted in every form, the data choose by χ²,
+    when its first form comes within :data:`FORM_RANGE` of the step's ``best`` χ²."""
     name = "+".join([*(x.name for x in members), t.name])
     spec = joint_spec([*members, t], ds.names)
     start = {**cur.params, **(scr.start if not scr.failure else {})}
@@ -160,7 +164,7 @@ def _refit(ds, cur, members, t, scr, bounds, sigma, executor, opts, m):
             f"screening: the residual asks for the opposite direction; short refit ({short} steps)"
         )
     res.physics, res.form, chosen = t.name, t.form, t
-    if not (t.forms and res.ok):
+    if not (t.forms and res.ok and res.model.stats.chi2 <= FORM_RANGE * best):
         return res, de, chosen
     (coef,) = [k for k in t.spec.extra_defaults]
     tried = {t.form: res.model.stats.chi2}
@@ -226,8 +230,9 @@ def _forward(ds, terms, base, base_dense, sigma, executor, opts, mismatches, sta
             if any(r.accepted and r.model.stats.rms_ratio <= opts.floor for r, _, _ in results):
                 break  # a stronger candidate already reaches the noise floor
             stages.start(f"step {k}: refit {t.name}")
+            best = min((r.model.stats.chi2 for r, _, _ in results if r.ok), default=math.inf)
             r, de, chosen = _refit(
-                ds, cur, members, t, scr[t.name], bounds, sigma, executor, opts, m
+                ds, cur, members, t, scr[t.name], bounds, sigma, executor, opts, m, best
             )
             r.step = k
             results.append((r, de, chosen))
@@ -383,13 +388,30 @@ def diagnose(
             for f in e.flags
         ]
         stages.stop(f"{len(mismatches)} mismatch findings")
+        cut, events = censor(ds, base_dense, opts.alpha) if opts.censor else (ds, [])
+        if cut is not ds:  # models are compared before each record's sudden event
+            stages.start("baseline fit before the sudden events")
+            ds = cut
+            sigma = {r.name: estimate_noise(*r.loading_curve()) for r in ds}
+            base, base_dense = fit_model(
+                ds,
+                BaseSpec(),
+                base.params,
+                sigma,
+                executor,
+                replace(opts, max_evaluations=opts.polish),
+                baseline=True,
+                keep=keep,
+                contact=opts.contact,
+            )
+            stages.stop(f"RMS/σ = {base.stats.rms_ratio:.3g}")
         members, improved, imp_dense, records, screening, steps = _forward(
             ds, terms, base, base_dense, sigma, executor, opts, mismatches, stages
         )
         if not members:
             improved = replace(base, physics=[])
         verdict = [t.name for t in members]
-        unexplained = find_unexplained(imp_dense, opts.alpha, positions)
+        unexplained = events + find_unexplained(imp_dense, opts.alpha, positions)
         partial = verdict if unexplained else []
         ranked = sorted(records, key=lambda c: (c.step, not c.ok, not c.accepted, c.criterion))
         ranking = [

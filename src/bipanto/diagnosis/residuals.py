@@ -240,23 +240,71 @@ def locate(
 
 
 def events(u: np.ndarray, residual: np.ndarray, sigma: float, alpha: float = 0.01) -> list[tuple]:
-    """Sudden force drops or jumps: residual steps between neighbouring samples.
+    """Sudden force drops or jumps: a residual step unlike its neighbours' steps.
 
-    Under white noise ``(e_{k+1} − e_k)/(σ√2) ~ N(0, 1)``; a step beyond the
-    two-sided Bonferroni bound over the ``n − 1`` pairs is an event the smooth
-    model does not follow. Returns ``(u_k, u_{k+1}, step N)`` per event
-    (step = measured minus simulated change: negative for a drop).
+    With steps ``d_k = e_{k+1} − e_k``, ``t_k = d_k − (d_{k−1} + d_{k+1})/2``
+    removes a smooth (locally linear) residual trend, and under white noise
+    ``t_k ~ N(0, 5σ²)``; a ``t_k`` beyond the two-sided Bonferroni bound over
+    the steps is an event that no smooth model follows. Returns
+    ``(u_k, u_{k+1}, d_k N)`` per event (negative ``d_k``: a drop).
     """
     u, e = _series(u, residual)
-    z = np.diff(e) / (sigma * np.sqrt(2.0))
-    bound = stats.norm.isf(alpha / (2 * max(z.size, 1)))
-    return [
-        (float(u[k]), float(u[k + 1]), float(np.diff(e)[k]))
-        for k in np.flatnonzero(np.abs(z) > bound)
-    ]
+    d = np.diff(e)
+    if d.size < 3:
+        return []
+    t = np.abs(d[1:-1] - 0.5 * (d[:-2] + d[2:]))
+    bound = stats.norm.isf(alpha / (2 * t.size)) * sigma * np.sqrt(5.0)
+    # a step also shows, halved, in both neighbours' t: keep the local maxima
+    peak = (t >= np.r_[0.0, t[:-1]]) & (t >= np.r_[t[1:], 0.0]) & (t > bound)
+    return [(float(u[k]), float(u[k + 1]), float(d[k])) for k in 1 + np.flatnonzero(peak)]
 
 
-def find_unexplained(final, alpha: float = 0.01, positions: list | None = None) -> list[dict]:
+def censor(ds, final, alpha: float = 0.01) -> tuple:
+    """The data set cut before each experiment's first sudden event, and the events.
+
+    A record after a sudden event (a crack, a slipping grip) is no longer that of
+    the specimen the model describes: the diagnosis compares models before it and
+    reports the event as unexplained (:func:`find_unexplained`).
+    """
+    from dataclasses import replace
+
+    from ..experiments.recordings import DataSet
+
+    cut, found = {}, []
+    for name, e in final.experiments.items():
+        ev = events(e.u, e.residual, e.sigma, alpha)
+        if ev:
+            cut[name] = ev[0][0]
+            found += [
+                x for x in find_unexplained(final, alpha, only=name) if "sudden" in x["signal"]
+            ]
+    if not cut:
+        return ds, found
+
+    def before(r):
+        m = r.displacement <= cut[r.name] + 1e-9
+        sh = r.shapes
+        if sh is not None:
+            k = sh.displacement <= cut[r.name] + 1e-9
+            sh = replace(
+                sh,
+                **{f: getattr(sh, f)[k] for f in ("displacement", "row", "col", "xy")},
+                time=None if sh.time is None else sh.time[k],
+            )
+        return replace(
+            r,
+            displacement=r.displacement[m],
+            force=r.force[m],
+            shapes=sh,
+            time=None if r.time is None else r.time[m],
+        )
+
+    return DataSet(tuple(before(r) if r.name in cut else r for r in ds), ds.path), found
+
+
+def find_unexplained(
+    final, alpha: float = 0.01, positions: list | None = None, only: str | None = None
+) -> list[dict]:
     """What the final model leaves: sudden events, then systematic residual, located.
 
     ``final`` is the final model's :class:`~.dense.DenseEval`. Per experiment:
@@ -267,6 +315,8 @@ def find_unexplained(final, alpha: float = 0.01, positions: list | None = None) 
     """
     out = []
     for name, e in final.experiments.items():
+        if only is not None and name != only:
+            continue
         r = e.residual
         cells = next((p.signal for p in positions or [] if p.experiment == name), None)
         found = [

@@ -179,43 +179,21 @@ class CandidateResult:
     def to_dict(self) -> dict:
         """JSON-ready, with the headline numbers also at the top level."""
         m = self.model
-        head = {
-            "physics": self.physics,
-            "ok": self.ok,
-            "failure": self.failure,
-            "accepted": self.accepted,
-            "needed": self.needed,
-            "note": self.note,
-            "criterion": self.criterion,
+        return {
+            **{f.name: getattr(self, f.name) for f in fields(self)},
             "cost": m.cost if m else math.inf,
             "params": dict(m.params) if m else {},
             "rms_ratio": m.stats.rms_ratio if m else math.inf,
-            "step": self.step,
-            "form": self.form,
-        }
-        return {
-            **head,
             "model": asdict(m) if m else None,
             "comparison": asdict(self.comparison) if self.comparison else None,
-            "wall_s": self.wall_s,
         }
 
     @classmethod
     def from_dict(cls, d: dict) -> CandidateResult:
-        return cls(
-            d["physics"],
-            d["ok"],
-            d.get("failure", ""),
-            ModelFit.from_dict(d["model"]) if d.get("model") else None,
-            Comparison(**d["comparison"]) if d.get("comparison") else None,
-            d.get("accepted", False),
-            d.get("criterion", math.inf),
-            d.get("wall_s", 0.0),
-            d.get("needed", False),
-            d.get("note", ""),
-            d.get("step", 1),
-            d.get("form", ""),
-        )
+        kw = {f.name: d[f.name] for f in fields(cls) if f.name in d}
+        kw["model"] = ModelFit.from_dict(d["model"]) if d.get("model") else None
+        kw["comparison"] = Comparison(**d["comparison"]) if d.get("comparison") else None
+        return cls(**kw)
 
 
 @dataclass(frozen=True)
