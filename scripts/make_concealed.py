@@ -5,7 +5,7 @@ Four data sets of the paper's five tests (A1, B1, A2, B2, A3; 50 mm, 240 jittere
 samples, Gaussian load-cell noise σ = 25 mN, all cell vertices at u_max/4 … u_max
 with σ = 0.02 mm), each made with different base stiffnesses and one effect the
 baseline model lacks, generated differently from the candidate the diagnosis fits
-(:mod:`bipanto.diagnosis.concealed`):
+(`scripts/concealed.py`):
 
 * ``concealed-contact``    — penalty self-contact, 0.7 mm, on the dense sample path;
 * ``concealed-stiffening`` — exponential bar law ``k sinh(a s)/a``;
@@ -25,7 +25,8 @@ import json
 import sys
 from pathlib import Path
 
-from bipanto.diagnosis.concealed import Concealment, make_dataset
+from concealed import Concealment, make_dataset  # scripts/concealed.py
+
 from bipanto.io.atomic import write_text
 
 ROOT = Path(__file__).resolve().parents[1]

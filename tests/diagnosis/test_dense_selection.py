@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from bipanto.diagnosis import dense, states
-from bipanto.diagnosis.concealed import ConcealedError, Concealment, make_dataset
 from bipanto.diagnosis.screening import score
 from bipanto.diagnosis.selection import compare, null_z
 from bipanto.experiments import PAPER_PARAMS, preset
@@ -28,6 +27,11 @@ from bipanto.identification.synthetic import jittered_grid
 from bipanto.modelspec import BaseSpec
 from bipanto.physics.contact_fit import FittedThicknessContactSpec
 from bipanto.simulate import simulate
+
+from ._scripts import script
+
+_c = script("concealed")
+ConcealedError, Concealment, make_dataset = _c.ConcealedError, _c.Concealment, _c.make_dataset
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "paper-synthetic"
 

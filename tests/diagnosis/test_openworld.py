@@ -65,8 +65,9 @@ def test_base_stiffnesses_and_noise_floor(blind):
 @pytest.mark.slow
 def test_instrument_values_per_test(blind):
     name, truth, d = blind
-    if "slack" not in truth["expected_candidates"] and "force_offset" not in (
-        truth["expected_candidates"]
+    if (
+        "slack" not in truth["expected_candidates"]
+        and "force_offset" not in (truth["expected_candidates"])
     ):
         assert d.instrument == {}
         return

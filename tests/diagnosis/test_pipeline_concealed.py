@@ -2,7 +2,7 @@
 
 Reference values are the generating truths, kept out of the data directories:
 ``tests/diagnosis/truth/<set>.json`` written by ``scripts/make_concealed.py``
-(committed sets), or the :class:`~bipanto.diagnosis.concealed.Concealment` of a
+(committed sets), or the ``Concealment`` (``scripts/concealed.py``) of a
 test (sets generated here with other seeds, strengths, stiffnesses and
 experiments). Every effect is generated differently from the candidate that is
 fitted (penalty vs barrier contact with another contact distance, exponential
@@ -20,8 +20,12 @@ from pathlib import Path
 import pytest
 
 from bipanto.diagnosis import DiagnosisOptions, diagnose
-from bipanto.diagnosis.concealed import Concealment, make_dataset
 from bipanto.experiments.recordings import load_dataset
+
+from ._scripts import script
+
+_c = script("concealed")
+Concealment, make_dataset = _c.Concealment, _c.make_dataset
 
 ROOT = Path(__file__).resolve().parents[2]
 TRUTH = Path(__file__).resolve().parent / "truth"

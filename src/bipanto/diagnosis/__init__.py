@@ -22,8 +22,10 @@ evaluator and :func:`~bipanto.identification.fit`). May import
   forward selection of a joint model (screen, refit, accept only beyond noise),
   what stays unexplained;
 * :mod:`~bipanto.diagnosis.result` — the records (:class:`Mismatch`,
-  :class:`Diagnosis` ...) and their JSON round trip;
-* :mod:`~bipanto.diagnosis.concealed` — synthetic data sets with one concealed effect.
+  :class:`Diagnosis` ...) and their JSON round trip.
+
+The synthetic data sets that prove it are made by ``scripts/make_concealed.py``
+and ``scripts/make_openworld.py`` (not part of the package).
 """
 
 from .crossings import CrossingReport, crossings

@@ -32,13 +32,13 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from ..experiments import PRESETS
-from ..experiments.presets import EPS
-from ..experiments.recordings import DataSet, Recording
-from ..identification.synthetic import jittered_grid, synthesize, vertex_shapes
-from ..identification.tasks import experiment_for
-from ..modelspec import BaseSpec, ModelSpec
-from ..physics import NonlinearExtensionSpec, SelfContactSpec
+from bipanto.experiments import PRESETS
+from bipanto.experiments.presets import EPS
+from bipanto.experiments.recordings import DataSet, Recording
+from bipanto.identification.synthetic import jittered_grid, synthesize, vertex_shapes
+from bipanto.identification.tasks import experiment_for
+from bipanto.modelspec import BaseSpec, ModelSpec
+from bipanto.physics import NonlinearExtensionSpec, SelfContactSpec
 
 EFFECTS = ("self_contact", "nonlinear_extension", "clamp_compliance", "none")
 #: default generating settings per effect
