@@ -5,8 +5,9 @@
   forward selection, :func:`joint_spec` — several terms as one model spec;
 * :func:`fit_model` — a model fitted and summarised on the dense records
   (:class:`~.result.ModelFit`);
-* :func:`extend` — the current model with one more term, refitted and tested
-  against it; failures are reported, never raised.
+* :class:`Context` — what the refits share; :meth:`Context.extend` refits a
+  joint model and tests it against the current one (failures are reported,
+  never raised).
 """
 
 from __future__ import annotations
@@ -369,40 +370,73 @@ def form_start(spec: ModelSpec, coefficient: str, c: float) -> float | None:
     return float(np.clip(v, lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo)))
 
 
-def extend(
-    ds: DataSet,
-    current: ModelFit,
-    spec: ModelSpec,
-    name: str,
-    start: Mapping[str, float],
-    bounds: Mapping[str, tuple[float, float]],
-    sigma: Mapping[str, float],
-    executor: Executor,
-    opts: DiagnosisOptions,
-    m: int,
-    short: int | None = None,
-) -> tuple[CandidateResult, dense.DenseEval | None]:
-    """The current model extended to ``spec``, refitted and tested against ``current``
-    at level ``alpha/m``; any failure is reported, not raised."""
-    t0 = time.perf_counter()
-    try:
-        model, de = fit_model(
-            ds,
-            spec,
-            start,
-            sigma,
-            executor,
-            opts,
-            bounds=dict(bounds),
-            short=short,
-            physics=name.split("+"),
-        )
-        new = [p for p in model.varied if p not in current.varied]
-        comp = compare(current.stats, model.stats, model.params, new, opts.alpha, m)
-        return CandidateResult(
-            name, True, "", model, comp, comp.accepted, model.stats.bic, time.perf_counter() - t0
-        ), de
-    except Exception as err:
-        return CandidateResult(
-            name, False, f"{type(err).__name__}: {err}", wall_s=time.perf_counter() - t0
-        ), None
+@dataclass
+class Context:
+    """What every refit of one diagnosis shares.
+
+    Attributes
+    ----------
+    ds, sigma, executor, opts
+        Data set, noise σ per experiment (N), where solves run, the options.
+    bounds
+        Base-stiffness bounds of every refit (:func:`candidate_bounds`).
+    m
+        Number of candidates (the Bonferroni divisor of every test).
+    """
+
+    ds: DataSet
+    sigma: Mapping[str, float]
+    executor: Executor
+    opts: DiagnosisOptions
+    bounds: dict[str, tuple[float, float]]
+    m: int
+
+    def spec(self, terms: Sequence[Term]) -> ModelSpec:
+        """:func:`joint_spec` of ``terms`` on this data set."""
+        return joint_spec(terms, self.ds.names)
+
+    def extend(
+        self,
+        current: ModelFit,
+        terms: Sequence[Term],
+        start: Mapping[str, float],
+        short: int | None = None,
+        iterations: int | None = None,
+    ) -> tuple[CandidateResult, dense.DenseEval | None]:
+        """The joint model of ``terms`` refitted from ``start`` and tested against
+        ``current`` at level ``alpha/m``; any failure is reported, not raised."""
+        t0, names = time.perf_counter(), [t.name for t in terms]
+        opts = self.opts if iterations is None else replace(self.opts, iterations=iterations)
+        try:
+            model, de = fit_model(
+                self.ds,
+                self.spec(terms),
+                start,
+                self.sigma,
+                self.executor,
+                opts,
+                bounds=self.bounds,
+                short=short,
+                physics=names,
+            )
+            new = [p for p in model.varied if p not in current.varied]
+            comp = compare(current.stats, model.stats, model.params, new, opts.alpha, self.m)
+            res = CandidateResult(
+                names[-1] if names else "baseline",
+                True,
+                "",
+                model,
+                comp,
+                comp.accepted,
+                model.stats.bic,
+                time.perf_counter() - t0,
+            )
+            return res, de
+        except Exception as err:
+            res = CandidateResult(
+                names[-1] if names else "baseline",
+                False,
+                f"{type(err).__name__}: {err}",
+                wall_s=time.perf_counter() - t0,
+            )
+            return res, None

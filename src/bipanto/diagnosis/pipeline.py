@@ -42,12 +42,12 @@ from . import dense
 from .models import (
     BASE_RANGE,
     SHORT_REFIT,
+    Context,
     DiagnosisError,
     DiagnosisOptions,
     Term,
     candidate_bounds,
     candidate_terms,
-    extend,
     fit_model,
     form_start,
     joint_spec,
@@ -126,78 +126,63 @@ def _locate(
     return found, pos
 
 
-def _screen_all(ds, cur, cur_dense, members, terms, mismatches, executor, sigma, opts):
+def _screen_all(ctx, cur, cur_dense, members, terms, mismatches):
     """Screening of every remaining term at the current model."""
-    params = Parameters.for_spec(joint_spec(members, ds.names), cur.params)
+    params = Parameters.for_spec(ctx.spec(members), cur.params)
     out = {}
     for t in terms:
         try:
-            spec = joint_spec([*members, t], ds.names)
             out[t.name] = screen(
-                ds,
+                ctx.ds,
                 cur_dense,
                 params,
-                spec,
+                ctx.spec([*members, t]),
                 mismatches,
-                executor,
-                sigma,
-                min(SCREEN_STEPS, opts.steps),
-                name=t.name,
+                ctx.executor,
+                ctx.sigma,
+                min(SCREEN_STEPS, ctx.opts.steps),
+                t.name,
             )
         except Exception as err:  # screening is advisory: the refit still runs
-            out[t.name] = Screening(
-                t.name, "", math.nan, math.nan, math.nan, failure=f"{type(err).__name__}: {err}"
-            )
+            fail = f"{type(err).__name__}: {err}"
+            out[t.name] = Screening(t.name, "", math.nan, math.nan, math.nan, failure=fail)
     return out
 
 
-def _refit(ds, cur, members, t, scr, bounds, sigma, executor, opts, m, best=math.inf):
+def _refit(ctx, cur, members, t, scr, best=math.inf):
     """``cur`` extended by ``t``; a law is refitted in every form, the data choose by χ²,
     when its first form comes within :data:`FORM_RANGE` of the step's ``best`` χ²."""
-    name = "+".join([*(x.name for x in members), t.name])
-    spec = joint_spec([*members, t], ds.names)
     start = {**cur.params, **(scr.start if not scr.failure else {})}
     short = SHORT_REFIT if not scr.failure and not scr.direction_ok else None
-    res, de = extend(ds, cur, spec, name, start, bounds, sigma, executor, opts, m, short)
+    res, de = ctx.extend(cur, [*members, t], start, short)
     if res.ok and short is not None:
         res.model.fit["note"] = (
             f"screening: the residual asks for the opposite direction; short refit ({short} steps)"
         )
-    res.physics, res.form, chosen = t.name, t.form, t
+    res.form, chosen = t.form, t
     if not (t.forms and res.ok and res.model.stats.chi2 <= FORM_RANGE * best):
         return res, de, chosen
-    (coef,) = [k for k in t.spec.extra_defaults]
+    (coef,) = t.spec.extra_defaults
     tried = {t.form: res.model.stats.chi2}
     for alt in t.forms:
         c0 = form_start(alt, coef, res.model.params[coef])
         if c0 is None:
             continue
         at = Term(t.name, alt, "", t.forms)
-        r2, d2 = extend(
-            ds,
-            cur,
-            joint_spec([*members, at], ds.names),
-            name,
-            {**res.model.params, coef: c0},
-            bounds,
-            sigma,
-            executor,
-            replace(opts, iterations=opts.form_iterations),
-            m,
+        r2, d2 = ctx.extend(
+            cur, [*members, at], {**res.model.params, coef: c0}, iterations=ctx.opts.form_iterations
         )
         if r2.ok:
             tried[alt.form] = r2.model.stats.chi2
             if r2.model.stats.chi2 < res.model.stats.chi2:
-                res, de, chosen = r2, d2, at
-                res.physics, res.form = t.name, alt.form
+                (res, de, chosen), res.form = (r2, d2, at), alt.form
     res.model.fit["forms"] = tried
     return res, de, chosen
 
 
-def _forward(ds, terms, base, base_dense, sigma, executor, opts, mismatches, stages):
+def _forward(ctx, terms, base, base_dense, mismatches, stages):
     """Forward selection of a joint model (see :func:`diagnose`)."""
-    bounds = candidate_bounds(base.params)
-    m = len(terms)
+    opts = ctx.opts
     members: list[Term] = []
     cur, cur_dense = base, base_dense
     records, screenings, steps = [], [], [_step(0, "", base, base)]
@@ -211,7 +196,7 @@ def _forward(ds, terms, base, base_dense, sigma, executor, opts, mismatches, sta
     ):
         k = len(members) + 1
         stages.start(f"step {k}: screening")
-        scr = _screen_all(ds, cur, cur_dense, members, remaining, mismatches, executor, sigma, opts)
+        scr = _screen_all(ctx, cur, cur_dense, members, remaining, mismatches)
         for v in scr.values():
             v.step = k
         screenings += scr.values()
@@ -224,16 +209,13 @@ def _forward(ds, terms, base, base_dense, sigma, executor, opts, mismatches, sta
         # the best's to first order; failed screenings are refitted all the same
         top = scr[ok[0].name].statistic if ok else 0.0
         tried = [t for t in ok[: opts.refits] if scr[t.name].statistic >= RELATIVE_SCORE * top]
-        tried += [t for t in remaining if t not in ok]
         results = []
-        for t in tried:
+        for t in tried + [t for t in remaining if t not in ok]:
             if any(r.accepted and r.model.stats.rms_ratio <= opts.floor for r, _, _ in results):
                 break  # a stronger candidate already reaches the noise floor
             stages.start(f"step {k}: refit {t.name}")
             best = min((r.model.stats.chi2 for r, _, _ in results if r.ok), default=math.inf)
-            r, de, chosen = _refit(
-                ds, cur, members, t, scr[t.name], bounds, sigma, executor, opts, m, best
-            )
+            r, de, chosen = _refit(ctx, cur, members, t, scr[t.name], best)
             r.step = k
             results.append((r, de, chosen))
             stages.stop(
@@ -255,29 +237,13 @@ def _forward(ds, terms, base, base_dense, sigma, executor, opts, mismatches, sta
         # removing it makes the joint fit worse beyond noise
         for old in list(members[:-1]) if len(members) > 1 else []:
             rest = [x for x in members if x is not old]
-            spec = joint_spec(rest, ds.names)
             stages.start(f"step {k}: re-test {old.name}")
-            r, de = extend(
-                ds,
-                cur,
-                spec,
-                "+".join(x.name for x in rest),
-                cur.params,
-                bounds,
-                sigma,
-                executor,
-                replace(opts, iterations=opts.form_iterations),
-                m,
-            )
+            r, de = ctx.extend(cur, rest, cur.params, iterations=opts.form_iterations)
+            gone = [p for p in cur.varied if p not in r.model.varied] if r.ok else []
             drop = (
                 r.ok
                 and not compare(
-                    r.model.stats,
-                    cur.stats,
-                    cur.params,
-                    [p for p in cur.varied if p not in r.model.varied],
-                    opts.alpha,
-                    m,
+                    r.model.stats, cur.stats, cur.params, gone, opts.alpha, ctx.m
                 ).accepted
             )
             stages.stop(f"dropped: {drop}")
@@ -405,8 +371,9 @@ def diagnose(
                 contact=opts.contact,
             )
             stages.stop(f"RMS/σ = {base.stats.rms_ratio:.3g}")
+        ctx = Context(ds, sigma, executor, opts, candidate_bounds(base.params), len(terms))
         members, improved, imp_dense, records, screening, steps = _forward(
-            ds, terms, base, base_dense, sigma, executor, opts, mismatches, stages
+            ctx, terms, base, base_dense, mismatches, stages
         )
         if not members:
             improved = replace(base, physics=[])
