@@ -53,13 +53,16 @@ def test_failed_candidate_is_reported_and_the_others_run(small):
     broken = d.candidate("broken_physics")
     assert not broken.ok and "not implemented" in broken.failure
     assert d.candidates[-1].physics == "broken_physics"  # failed ones last
-    rot = d.candidate("nonlinear_rotation")
-    assert rot.ok and rot.model is not None and not rot.accepted
+    # the rotation law is refitted only if its score is significant at α; either way
+    # it is not accepted on data of the baseline model itself
+    scr = {s.physics: s for s in d.screening}
+    refitted = [c for c in d.candidates if c.physics == "nonlinear_rotation"]
+    assert refitted or scr["nonlinear_rotation"].p_value >= 0.01
+    assert all(c.ok and not c.accepted for c in refitted)
     assert d.verdict == [] and d.improved.physics == []
     assert d.unexplained == [] and d.instrument == {}
     assert [s["step"] for s in d.steps] == [0]  # nothing added
     assert "broken_physics" in d.conclusion
-    scr = {s.physics: s for s in d.screening}
     assert "not implemented" in scr["broken_physics"].failure
     # the baseline is the generating model: residuals at the noise floor
     assert 0.85 < d.baseline.stats.rms_ratio < 1.15

@@ -208,7 +208,12 @@ def _forward(ctx, terms, base, base_dense, mismatches, stages):
         # the strongest few, and any whose score explains at least RELATIVE_SCORE of
         # the best's to first order; failed screenings are refitted all the same
         top = scr[ok[0].name].statistic if ok else 0.0
-        tried = [t for t in ok[: opts.refits] if scr[t.name].statistic >= RELATIVE_SCORE * top]
+        # (a score not significant even at α explains nothing beyond noise to first order)
+        tried = [
+            t
+            for t in ok[: opts.refits]
+            if scr[t.name].statistic >= RELATIVE_SCORE * top and scr[t.name].p_value < opts.alpha
+        ]
         results = []
         for t in tried + [t for t in remaining if t not in ok]:
             if any(r.accepted and r.model.stats.rms_ratio <= opts.floor for r, _, _ in results):
@@ -378,7 +383,7 @@ def diagnose(
         if not members:
             improved = replace(base, physics=[])
         verdict = [t.name for t in members]
-        unexplained = events + find_unexplained(imp_dense, opts.alpha, positions)
+        unexplained = events + find_unexplained(imp_dense, opts.alpha, positions, floor=opts.floor)
         partial = verdict if unexplained else []
         ranked = sorted(records, key=lambda c: (c.step, not c.ok, not c.accepted, c.criterion))
         ranking = [

@@ -10,7 +10,7 @@ from ..experiments.recordings import DataSet
 from ..io.atomic import write_text
 from ..modelspec import ModelSpec
 from .result import NO_PHYSICS_NEEDED, Diagnosis, ModelFit
-from .summary import where
+from .summary import where as where_text
 
 
 def _params(m: ModelFit) -> str:
@@ -101,7 +101,7 @@ def text_report(d: Diagnosis) -> str:
         f"  instrument {n}: " + ", ".join(f"{k} = {v:.3g}" for k, v in x.items())
         for n, x in d.instrument.items()
     ]
-    lines += [f"  unexplained: {where([u])}" for u in d.unexplained]
+    lines += [f"  unexplained: {where_text([u])}" for u in d.unexplained]
     lines.append("  " + d.conclusion)
     lines.append(
         "  wall time "
@@ -184,7 +184,7 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         for n, x in d.instrument.items()
     ]
     if d.unexplained:
-        out += ["", "## Unexplained", ""] + [f"- {where([u])}" for u in d.unexplained]
+        out += ["", "## Unexplained", ""] + [f"- {where_text([u])}" for u in d.unexplained]
     if i.extras:
         out += [
             "",

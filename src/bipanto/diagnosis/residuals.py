@@ -303,13 +303,18 @@ def censor(ds, final, alpha: float = 0.01) -> tuple:
 
 
 def find_unexplained(
-    final, alpha: float = 0.01, positions: list | None = None, only: str | None = None
+    final,
+    alpha: float = 0.01,
+    positions: list | None = None,
+    only: str | None = None,
+    floor: float = 1.2,
 ) -> list[dict]:
     """What the final model leaves: sudden events, then systematic residual, located.
 
     ``final`` is the final model's :class:`~.dense.DenseEval`. Per experiment:
     every event of :func:`events` (with the RMS/σ of the residual after it),
-    else the range of the significant :func:`locate` findings with its RMS/σ;
+    else the range of the significant :func:`locate` findings when its RMS/σ
+    exceeds ``floor`` (a pattern of a magnitude beyond noise);
     the baseline's position mismatch of that experiment (``positions``) adds
     the rows and columns where the DIC residual concentrates.
     """
@@ -337,14 +342,16 @@ def find_unexplained(
             lo, hi = min(m.from_mm for m in span), max(m.to_mm for m in span)
             sel = (e.u >= lo) & (e.u <= hi)
             worst = min(ms, key=lambda m: m.p_value)
-            found.append(
-                {
-                    "experiment": name,
-                    "from_mm": lo,
-                    "to_mm": hi,
-                    "signal": f"systematic residual: {worst.signal}",
-                    "rms_ratio": float(np.sqrt(np.mean(r[sel] ** 2)) / e.sigma),
-                }
-            )
+            rms = float(np.sqrt(np.mean(r[sel] ** 2)) / e.sigma)
+            if rms > floor:  # a pattern, and a magnitude beyond the noise floor
+                found.append(
+                    {
+                        "experiment": name,
+                        "from_mm": lo,
+                        "to_mm": hi,
+                        "signal": f"systematic residual: {worst.signal}",
+                        "rms_ratio": rms,
+                    }
+                )
         out += [{**f, "cells": cells} if cells else f for f in found]
     return out
