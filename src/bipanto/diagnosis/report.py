@@ -32,83 +32,8 @@ def _step_rows(d: Diagnosis) -> list[str]:
 
 
 def text_report(d: Diagnosis) -> str:
-    """Plain-text summary (what the CLI prints)."""
-    b = d.baseline
-    verdict = (
-        ", ".join(d.verdict)
-        if d.verdict
-        else (
-            "[] — " + NO_PHYSICS_NEEDED
-            if d.fits_to_noise
-            else "[] (no candidate explains the mismatch)"
-        )
-    )
-    lines = [
-        f"diagnosis of {d.dataset or 'data set'} ({', '.join(d.experiments)}): verdict {verdict}",
-        "  noise σ from the records: "
-        + ", ".join(f"{k} {1e3 * v:.3g} mN" for k, v in d.sigma.items()),
-        f"  baseline: K = {b.cost:.5g}, RMS/σ = {b.stats.rms_ratio:.3g}, BIC = "
-        f"{b.stats.bic:.6g}; {_params(b)}",
-    ]
-    if d.mismatches:
-        lines.append("  mismatches of the baseline (all findings in diagnosis.json, report.md):")
-        for name in d.experiments:
-            ms = [m for m in d.mismatches if m.experiment == name]
-            if not ms:
-                continue
-            on = [m for m in ms if m.signal.startswith("onset")]
-            where = f", residual leaves ±3σ for good from {on[0].from_mm:.3g} mm" if on else ""
-            lines.append(
-                f"    {name}: {len(ms) - len(on)} significant tests (smallest p = "
-                f"{min(m.p_value for m in ms):.2g}){where}"
-            )
-    else:
-        lines.append("  mismatches of the baseline: none beyond noise")
-    for s in d.states:
-        if s.kind in ("crossing", "near_contact"):
-            lines.append(f"    state {s.experiment}: {s.signal} ({s.from_mm:.3g}–{s.to_mm:.3g} mm)")
-    lines.append("  screening (score S ~ χ²(1) under the baseline):")
-    for s in d.screening:
-        if s.failure:
-            lines.append(f"    {s.physics:20s} FAILED: {s.failure}")
-            continue
-        imp = ", ".join(f"{k} ≈ {v:.3g}" for k, v in s.implied.items())
-        lines.append(
-            f"    {s.physics:20s} S = {s.statistic:10.4g}  ρ = {s.correlation:+.2f}  {imp}"
-        )
-    lines.append("  refits (per forward step, best first):")
-    for c in d.candidates:
-        if not c.ok:
-            lines.append(f"    {c.step} {c.physics:20s} FAILED: {c.failure}")
-            continue
-        m, k = c.model, c.comparison
-        lines.append(
-            f"    {c.step} {c.physics + (' (' + c.form + ')' if c.form else ''):20s} "
-            f"{'ACCEPTED' if c.accepted else 'rejected'}  K = {m.cost:.4g}  RMS/σ = "
-            f"{m.stats.rms_ratio:.3g}  BIC = {m.stats.bic:.6g}  F = {k.f_statistic:.3g} "
-            f"(p = {k.f_p:.2g})  z({k.null_parameter}) = {k.z:.3g}  hold-out "
-            f"{m.stats.holdout_tail:.3g}"
-        )
-        lines.append(f"      {_params(m)}")
-        if k.reasons or c.note:
-            lines.append("      " + "; ".join(k.reasons + ([c.note] if c.note else [])))
-    lines += ["  forward steps:"] + [f"    {row}" for row in _step_rows(d)]
-    lines.append(
-        f"  improved fit ({'+'.join(d.improved.physics) or 'baseline'}): K = "
-        f"{d.improved.cost:.5g}, RMS/σ = {d.improved.stats.rms_ratio:.3g}"
-    )
-    lines += [
-        f"  instrument {n}: " + ", ".join(f"{k} = {v:.3g}" for k, v in x.items())
-        for n, x in d.instrument.items()
-    ]
-    lines += [f"  unexplained: {where_text([u])}" for u in d.unexplained]
-    lines.append("  " + d.conclusion)
-    lines.append(
-        "  wall time "
-        + ", ".join(f"{k} {v:.1f} s" for k, v in d.stages.items())
-        + f"; total {d.wall_s:.1f} s"
-    )
-    return "\n".join(lines)
+    """The report the CLI prints: ``report.md`` without its figures."""
+    return markdown_report(d, {})
 
 
 def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
@@ -118,6 +43,7 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         f"# Diagnosis of `{d.dataset or 'data set'}`",
         "",
         f"**Verdict:** {', '.join(d.verdict) if d.verdict else '[]'}"
+        + (" — partial: systematic residual remains (see Unexplained)" if d.partial else "")
         + (
             ""
             if d.verdict
@@ -152,7 +78,7 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         "",
         "## Forward selection",
         "",
-        *[f"{k + 1}. {row}" for k, row in enumerate(_step_rows(d))],
+        *[f"- step {row}" for row in _step_rows(d)],
         "",
         "## Refits",
         "",
