@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from bipanto import PAPER_PARAMS, preset
-from bipanto.diagnosis.crossings import crossings
 from bipanto.modelspec import BaseSpec
 from bipanto.physics import SelfContactSpec
+from bipanto.physics.crossings import crossings
 
 U = np.arange(5.0, 50.1, 5.0)
 

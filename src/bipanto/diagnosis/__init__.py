@@ -11,7 +11,7 @@ evaluator and :func:`~bipanto.identification.fit`). May import
   lag-1 correlation, block chi-square, onset); :mod:`~.positions` —
   node-wise position residuals;
 * :mod:`~bipanto.diagnosis.states` — unphysical simulated states (crossing
-  bars (:mod:`~.crossings`), near-zero gaps, extreme strains or rotations);
+  bars (:mod:`bipanto.physics.crossings`), near-zero gaps, extreme strains or rotations);
 * :mod:`~bipanto.diagnosis.dense` — what the diagnosis reads from a dense-χ²
   evaluation, per experiment;
 * :mod:`~bipanto.diagnosis.screening`, :mod:`~bipanto.diagnosis.selection` —
@@ -28,7 +28,7 @@ The synthetic data sets that prove it are made by ``scripts/make_concealed.py``
 and ``scripts/make_openworld.py`` (not part of the package).
 """
 
-from .crossings import CrossingReport, crossings
+from ..physics.crossings import CrossingReport, crossings
 from .pipeline import DiagnosisError, DiagnosisOptions, candidate_terms, diagnose
 from .positions import PositionMismatch, cell_index, position_residuals
 from .residuals import block_chi2, lag1_test, locate, onset, runs_test, scan

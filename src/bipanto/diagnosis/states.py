@@ -17,8 +17,8 @@ import numpy as np
 from ..elements.kinematics import bar_length, turn_angle
 from ..lattice.network import SpringNetwork
 from ..physics.contact import ContactSettings
+from ..physics.crossings import crossings
 from ..solver.result import PathResult
-from .crossings import crossings
 
 KINDS = ("crossing", "near_contact", "strain", "rotation")
 

@@ -9,12 +9,20 @@
 * :mod:`~bipanto.physics.specs` — one :class:`~bipanto.modelspec.ModelSpec` per
   candidate, the registry :data:`CANDIDATES` and all named extensions :data:`EXTENSIONS`;
 * :mod:`~bipanto.physics.instrument` — grip slack and load-cell offset of a test,
-  applied to a simulated record (with derivatives).
+  applied to a simulated record (with derivatives), and :class:`InstrumentSpec`
+  (a spec behind each test's instrument);
+* :mod:`~bipanto.physics.crossings` — crossing bars and gaps of a deformed state.
 """
 
 from .clamp import ClampSetup, MachineSpring, compliant_clamp
 from .contact import ContactSettings, ContactTerm, PairRule
-from .instrument import INSTRUMENT_PARAMETERS, Instrument, InstrumentError, InstrumentResponse
+from .instrument import (
+    INSTRUMENT_PARAMETERS,
+    Instrument,
+    InstrumentError,
+    InstrumentResponse,
+    InstrumentSpec,
+)
 from .laws import FORMS, ParametricLaw
 from .model import PhysicsModel
 from .plasticity import PlasticLaw, PlasticModel, plastic_model
@@ -49,6 +57,7 @@ __all__ = [
     "Instrument",
     "InstrumentError",
     "InstrumentResponse",
+    "InstrumentSpec",
     "MachineSpring",
     "NonlinearBendingSpec",
     "NonlinearExtensionSpec",

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..diagnosis.crossings import crossings
 from ..experiments.recordings import DataSet
 from ..modelspec import BaseSpec, ModelSpec
 from ..physics.contact import ContactSettings, ContactTerm
+from ..physics.crossings import crossings
 from .backend import pyplot
 from .figures import MEAS_COLOR, SIM_COLOR, grid_shape, save, style
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..lattice.network import SpringNetwork
-from ..physics.contact import ContactSettings, PairRule
-from ..physics.geometry import candidate_pairs, segment_distance, segments_intersect
+from .contact import ContactSettings, PairRule
+from .geometry import candidate_pairs, segment_distance, segments_intersect
 
 
 @dataclass(frozen=True)

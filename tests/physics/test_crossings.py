@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from bipanto import PAPER_PARAMS, SpringNetwork, preset, simulate
-from bipanto.diagnosis.crossings import crossings
 from bipanto.physics import ContactSettings
+from bipanto.physics.crossings import crossings
 
 
 def _net(X, bars, layer=None):
