@@ -386,14 +386,10 @@ def diagnose(
         unexplained = events + find_unexplained(imp_dense, opts.alpha, positions, floor=opts.floor)
         partial = verdict if unexplained else []
         ranked = sorted(records, key=lambda c: (c.step, not c.ok, not c.accepted, c.criterion))
-        ranking = [
-            n
-            for n, _ in sorted(
-                [("baseline", base.stats.bic)]
-                + [(c.physics, c.criterion) for c in ranked if c.step == 1],
-                key=lambda x: x[1],
-            )
+        first = [("baseline", base.stats.bic)] + [
+            (c.physics, c.criterion) for c in ranked if c.step == 1
         ]
+        ranking = [n for n, _ in sorted(first, key=lambda x: x[1])]
         diag = Diagnosis(
             str(ds.path or ""),
             ds.names,
@@ -407,18 +403,7 @@ def diagnose(
             ranking,
             verdict,
             improved,
-            conclusion(
-                base,
-                improved,
-                ranked,
-                verdict,
-                steps,
-                unexplained,
-                mismatches,
-                screening,
-                sigma,
-                opts.alpha,
-            ),
+            "",
             opts.alpha,
             {
                 **opts.to_dict(),
@@ -435,6 +420,7 @@ def diagnose(
             {t.name: t.form for t in members if t.form},
             partial,
         )
+        diag.conclusion = conclusion(diag)
         if out is not None:
             stages.start("report")
             from .report import write_outputs

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
-from .result import NO_PHYSICS_NEEDED, CandidateResult, Mismatch, ModelFit, Screening
+from .result import NO_PHYSICS_NEEDED
 
 #: what each candidate means physically (for the conclusion)
 MEANING = {
@@ -48,19 +48,16 @@ def where(unexplained: Sequence[dict]) -> str:
     )
 
 
-def conclusion(
-    base: ModelFit,
-    improved: ModelFit,
-    ranked: Sequence[CandidateResult],
-    verdict: Sequence[str],
-    steps: Sequence[dict],
-    unexplained: Sequence[dict],
-    mismatches: Sequence[Mismatch],
-    screening: Sequence[Screening],
-    sigma: Mapping[str, float],
-    alpha: float = 0.01,
-) -> str:
-    """One paragraph: what was found, and why."""
+def conclusion(d) -> str:
+    """One paragraph: what was found, and why (of a :class:`~.result.Diagnosis`)."""
+    base, m, ranked, verdict = d.baseline, d.improved, d.candidates, d.verdict
+    steps, unexplained, mismatches, sigma, alpha = (
+        d.steps,
+        d.unexplained,
+        d.mismatches,
+        d.sigma,
+        d.alpha,
+    )
     bs = base.stats
     exps = sorted({m.experiment for m in mismatches})
     s_mean = sum(sigma.values()) / max(len(sigma), 1)
@@ -98,7 +95,6 @@ def conclusion(
             f"{head}; systematic residuals remain in {', '.join(exps) or 'the records'}, but "
             f"none of the candidates explains them beyond noise.{missing or ' The missing physics is not among the candidates tried.'}{ftxt}"  # noqa: E501
         )
-    m = improved
     added = [s for s in steps if s["step"] > 0]
     path = "; ".join(
         f"{'drop ' + s['added'][1:] if s['added'].startswith('-') else '+ ' + s['added']}"
