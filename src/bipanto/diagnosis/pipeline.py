@@ -359,8 +359,19 @@ def diagnose(
             for f in e.flags
         ]
         stages.stop(f"{len(mismatches)} mismatch findings")
-        cut, events = censor(ds, base_dense, opts.alpha) if opts.censor else (ds, [])
-        if cut is not ds:  # models are compared before each record's sudden event
+        events: list[dict] = []
+        while True:
+            ctx = Context(ds, sigma, executor, opts, candidate_bounds(base.params), len(terms))
+            members, improved, imp_dense, records, screening, steps = _forward(
+                ctx, terms, base, base_dense, mismatches, stages
+            )
+            # a sudden event that the best smooth model leaves: compare the models
+            # again, before it (once; the event is reported as unexplained)
+            cut, events = (
+                censor(ds, imp_dense, opts.alpha) if opts.censor and not events else (ds, events)
+            )
+            if cut is ds:
+                break
             stages.start("baseline fit before the sudden events")
             ds = cut
             sigma = {r.name: estimate_noise(*r.loading_curve()) for r in ds}
@@ -376,10 +387,6 @@ def diagnose(
                 contact=opts.contact,
             )
             stages.stop(f"RMS/σ = {base.stats.rms_ratio:.3g}")
-        ctx = Context(ds, sigma, executor, opts, candidate_bounds(base.params), len(terms))
-        members, improved, imp_dense, records, screening, steps = _forward(
-            ctx, terms, base, base_dense, mismatches, stages
-        )
         if not members:
             improved = replace(base, physics=[])
         verdict = [t.name for t in members]

@@ -239,24 +239,38 @@ def locate(
     return sorted(found, key=lambda m: (m.from_mm, m.p_value))
 
 
-def events(u: np.ndarray, residual: np.ndarray, sigma: float, alpha: float = 0.01) -> list[tuple]:
-    """Sudden force drops or jumps: a residual step unlike its neighbours' steps.
+def events(
+    u: np.ndarray, residual: np.ndarray, sigma: float, alpha: float = 0.01, m: int = 5
+) -> list[tuple]:
+    """Sudden force drops or jumps: a discontinuity of the residual between neighbours.
 
-    With steps ``d_k = e_{k+1} − e_k``, ``t_k = d_k − (d_{k−1} + d_{k+1})/2``
-    removes a smooth (locally linear) residual trend, and under white noise
-    ``t_k ~ N(0, 5σ²)``; a ``t_k`` beyond the two-sided Bonferroni bound over
-    the steps is an event that no smooth model follows. Returns
-    ``(u_k, u_{k+1}, d_k N)`` per event (negative ``d_k``: a drop).
+    Around each gap ``(u_k, u_{k+1})``, the ``m`` samples on either side are fitted
+    with a continuous curve — a parabola whose slope may change at the gap's
+    middle ``c`` (a smooth residual or a kink) — plus a step ``D`` between the sides::
+
+        e_i = α + β_L min(x_i, 0) + β_R max(x_i, 0) + γ x_i² + D [i > k],  x = u − c
+
+    ``z = D̂/se(D̂)`` (known σ) beyond the two-sided Bonferroni bound over the gaps
+    is an event, the largest within ``m`` samples. Returns ``(u_k, u_{k+1}, D̂ N)``
+    per event (negative ``D̂``: a drop).
     """
     u, e = _series(u, residual)
-    d = np.diff(e)
-    if d.size < 3:
-        return []
-    t = np.abs(d[1:-1] - 0.5 * (d[:-2] + d[2:]))
-    bound = stats.norm.isf(alpha / (2 * t.size)) * sigma * np.sqrt(5.0)
-    # a step also shows, halved, in both neighbours' t: keep the local maxima
-    peak = (t >= np.r_[0.0, t[:-1]]) & (t >= np.r_[t[1:], 0.0]) & (t > bound)
-    return [(float(u[k]), float(u[k + 1]), float(d[k])) for k in 1 + np.flatnonzero(peak)]
+    z, D = np.zeros(u.size - 1), np.zeros(u.size - 1)
+    for k in range(m - 1, u.size - m):
+        i = np.arange(k - m + 1, k + m + 1)
+        x = u[i] - 0.5 * (u[k] + u[k + 1])
+        A = np.column_stack([np.ones(i.size), np.minimum(x, 0), np.maximum(x, 0), x * x, i > k])
+        cov = np.linalg.pinv(A.T @ A)
+        D[k] = (cov @ A.T @ e[i])[-1]
+        z[k] = D[k] / (sigma * np.sqrt(max(cov[-1, -1], 1e-300)))
+    bound = stats.norm.isf(alpha / (2 * max(u.size - 2 * m + 1, 1)))
+    out: list[int] = []
+    for k in np.argsort(-np.abs(z)):
+        if abs(z[k]) <= bound:
+            break
+        if all(abs(k - j) > m for j in out):
+            out.append(int(k))
+    return [(float(u[k]), float(u[k + 1]), float(D[k])) for k in sorted(out)]
 
 
 def censor(ds, final, alpha: float = 0.01) -> tuple:
