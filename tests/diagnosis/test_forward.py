@@ -113,6 +113,8 @@ def test_events_find_a_drop_and_not_white_noise():
     u = np.sort(rng.uniform(0, 50, 60))
     e = rng.normal(0, 0.025, 60)
     assert events(u, e, 0.025, 0.01) == []
+    kink = e + 0.025 * np.maximum(u - 25, 0)  # a slope change (an onset) is no event
+    assert events(u, kink, 0.025, 0.01) == []
     e[u > 31.7] -= 0.4
     (found,) = events(u, e, 0.025, 0.01)
     assert found[0] < 31.7 < found[1] and found[2] == pytest.approx(-0.4, abs=0.1)

@@ -80,10 +80,10 @@ def register(subparsers) -> dict:
     return {"multistart": run_multistart, "bootstrap": run_bootstrap}
 
 
-def _fit_options_of(args, spec, settings, fixed):
+def _fit_options_of(args, spec, settings):
     from ..identification.sweeps import FitOptions
 
-    return FitOptions(args.method, spec, settings, tuple(fixed), None, args.max_evaluations)
+    return FitOptions(args.method, spec, settings, args.max_evaluations)
 
 
 def _fixed(args, names: tuple[str, ...], cmd: str) -> list[str]:
@@ -107,6 +107,7 @@ def _write(args, result, stem: str, plot) -> list[str]:
 
 
 def run_multistart(args: argparse.Namespace) -> int:
+    from ..identification.parameters import Parameters
     from ..identification.sweeps import RunOptions, multistart
     from ..modelspec import BaseSpec
     from ..plotting.sweeps import plot_multistart
@@ -127,9 +128,9 @@ def run_multistart(args: argparse.Namespace) -> int:
                 ds,
                 n,
                 args.seed,
-                center=center,
+                params=Parameters.for_spec(spec, center, fixed),
                 box=args.box,
-                options=_fit_options_of(args, spec, settings, fixed),
+                options=_fit_options_of(args, spec, settings),
                 run=RunOptions(
                     args.workers,
                     args.dask,
@@ -166,6 +167,7 @@ def _noise(text: str) -> str | float:
 def run_bootstrap(args: argparse.Namespace) -> int:
     from ..identification.executors import make_executor
     from ..identification.optimize import fit
+    from ..identification.parameters import Parameters
     from ..identification.sweeps import RunOptions, bootstrap
     from ..modelspec import BaseSpec
     from ..plotting.sweeps import plot_bootstrap
@@ -189,17 +191,16 @@ def run_bootstrap(args: argparse.Namespace) -> int:
 
     def body() -> int:
         make_out(args.out, "bootstrap")
-        centre = params
+        centre = None if params is None else Parameters.for_spec(spec, params, fixed)
         ex = make_executor(args.workers, args.dask)  # one pool or cluster for both stages
         try:
             if centre is None:
                 first = fit(
                     ds,
                     args.method,
-                    start,
+                    Parameters.for_spec(spec, start, fixed),
                     spec=spec,
                     settings=settings,
-                    fixed=fixed,
                     executor=ex,
                     checkpoint=args.out / FIT_CHECKPOINT,
                     restart=args.restart,
@@ -216,7 +217,7 @@ def run_bootstrap(args: argparse.Namespace) -> int:
                 n,
                 args.seed,
                 noise=noise,
-                options=_fit_options_of(args, spec, settings, fixed),
+                options=_fit_options_of(args, spec, settings),
                 run=RunOptions(
                     executor=ex,
                     checkpoint=args.out / BOOTSTRAP_CHECKPOINT,

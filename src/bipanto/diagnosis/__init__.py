@@ -24,8 +24,8 @@ evaluator and :func:`~bipanto.identification.fit`). May import
 * :mod:`~bipanto.diagnosis.result` — the records (:class:`Mismatch`,
   :class:`Diagnosis` ...) and their JSON round trip.
 
-The synthetic data sets that prove it are made by ``scripts/make_concealed.py``
-and ``scripts/make_openworld.py`` (not part of the package).
+The synthetic data sets that prove it are made by :mod:`bipanto.synthetic`
+(``scripts/make_concealed.py``) and ``scripts/make_openworld.py``.
 """
 
 from ..physics.crossings import CrossingReport, crossings

@@ -279,20 +279,18 @@ def fit_model(
         fr = fit(
             ds,
             opts.method,
-            dict(start),
+            Parameters.for_spec(spec, start, bounds=bounds),
             spec=spec,
             settings=opts.settings,
             executor=executor,
             max_evaluations=opts.max_evaluations,
             progress=opts.fit_progress,
-            bounds=bounds,
         )
         start = fr.values
-        summary = {
+        summary = {"params": fr.values} | {
             k: getattr(fr, k)
             for k in ("cost", "evaluations", "solves", "success", "message", "wall_s")
         }
-        summary["params"] = fr.values
         summary.update(stderr=dict(fr.stderr), method=fr.method)
     names = spec.parameters
     params = Parameters.for_spec(
@@ -305,7 +303,7 @@ def fit_model(
     lm = fit(
         ds,
         "levenberg-marquardt",
-        parameters=params,
+        params,
         spec=spec,
         settings=DenseSettings(sigma, steps),
         lm=LMOptions(max_iterations=its),
