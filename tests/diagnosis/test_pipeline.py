@@ -90,14 +90,16 @@ def test_cli_says_the_baseline_fits_to_noise(small, tmp_path, capsys):
     assert np.isfinite(d["baseline"]["cost"])
     assert d["verdict"] == [] and d["mismatches"] == []
     assert d["improved"]["params"] == d["baseline"]["params"]
-    assert [c["physics"] for c in d["candidates"]] and all(
-        {"physics", "cost", "criterion", "accepted", "params"} <= set(c) for c in d["candidates"]
-    )
-    crit = [c["criterion"] for c in d["candidates"] if c["ok"]]
-    assert crit == sorted(crit)
-    assert {"k_clamp"} <= set(
-        d["candidates"][[c["physics"] for c in d["candidates"]].index("clamp_compliance")]["params"]
-    )
+    # both candidates screened at the baseline; refitted only where the score is
+    # significant at α, and never accepted on the baseline's own data
+    assert {s["physics"] for s in d["screening"]} == {"nonlinear_extension", "clamp_compliance"}
+    for c in d["candidates"]:
+        assert {"physics", "cost", "criterion", "accepted", "params", "step"} <= set(c)
+        assert not c["accepted"]
+    refitted = {c["physics"] for c in d["candidates"]}
+    assert all(s["p_value"] >= 0.01 for s in d["screening"] if s["physics"] not in refitted)
+    assert d["steps"][0]["added"] == "" and len(d["steps"]) == 1
+    assert d["instrument"] == {} and d["unexplained"] == [] and d["improved"]["physics"] == []
     report = (out / "report.md").read_text(encoding="utf-8")
     assert NO_PHYSICS_NEEDED in report and "force_curves.png" in report
     assert (out / "force_curves.png").stat().st_size > 1000
