@@ -9,7 +9,7 @@ refits, report), the verdict, the RMS residual over the noise before and
 after, base-stiffness errors (open-world sets), and whether the total meets
 the target (≤ 120 s on 2 cores). The machine's load (start and end) and the
 CPU time of this process and its workers are printed too: on a shared machine
-the times scale with the load.
+the wall times scale with the load, the CPU time much less.
 
 Usage::
 
@@ -23,6 +23,7 @@ import argparse
 import json
 import os
 import resource
+import threading
 import time
 from pathlib import Path
 
@@ -34,23 +35,58 @@ ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 120.0
 
 
-def _cpu_s() -> float:
-    """CPU time of this process and its finished workers, s."""
-    own, kids = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
-    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+class _CPU:
+    """CPU time (user + system, s) of this process and every worker it spawned.
+
+    Workers are forked from a forkserver and gone when the diagnosis ends, so a
+    thread samples the process tree every 0.2 s (psutil; without it, this
+    process's own time only, which misses the workers)."""
+
+    def __init__(self) -> None:
+        self.seen: dict[int, float] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._poll, daemon=True)
+
+    def _poll(self) -> None:
+        try:
+            import psutil
+        except ImportError:
+            return
+        me = psutil.Process()
+        while not self._stop.wait(0.2):
+            for p in [me, *me.children(recursive=True)]:
+                try:
+                    t = p.cpu_times()
+                    self.seen[p.pid] = t.user + t.system
+                except psutil.Error:
+                    pass
+
+    def __enter__(self) -> _CPU:
+        self._t0 = resource.getrusage(resource.RUSAGE_SELF)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        own = resource.getrusage(resource.RUSAGE_SELF)
+        self.own = own.ru_utime + own.ru_stime - self._t0.ru_utime - self._t0.ru_stime
+        # the workers' last samples (this process's own time measured exactly)
+        self.total = self.own + sum(v for k, v in self.seen.items() if k != os.getpid())
 
 
 def run(path: Path, workers: int, steps: int, report: Path | None) -> dict:
     """One diagnosis; returns its timings and headline results."""
     ds = load_dataset(path)
-    t0, c0, load0 = time.perf_counter(), _cpu_s(), os.getloadavg()[0]
-    d = diagnose(
-        ds,
-        DiagnosisOptions(steps=steps),
-        workers=workers,
-        out=report,
-        progress=lambda line: print(f"  {line}", flush=True),
-    )
+    t0, load0 = time.perf_counter(), os.getloadavg()[0]
+    with _CPU() as cpu:
+        d = diagnose(
+            ds,
+            DiagnosisOptions(steps=steps),
+            workers=workers,
+            out=report,
+            progress=lambda line: print(f"  {line}", flush=True),
+        )
     wall = time.perf_counter() - t0
     truth_file = ROOT / "tests" / "diagnosis" / "truth" / f"{path.name}.json"
     truth = json.loads(truth_file.read_text("utf-8")) if truth_file.exists() else {}
@@ -63,7 +99,7 @@ def run(path: Path, workers: int, steps: int, report: Path | None) -> dict:
         "unexplained": d.unexplained,
         "cost_before": d.baseline.cost,
         "cost_after": d.improved.cost,
-        "cpu_s": _cpu_s() - c0,
+        "cpu_s": cpu.total,
         "load_start": load0,
         "load_end": os.getloadavg()[0],
         "dataset": str(path),
