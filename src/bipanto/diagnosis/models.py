@@ -194,7 +194,7 @@ class Term:
     @property
     def form(self) -> str:
         """The law form (``""`` for other candidates)."""
-        return getattr(self.spec, "form", "") if self.forms or hasattr(self.spec, "form") else ""
+        return getattr(self.spec, "form", "")
 
 
 def joint_spec(terms: Sequence[Term], experiments: Sequence[str]) -> ModelSpec:
