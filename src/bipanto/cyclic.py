@@ -88,6 +88,36 @@ def simulate_history(
     return _solve_history(solver, displacements, times, exp.name)
 
 
+def simulate_spec_history(
+    spec,
+    experiment: Experiment,
+    params: Mapping[str, float],
+    displacements: np.ndarray,
+    sensitivities: bool = False,
+    options: NewtonOptions | None = None,
+) -> HistoryResult:
+    """A model spec's machine force along a displacement history (unloading included).
+
+    For specs without memory of their own (:class:`~bipanto.modelspec.BaseSpec`
+    and the :class:`~bipanto.physics.spec_base.PhysicsSpec` candidates without
+    a compliant clamp); :func:`~bipanto.identification.tasks.run_task` sends
+    every path that reverses here.
+    """
+    from .modelspec import BASE_PARAMETERS, BaseSpec
+    from .physics.spec_base import PhysicsSpec
+
+    if isinstance(spec, BaseSpec):
+        model = SpringModel(experiment.network, {k: params[k] for k in BASE_PARAMETERS})
+    elif isinstance(spec, PhysicsSpec):
+        sim, model, setup = spec.prepare(experiment, params)
+        if setup is not None:
+            raise ValueError(f"{spec.name}: a compliant clamp cannot follow an unloading path")
+    else:
+        raise TypeError(f"{getattr(spec, 'name', spec)!r} cannot follow an unloading path")
+    solver = PathSolver(model, experiment.reduction(), options)
+    return _solve_history(solver, displacements, None, experiment.name, sensitivities)
+
+
 def read_history(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     """``(displacement, time)`` of a history CSV (``displacement_mm``, optional ``time_s``).
 

@@ -10,6 +10,7 @@ positions at some states and what an ``inspect`` callable finds on the path
 from __future__ import annotations
 
 import time
+from functools import partial
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -114,10 +115,16 @@ def run_task(task: Task) -> Simulated:
     exp = experiment_for(task.build_args)
     t0 = time.perf_counter()
     message = ""
+    path = np.asarray(task.path, float)
     try:
-        res = task.spec.simulate(
-            exp, dict(task.params), np.asarray(task.path, float), task.sensitivities, task.options
-        )
+        if path.size > 1 and np.any(np.diff(path) < 0) and not getattr(task.spec, "history", False):
+            # a path that reverses is a loading–unloading history (paths with memory)
+            from ..cyclic import simulate_spec_history
+
+            simulate = partial(simulate_spec_history, task.spec)
+        else:
+            simulate = task.spec.simulate
+        res = simulate(exp, dict(task.params), path, task.sensitivities, task.options)
     except ConvergenceError as err:
         res, message = err.result, str(err)
     p, s = task.path.size, task.shape_nodes.size

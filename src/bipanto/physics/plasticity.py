@@ -36,6 +36,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..assembly import assemble_vector
+from ..modelspec import BASE_PARAMETERS
 from ..model import SpringModel
 
 #: plastic spring family -> (yield parameter, hardening parameter)
@@ -56,6 +58,8 @@ class PlasticLaw:
         ``H`` ≥ 0 (N·mm/rad or N/mm).
     m
         Number of springs the law serves (state arrays ``(m,)``).
+    names
+        Parameter names of ``yield_value`` and ``hardening`` (for sensitivities).
 
     Attributes
     ----------
@@ -63,13 +67,17 @@ class PlasticLaw:
         Committed ``s_p`` (rad or mm).
     dissipated : (m,)
         Energy dissipated per spring since the virgin state, N·mm (mJ).
+    sensitivity : dict name -> (m,)
+        ``d s_p / d p`` of the committed state along the path (path sensitivities).
     """
 
     yield_value: float
     hardening: float
     m: int
+    names: tuple[str, str] = ("yield", "hardening")
     plastic_strain: np.ndarray = field(init=False)
     dissipated: np.ndarray = field(init=False)
+    sensitivity: dict[str, np.ndarray] = field(init=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.yield_value) and self.yield_value > 0):
@@ -82,6 +90,7 @@ class PlasticLaw:
         """Virgin state: no plastic strain, nothing dissipated."""
         self.plastic_strain = np.zeros(self.m)
         self.dissipated = np.zeros(self.m)
+        self.sensitivity = {}
 
     def return_map(self, s: np.ndarray, k: np.ndarray):
         """``(s_p, Δγ, plastic)`` of strains ``s`` ``(m,)`` from the committed state."""
@@ -111,13 +120,60 @@ class PlasticLaw:
         self.dissipated = self.dissipated + self.yield_value * dgamma
         self.plastic_strain = sp
 
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """A copy of the committed state."""
-        return self.plastic_strain.copy(), self.dissipated.copy()
+    def state(self) -> tuple:
+        """A copy of the committed state (with its sensitivities)."""
+        return self.plastic_strain.copy(), self.dissipated.copy(), dict(self.sensitivity)
 
-    def restore(self, state: tuple[np.ndarray, np.ndarray]) -> None:
+    def restore(self, state: tuple) -> None:
         """Go back to a state from :meth:`state`."""
         self.plastic_strain, self.dissipated = state[0].copy(), state[1].copy()
+        self.sensitivity = dict(state[2])
+
+    # -- path sensitivities ------------------------------------------------------
+    def _step(self, s: np.ndarray, k: np.ndarray):
+        xi = k * (s - self.plastic_strain) - self.hardening * self.plastic_strain
+        return np.sign(xi), np.abs(xi) - self.yield_value > 0.0
+
+    def stress_derivatives(
+        self, s: np.ndarray, k: np.ndarray, dk: dict[str, np.ndarray]
+    ) -> dict[str, np.ndarray]:
+        """``∂σ/∂p`` at fixed strains ``s`` ``(m,)`` for the parameters of ``dk``.
+
+        ``dk[p]`` is ``∂k/∂p`` per spring. An elastic step ``σ = k (s − s_p,n)``
+        depends on ``p`` through ``k`` and the committed ``s_p,n(p)``
+        (:attr:`sensitivity`); a plastic step ``σ = k (H s + σ_y n)/(k + H)``
+        (``n = sign ξ``) does not depend on ``s_p,n`` at all.
+        """
+        n, plastic = self._step(s, k)
+        H, sy, sp0 = self.hardening, self.yield_value, self.plastic_strain
+        out = {}
+        for p, dkp in dk.items():
+            dy, dh = float(p == self.names[0]), float(p == self.names[1])
+            el = dkp * (s - sp0) - k * self.sensitivity.get(p, 0.0)
+            pl = (dkp * H * (H * s + sy * n) + dy * k * n * (k + H) + dh * k * (k * s - sy * n)) / (
+                k + H
+            ) ** 2
+            out[p] = np.where(plastic, pl, el)
+        return out
+
+    def commit_sensitivity(
+        self, s: np.ndarray, k: np.ndarray, ds: dict[str, np.ndarray], dk: dict[str, np.ndarray]
+    ) -> None:
+        """Update :attr:`sensitivity` with a converged step (before :meth:`commit`).
+
+        ``ds[p]`` is the total ``ds/dp`` of the step; a plastic step has
+        ``s_p = (k s − σ_y n)/(k + H)``, an elastic one keeps ``s_p,n``.
+        """
+        n, plastic = self._step(s, k)
+        H, sy = self.hardening, self.yield_value
+        new = {}
+        for p, dkp in dk.items():
+            dy, dh = float(p == self.names[0]), float(p == self.names[1])
+            pl = (dkp * s + k * ds[p] - n * dy) / (k + H) - (k * s - sy * n) * (dkp + dh) / (
+                k + H
+            ) ** 2
+            new[p] = np.where(plastic, pl, self.sensitivity.get(p, 0.0) + np.zeros_like(s))
+        self.sensitivity = new
 
 
 @dataclass(eq=False)
@@ -139,8 +195,10 @@ class PlasticModel(SpringModel):
     :func:`bipanto.solver.history.solve_history` (or a monotone
     :meth:`~bipanto.solver.newton.PathSolver.solve_path`, which commits at every
     converged state). :meth:`with_params` returns a model in the virgin state.
-    Parameter sensitivities at fixed state are not path sensitivities, so
-    :meth:`force_parameter_derivatives` refuses (fit with finite differences).
+    Parameter sensitivities are path sensitivities: :meth:`force_parameter_derivatives`
+    uses the committed ``d s_p/d p`` that :meth:`commit_sensitivity` carries
+    along the path (:func:`~bipanto.solver.history.solve_history` with
+    ``sensitivities=True`` calls it at every converged step).
     """
 
     plastic: tuple[str, ...] = ("pin",)
@@ -163,7 +221,9 @@ class PlasticModel(SpringModel):
             missing = [p for p in (py, ph) if p not in self.params]
             if missing:
                 raise ValueError(f"params is missing {missing} (plastic {fam} springs)")
-            laws[fam] = PlasticLaw(float(self.params[py]), float(self.params[ph]), int(counts[fam]))
+            laws[fam] = PlasticLaw(
+                float(self.params[py]), float(self.params[ph]), int(counts[fam]), (py, ph)
+            )
         self.laws = laws
         super().__post_init__()
 
@@ -227,12 +287,94 @@ class PlasticModel(SpringModel):
         new._pattern = self._pattern
         return new
 
+    def _dk(self, t) -> dict[str, np.ndarray]:
+        labels = t.parameter_labels()
+        names = {str(p) for u in self.terms for p in np.unique(u.parameter_labels()) if p}
+        names.update(n for fam in self.plastic for n in PLASTIC_PARAMETERS[fam])
+        return {p: (labels == p).astype(float) for p in sorted(names)}
+
     def force_parameter_derivatives(self, q: np.ndarray) -> dict[str, np.ndarray]:
-        """Not available: ``∂f/∂p`` of a path-dependent model depends on the whole history."""
-        raise NotImplementedError(
-            "parameter sensitivities of an elastoplastic model depend on the load history; "
-            "use finite differences"
-        )
+        """``∂f/∂p`` at fixed ``q`` and the committed state's path sensitivities, ``(n_dof,)``.
+
+        Hookean springs give ``f/k``; plastic ones
+        :meth:`PlasticLaw.stress_derivatives` (which includes ``∂s_p,n/∂p``).
+        """
+        out: dict[str, np.ndarray] = {}
+        for t in self.terms:
+            s, s_q, _ = t._kinematics(q, order=1)
+            dk = self._dk(t)
+            if isinstance(t.law, PlasticLaw):
+                dsig = t.law.stress_derivatives(s, t.k, dk)
+            else:
+                sig = t.law(s, t.k)[1]
+                dsig = {p: v * sig / t.k for p, v in dk.items()}
+            for p, v in dsig.items():
+                vec = assemble_vector([t.dofs], [v[:, None] * s_q], self.n_dof)
+                out[p] = out[p] + vec if p in out else vec
+        if self.extra_terms:
+            raise NotImplementedError("plastic models with extra energy terms have no sensitivities")
+        return out
+
+    def commit_sensitivity(self, q: np.ndarray, dq: dict[str, np.ndarray]) -> None:
+        """Carry ``d s_p/d p`` over the converged step to ``q`` (``dq[p]``: ``dq/dp`` ``(n_dof,)``)."""
+        for t in self._plastic_terms():
+            s, s_q, _ = t._kinematics(q, order=1)
+            dk = self._dk(t)
+            ds = {p: np.einsum("md,md->m", s_q, dq[p][t.dofs]) for p in dk}
+            t.law.commit_sensitivity(s, t.k, ds, dk)
+
+
+@dataclass(frozen=True)
+class PlasticitySpec:
+    """Candidate model: elastoplastic pins (``"plasticity"``) or bars (``"plasticity_bars"``).
+
+    A :class:`~bipanto.modelspec.ModelSpec` whose paths have memory: ``simulate``
+    follows the displacements in time order (any history) and returns path
+    sensitivities of all parameters.
+
+    Attributes
+    ----------
+    family
+        ``"pin"`` (parameters ``M_y``, ``H_p``) or ``"bar"`` (``N_y``, ``H_e``).
+    yield_bounds, hardening_bounds
+        ``(start, lower, upper)`` of the yield value and the hardening.
+    """
+
+    family: str = "pin"
+    yield_bounds: tuple[float, float, float] | None = None
+    hardening_bounds: tuple[float, float, float] | None = None
+    #: the spec follows histories itself (no dispatch to the elastic history solver)
+    history = True
+
+    def __post_init__(self) -> None:
+        if self.family not in PLASTIC_PARAMETERS:
+            raise ValueError(f"family must be one of {tuple(PLASTIC_PARAMETERS)}, got {self.family!r}")
+
+    @property
+    def name(self) -> str:
+        return "plasticity" if self.family == "pin" else "plasticity_bars"
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        return (*BASE_PARAMETERS, *PLASTIC_PARAMETERS[self.family])
+
+    @property
+    def extra_defaults(self) -> dict[str, tuple[float, float, float]]:
+        py, ph = PLASTIC_PARAMETERS[self.family]
+        # yield at ~0.1 rad of a 15 N·mm/rad pin or ~0.1 mm of a 15 N/mm bar
+        return {py: self.yield_bounds or (1.5, 1e-3, 1e3), ph: self.hardening_bounds or (5.0, 0.0, 1e3)}
+
+    def simulate(self, experiment, params, displacements, sensitivities=False, options=None):
+        """Machine force along ``displacements`` (time order, from the virgin state)."""
+        from ..simulate import as_experiment
+        from ..solver.history import solve_history
+        from ..solver.newton import PathSolver
+
+        exp = as_experiment(experiment)
+        p = {k: float(params[k]) for k in self.parameters}
+        model = plastic_model(exp.network, p, (self.family,))
+        solver = PathSolver(model, exp.reduction(), options)
+        return solve_history(solver, displacements, name=exp.name, sensitivities=sensitivities)
 
 
 def plastic_model(network, params: Mapping[str, float], plastic=("pin",)) -> PlasticModel:

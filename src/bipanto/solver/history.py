@@ -146,8 +146,10 @@ class HistoryResult(PathResult):
 class _Walker:
     """Moves a solver's equilibrium along displacement targets, committing as it goes."""
 
-    def __init__(self, solver: PathSolver, name: str) -> None:
+    def __init__(self, solver: PathSolver, name: str, sensitivities: bool = False) -> None:
         self.solver = solver
+        self.sensitivities = sensitivities
+        self.dF: dict[str, float] = {}  # dF/dp at the current equilibrium
         self.model = solver.model
         self.has_history = isinstance(self.model, HistoryModel)
         self.name = name
@@ -163,7 +165,7 @@ class _Walker:
         self.rec: dict[str, list] = {
             k: []
             for k in ("u", "F", "x", "E", "it", "res", "cuts", "rot", "tr", "hist", "t", "b")
-            + ("S", "D")
+            + ("S", "D", "dF")
         }
         self.branch = 0
         self.rec_dir = 0  # direction of the current recorded branch
@@ -180,10 +182,11 @@ class _Walker:
         hist = self.model.history() if self.has_history else None
         return (hist, self.z, self.lam, self.u, list(self.pts), self.direction, self.state) + (
             self.travel,
+            self.dF,
         )
 
     def rewind(self, snap: tuple) -> None:
-        hist, self.z, self.lam, self.u, pts, self.direction, self.state, self.travel = snap
+        hist, self.z, self.lam, self.u, pts, self.direction, self.state, self.travel, self.dF = snap
         self.pts = list(pts)
         if self.has_history:
             self.model.restore(hist)
@@ -213,6 +216,8 @@ class _Walker:
                 self.pts = [*self.pts[-2:], (s.u, s.z)]
                 self.z, self.lam, self.u, self.state = s.z, s.lam, s.u, s
                 self.dz_du = None
+                if self.sensitivities:
+                    self._sensitivity(s)
                 if self.has_history:
                     self.model.commit(s.q)
                 self.direction = sign
@@ -229,6 +234,14 @@ class _Walker:
                 )
                 raise ConvergenceError(msg, self.u, self.u + du, s.res, self.result(msg))
         return its, cuts, hist
+
+    def _sensitivity(self, s) -> None:
+        """``dF/dp`` at a converged step; a model with memory carries ``d(history)/dp`` on."""
+        solve, _ = self.solver._factor(s)
+        d = self.solver._sensitivities(s, solve)
+        self.dF = {p: v[0] for p, v in d.items()}
+        if hasattr(self.model, "commit_sensitivity"):
+            self.model.commit_sensitivity(s.q, {p: v[1].ravel() for p, v in d.items()})
 
     def _predict(self, ut: float, sign: int) -> np.ndarray:
         """Start of Newton at ``ut``: extrapolation of this branch's converged states.
@@ -267,6 +280,7 @@ class _Walker:
         self.solver.record_state(r, s, its, cuts, hist)
         r["t"].append(self.travel if t is None else t)
         r["b"].append(self.branch)
+        r["dF"].append(self.dF)
         m = self.model
         r["S"].append(m.stored_energy(s.q) if hasattr(m, "stored_energy") else s.energy)
         r["D"].append(m.dissipated_energy() if hasattr(m, "dissipated_energy") else 0.0)
@@ -309,6 +323,8 @@ class _Walker:
             dissipated_energy=np.asarray(r["D"], float),
             work=work,
         )
+        if self.sensitivities:
+            res.force_sensitivity = {p: np.array([d[p] for d in r["dF"]]) for p in self.dF}
         res.cycles = cycle_energies(res)
         return res
 
@@ -348,6 +364,7 @@ def solve_history(
     displacements: Sequence[float] | np.ndarray,
     times: Sequence[float] | np.ndarray | None = None,
     name: str = "",
+    sensitivities: bool = False,
 ) -> HistoryResult:
     """Equilibria at each displacement of an arbitrary history starting from u = 0.
 
@@ -361,6 +378,11 @@ def solve_history(
         Time of each state, s (default: travelled displacement at 1 mm/s).
     name
         Experiment name for messages.
+    sensitivities
+        Also ``force_sensitivity`` (``dF/dp`` per state): implicit differentiation
+        of every converged (sub)step; a model with memory carries the
+        derivatives of its history variables along (``commit_sensitivity``), so
+        these are derivatives of the whole path.
 
     Raises
     ------
@@ -370,7 +392,7 @@ def solve_history(
     u = check_history(displacements)
     if times is not None and np.shape(times) != u.shape:
         raise ValueError(f"times must have one value per displacement ({u.size})")
-    w = _Walker(solver, name)
+    w = _Walker(solver, name, sensitivities)
     for k, ut in enumerate(u):
         its, cuts, hist = w.advance(float(ut))
         w.record(its, cuts, hist, None if times is None else float(times[k]))
