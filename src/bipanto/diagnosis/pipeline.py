@@ -178,6 +178,11 @@ def diagnose(
     """
     t0 = time.perf_counter()
     ds = dataset if isinstance(dataset, DataSet) else load_dataset(dataset)
+    if any(r.cyclic for r in ds):  # loading–unloading records: paths with memory
+        from .cyclic import diagnose_cyclic
+
+        return diagnose_cyclic(ds, candidates=candidates, workers=workers, dask=dask, out=out,
+                               progress=progress, alpha=alpha, figures=figures)  # fmt: skip
     specs = candidate_specs(candidates)
     if not 0 < alpha < 1:
         raise ValueError(f"alpha must lie in (0, 1), got {alpha}")

@@ -9,6 +9,7 @@ from pathlib import Path
 from ..experiments.recordings import DataSet
 from ..io.atomic import write_text
 from ..modelspec import ModelSpec
+from .cyclic import MONOTONE_NOTE
 from .result import NO_PHYSICS_NEEDED, Diagnosis, ModelFit
 
 
@@ -86,6 +87,7 @@ def text_report(d: Diagnosis) -> str:
         f"{d.improved.stats.rms_ratio:.3g}"
     )
     lines.append("  " + d.conclusion)
+    lines.append("  " + MONOTONE_NOTE)
     lines.append(
         "  wall time "
         + ", ".join(f"{k} {v:.1f} s" for k, v in d.stages.items())
@@ -112,6 +114,8 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         ),
         "",
         d.conclusion,
+        "",
+        MONOTONE_NOTE,
         "",
         "## Cost per experiment, before and after",
         "",

@@ -10,9 +10,9 @@ positions at some states and what an ``inspect`` callable finds on the path
 from __future__ import annotations
 
 import time
-from functools import partial
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 

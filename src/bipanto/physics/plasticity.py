@@ -37,8 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..assembly import assemble_vector
-from ..modelspec import BASE_PARAMETERS
 from ..model import SpringModel
+from ..modelspec import BASE_PARAMETERS
 
 #: plastic spring family -> (yield parameter, hardening parameter)
 PLASTIC_PARAMETERS: dict[str, tuple[str, str]] = {"pin": ("M_y", "H_p"), "bar": ("N_y", "H_e")}
@@ -312,11 +312,16 @@ class PlasticModel(SpringModel):
                 vec = assemble_vector([t.dofs], [v[:, None] * s_q], self.n_dof)
                 out[p] = out[p] + vec if p in out else vec
         if self.extra_terms:
-            raise NotImplementedError("plastic models with extra energy terms have no sensitivities")
+            raise NotImplementedError(
+                "plastic models with extra energy terms have no sensitivities"
+            )
         return out
 
     def commit_sensitivity(self, q: np.ndarray, dq: dict[str, np.ndarray]) -> None:
-        """Carry ``d s_p/d p`` over the converged step to ``q`` (``dq[p]``: ``dq/dp`` ``(n_dof,)``)."""
+        """Carry ``d s_p/d p`` over the converged step to ``q`` (``dq[p]``: ``dq/dp``).
+
+        Call before :meth:`commit` (it uses the committed state as the step start).
+        """
         for t in self._plastic_terms():
             s, s_q, _ = t._kinematics(q, order=1)
             dk = self._dk(t)
@@ -348,7 +353,9 @@ class PlasticitySpec:
 
     def __post_init__(self) -> None:
         if self.family not in PLASTIC_PARAMETERS:
-            raise ValueError(f"family must be one of {tuple(PLASTIC_PARAMETERS)}, got {self.family!r}")
+            raise ValueError(
+                f"family must be one of {tuple(PLASTIC_PARAMETERS)}, got {self.family!r}"
+            )
 
     @property
     def name(self) -> str:
@@ -362,7 +369,10 @@ class PlasticitySpec:
     def extra_defaults(self) -> dict[str, tuple[float, float, float]]:
         py, ph = PLASTIC_PARAMETERS[self.family]
         # yield at ~0.1 rad of a 15 N·mm/rad pin or ~0.1 mm of a 15 N/mm bar
-        return {py: self.yield_bounds or (1.5, 1e-3, 1e3), ph: self.hardening_bounds or (5.0, 0.0, 1e3)}
+        return {
+            py: self.yield_bounds or (1.5, 1e-3, 1e3),
+            ph: self.hardening_bounds or (5.0, 0.0, 1e3),
+        }
 
     def simulate(self, experiment, params, displacements, sensitivities=False, options=None):
         """Machine force along ``displacements`` (time order, from the virgin state)."""
