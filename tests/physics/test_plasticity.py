@@ -19,8 +19,8 @@ import pytest
 
 from bipanto import PAPER_PARAMS
 from bipanto.elements import SpringTerm, bar_length, turn_angle
-from bipanto.experiments import build
-from bipanto.physics.plasticity import PlasticLaw, PlasticModel, plastic_model
+from bipanto.experiments import build, preset
+from bipanto.physics.plasticity import PlasticitySpec, PlasticLaw, PlasticModel, plastic_model
 from tests._helpers import assert_close, perturbed, rotation
 from tests.elements.test_springs import _fd_elementwise
 
@@ -148,5 +148,41 @@ def test_model_families_parameters_and_errors() -> None:
         plastic_model(exp.network, {**p, "M_y": 0.0})
     with pytest.raises(ValueError, match="plastic family"):
         plastic_model(exp.network, p, plastic=("bend_cell",))
-    with pytest.raises(NotImplementedError, match="history"):
-        m.force_parameter_derivatives(exp.network.X.ravel())
+    assert set(m.force_parameter_derivatives(exp.network.X.ravel())) == {
+        "k_e", "k_r1", "k_r2", "M_y", "H_p", "N_y", "H_e"
+    }  # fmt: skip
+
+
+# a history that yields, unloads (elastic, then reverse yield at A1's pins) and reloads
+_HISTORY = np.r_[np.arange(1, 13.1, 1.0), np.arange(12, 4.9, -1.0), np.arange(6, 16.1, 1.0)]
+
+
+@pytest.mark.parametrize(
+    "family, extra", [("pin", {"M_y": 2.0, "H_p": 3.0}), ("bar", {"N_y": 1.0, "H_e": 5.0})]
+)
+def test_path_sensitivities_match_finite_differences(family: str, extra: dict) -> None:
+    """dF/dp along a loading–unloading history (implicit differentiation of every
+    step, the plastic strains' d s_p/d p carried along) against central differences
+    of whole-path solves (step 1e-5 relative)."""
+    spec = PlasticitySpec(family)
+    exp = preset("A1")
+    p = {**PAPER_PARAMS, **extra}
+    res = spec.simulate(exp, p, _HISTORY, sensitivities=True)
+    plastic = res.dissipated_energy[-1] > 0
+    assert plastic and set(res.force_sensitivity) == set(spec.parameters)
+    for name in spec.parameters:
+        h = 1e-5 * p[name]
+        up = spec.simulate(exp, {**p, name: p[name] + h}, _HISTORY).force
+        down = spec.simulate(exp, {**p, name: p[name] - h}, _HISTORY).force
+        fd = (up - down) / (2 * h)
+        err = np.abs(res.force_sensitivity[name] - fd).max() / np.abs(fd).max()
+        assert err < 1e-5, (name, err)
+
+
+def test_plasticity_spec_names_and_parameters() -> None:
+    pins, bars = PlasticitySpec("pin"), PlasticitySpec("bar")
+    assert (pins.name, bars.name) == ("plasticity", "plasticity_bars")
+    assert pins.parameters == ("k_e", "k_r1", "k_r2", "M_y", "H_p")
+    assert bars.parameters[3:] == ("N_y", "H_e") and set(bars.extra_defaults) == {"N_y", "H_e"}
+    with pytest.raises(ValueError, match="family"):
+        PlasticitySpec("bend_cell")

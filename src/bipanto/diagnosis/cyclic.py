@@ -171,10 +171,12 @@ def fit_cyclic(ds, spec, start, sigma, executor, settings, iterations, bounds=No
 
 
 def _starts(spec: PlasticitySpec, base: Mapping[str, float]) -> list[dict[str, float]]:
+    """Refit starts: the paper's stiffnesses with each of :data:`YIELD_STARTS`, and the
+    baseline's with the middle one (a baseline that compensates yielding is often far off)."""
     py, ph = PLASTIC_PARAMETERS[spec.family]
-    hs = spec.extra_defaults[ph][0]
-    bases = [{k: base[k] for k in BASE_PARAMETERS}, dict(PAPER_PARAMS)]
-    return [{**b, py: y, ph: hs} for b in bases for y in YIELD_STARTS]
+    h = spec.extra_defaults[ph][0]
+    paper = [{**PAPER_PARAMS, py: y, ph: h} for y in YIELD_STARTS]
+    return [*paper, {**{k: base[k] for k in BASE_PARAMETERS}, py: YIELD_STARTS[1], ph: h}]
 
 
 @dataclass
@@ -310,7 +312,7 @@ def diagnose_cyclic(
     progress: Callable[[str], None] | bool = False,
     alpha: float = 0.01,
     n_points: int = 50,
-    iterations: int = 15,
+    iterations: int = 10,
     figures: bool = True,
 ) -> CyclicDiagnosis:
     """Diagnose loading–unloading records (see the module docstring).

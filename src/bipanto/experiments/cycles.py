@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from ..solver.options import NewtonOptions
 from .recordings import Recording
@@ -156,9 +157,10 @@ class CycleSettings:
     monotone records generalised). The model follows the record's history:
     the points of :func:`cyclic_target` with ``n_points`` per ``u_max`` (step
     ``u_max/n_points`` along every branch, turning points included); its force
-    at a sample is interpolated linearly between the two path states of the
-    sample's branch that bracket it (error ``h² F''/8``: 2 µN for
-    ``h = 0.5 mm`` on the A1 curve, far below load-cell noise).
+    at a sample is a cubic spline (not-a-knot) through the path states of the
+    sample's branch, from the turning point before it (error ``O(h⁴)`` on smooth
+    branches; linear interpolation on 1 mm steps is off by 0.02 N at 50 mm on A1,
+    about the load-cell noise).
 
     Attributes
     ----------
@@ -185,15 +187,15 @@ class CycleSettings:
         P = np.r_[0.0, ct.u]
         pb = np.r_[0, ct.branch]
         lab = rec.branches.label(rec.displacement.size)
-        pos = np.zeros(rec.displacement.size)
+        W = np.zeros((rec.displacement.size, P.size))
         for b in range(int(ct.branch.max()) + 1):
             idx = np.flatnonzero(pb == b)
             idx = np.r_[idx[0] - 1, idx] if b else idx  # from the previous turning point
-            o = np.argsort(P[idx])
-            m = lab == b
-            pos[m] = np.interp(rec.displacement[m], P[idx][o], idx[o].astype(float))
-        i0 = np.floor(pos).astype(np.int64)
-        i1 = np.minimum(i0 + 1, P.size - 1)
+            idx = idx[np.argsort(P[idx])]
+            m = np.flatnonzero(lab == b)
+            x = np.clip(rec.displacement[m], P[idx[0]], P[idx[-1]])
+            # the spline is linear in the data: its weights are its values on the identity
+            W[np.ix_(m, idx)] = CubicSpline(P[idx], np.eye(idx.size))(x)
         return CycleTarget(
             rec.name,
             rec.build_args,
@@ -202,9 +204,7 @@ class CycleSettings:
             float(self.sigma[rec.name]),
             ct.u,
             lab,
-            i0,
-            i1,
-            pos - i0,
+            W,
         )
 
     def to_dict(self) -> dict[str, object]:
@@ -235,9 +235,9 @@ class CycleTarget:
         The history the solver follows.
     branch : (n,) int
         Branch of each sample.
-    i0, i1, w : (n,)
-        Sample ``k`` is ``(1 − w) F[i0] + w F[i1]`` of the path forces with
-        ``F[0] = 0`` at ``u = 0`` prepended.
+    weights : (n, p + 1)
+        Sample values from path values: ``F(u_k) = Σ_j W_kj F_j`` with
+        ``F_0 = 0`` at ``u = 0`` prepended to the path.
     """
 
     name: str
@@ -247,9 +247,7 @@ class CycleTarget:
     sigma: float
     path: np.ndarray
     branch: np.ndarray
-    i0: np.ndarray
-    i1: np.ndarray
-    w: np.ndarray
+    weights: np.ndarray
     keep = np.zeros(0, int)
     inspect = None
     shape_nodes = np.zeros(0, int)
@@ -266,9 +264,12 @@ class CycleTarget:
         return None
 
     def at_samples(self, Y: np.ndarray) -> np.ndarray:
-        """Path values ``(p, c)`` at the samples, ``(n, c)`` (linear on each branch)."""
+        """Path values ``(p, c)`` at the samples, ``(n, c)`` (a cubic spline per branch)."""
         Y = np.vstack([np.zeros((1, Y.shape[1])), Y])
-        return (1 - self.w)[:, None] * Y[self.i0] + self.w[:, None] * Y[self.i1]
+        ok = np.all(np.isfinite(Y), axis=1)
+        Z = self.weights[:, ok] @ Y[ok]
+        Z[np.any(self.weights[:, ~ok] != 0, axis=1)] = np.nan  # beyond a failed solve
+        return Z
 
     def compare(self, force, shape_xy, dforce, dshape, names) -> tuple:
         """``(F_sim at the samples, (F_sim − F)/σ, ∂r/∂p or None)`` of one simulation."""
