@@ -322,8 +322,8 @@ def diagnose_cyclic(
     dataset
         Recordings, at least one with unloading.
     candidates
-        Names among :data:`CYCLIC_CANDIDATES` (default both); other names are
-        noted as needing monotone records.
+        Names (or specs) among :data:`CYCLIC_CANDIDATES`; others are noted as
+        candidates of monotone records. None of them (default): both.
     workers, dask
         Worker processes or a Dask scheduler for the solves.
     out
@@ -341,13 +341,10 @@ def diagnose_cyclic(
     """
     t0 = time.perf_counter()
     say = progress if callable(progress) else (lambda _line: None)
-    names = list(CYCLIC_CANDIDATES) if candidates is None else list(candidates)
-    notes = [
-        f"{n}: not fitted (a candidate of monotone records)"
-        for n in names
-        if n not in CYCLIC_CANDIDATES
-    ]
-    names = [n for n in names if n in CYCLIC_CANDIDATES] or list(CYCLIC_CANDIDATES)
+    asked = [getattr(c, "name", c) for c in candidates or ()]
+    names = [n for n in asked if n in CYCLIC_CANDIDATES] or list(CYCLIC_CANDIDATES)
+    other = [n for n in asked if n not in CYCLIC_CANDIDATES]
+    notes = [f"Not fitted (candidates of monotone records): {', '.join(other)}."] if other else []
     sigma = {r.name: cycle_noise(r) for r in dataset}
     settings = CycleSettings(sigma, n_points)
     stages: dict[str, float] = {}

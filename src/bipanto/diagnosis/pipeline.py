@@ -178,11 +178,15 @@ def diagnose(
     """
     t0 = time.perf_counter()
     ds = dataset if isinstance(dataset, DataSet) else load_dataset(dataset)
-    if any(r.cyclic for r in ds):  # loading–unloading records: paths with memory
-        from .cyclic import diagnose_cyclic
+    from .cyclic import CYCLIC_CANDIDATES, MONOTONE_NOTE, diagnose_cyclic
 
+    if any(r.cyclic for r in ds):  # loading–unloading records: paths with memory; their
+        # branches add up to ~4 u_max of travel, so half the increments per u_max
         return diagnose_cyclic(ds, candidates=candidates, workers=workers, dask=dask, out=out,
-                               progress=progress, alpha=alpha, figures=figures)  # fmt: skip
+                               progress=progress, alpha=alpha, n_points=max(steps // 2, 20),
+                               iterations=iterations, figures=figures)  # fmt: skip
+    if any(getattr(c, "name", c) in CYCLIC_CANDIDATES for c in candidates or ()):
+        raise DiagnosisError(MONOTONE_NOTE)
     specs = candidate_specs(candidates)
     if not 0 < alpha < 1:
         raise ValueError(f"alpha must lie in (0, 1), got {alpha}")
