@@ -6,13 +6,22 @@ the elastic model): median wall time and CPU time of the whole path (solver
 built inside, numba kernels warmed up before), states, Newton iterations,
 factorisations, and the split of the solver's time. Target (issue 14): ≤ 2 s.
 
-Usage: ``python benchmarks/bench_cycles.py [--repeats 5] [--step 0.5]``.
+``--diagnose``: the blind diagnoses of ``data/cyclic-{plastic-pins,plastic-bars,
+elastic}`` in their full form (A1 and A2, ``diagnose()`` defaults: 50 path
+points per ``u_max``): median wall and CPU time per set (``--diagnose-repeats``),
+the named effect and the errors against ``tests/diagnosis/truth/cyclic-*.json``.
+Target (issue 14): ≤ 3 min.
+
+Usage: ``python benchmarks/bench_cycles.py [--repeats 5] [--step 0.5]
+[--diagnose [--diagnose-repeats 1] [--workers 1] [--sets plastic-pins,...]]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from pathlib import Path
 
 import numpy as np
 from _timing import median_time
@@ -25,12 +34,48 @@ from bipanto.solver import PathSolver
 from bipanto.solver.history import cycle_history
 
 LEVELS = (10.0, 20.0, 30.0, 40.0, 50.0)
+ROOT = Path(__file__).resolve().parents[1]
+SETS = ("plastic-pins", "plastic-bars", "elastic")
+
+
+def diagnoses(sets, repeats: int, workers: int) -> None:
+    """Blind diagnoses of the cyclic data sets: times, named effect, errors against the truth."""
+    from bipanto.diagnosis import diagnose
+    from bipanto.experiments.recordings import load_dataset
+
+    for name in sets:
+        ds = load_dataset(ROOT / "data" / f"cyclic-{name}")
+        truth = json.loads((ROOT / "tests/diagnosis/truth" / f"cyclic-{name}.json").read_text())
+        cpu, out = [], []
+
+        def run():
+            c = time.process_time()
+            out.append(diagnose(ds, workers=workers))
+            cpu.append(time.process_time() - c)
+
+        wall, _ = median_time(run, repeats)
+        d = out[-1]
+        want = {**truth["base"], **truth["params"]}
+        err = ", ".join(
+            f"{k} {100 * (d.improved.params[k] / v - 1):+.1f} %" for k, v in want.items()
+        )
+        print(
+            f"{name:>13}: effect {truth['effect']!r} -> verdict {d.verdict}; wall {wall:.0f} s "
+            f"(median of {repeats}, {workers} worker(s)), CPU {np.median(cpu):.0f} s (this "
+            f"process); {err}; RMS/σ baseline {d.baseline.stats.rms_ratio:.3g}, improved "
+            f"{d.improved.stats.rms_ratio:.3g}; stages "
+            + ", ".join(f"{k} {v:.0f} s" for k, v in d.stages.items())
+        )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--step", type=float, default=0.5)
+    ap.add_argument("--diagnose", action="store_true", help="also the blind diagnoses")
+    ap.add_argument("--diagnose-repeats", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--sets", default=",".join(SETS))
     args = ap.parse_args()
     exp = preset("A1")
     models = {
@@ -67,6 +112,8 @@ def main() -> None:
             f"{int(res.cuts.sum())} cuts; {split}"
         )
         print(f"{'':>15}residual displacements {[round(c.residual_mm, 2) for c in res.cycles]}")
+    if args.diagnose:
+        diagnoses(args.sets.split(","), args.diagnose_repeats, args.workers)
 
 
 if __name__ == "__main__":

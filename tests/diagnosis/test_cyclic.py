@@ -11,8 +11,10 @@
   control) and recovers the truth of ``tests/diagnosis/truth/cyclic-*.json``:
   yield value within 15 %, hardening within 30 %, base stiffnesses within 10 %.
 
-Under ``CI=true`` the blind diagnoses use A1 only on a coarser path (35 points
-per ``u_max``); the full form (A1 and A2, 50 points) is ``benchmarks/bench_cycles.py``.
+Under ``CI=true`` the blind diagnoses use a coarser path (35 points per
+``u_max``); the full form (50 points, the default) is ``benchmarks/bench_cycles.py``.
+Both use A1 and A2: A1 alone does not separate the bending stiffness ``k_r2``
+from yielding bars (a CI run on A1 alone found k_r2 17 % low).
 """
 
 from __future__ import annotations
@@ -33,7 +35,6 @@ from bipanto.physics.plasticity import PLASTIC_PARAMETERS
 ROOT = Path(__file__).resolve().parents[2]
 TRUTH = Path(__file__).resolve().parent / "truth"
 CI = os.environ.get("CI", "").lower() == "true"
-EXPERIMENTS = ("A1",) if CI else ("A1", "A2")
 STEPS = 70 if CI else 100  # diagnose(steps=...): cycle paths get steps // 2 points per u_max
 FAMILY = {"plasticity": "pin", "plasticity_bars": "bar"}
 
@@ -63,7 +64,7 @@ def test_monotone_records_cannot_tell_plasticity() -> None:
 @pytest.fixture(scope="module", params=["plastic-pins", "plastic-bars", "elastic"])
 def blind(request, tmp_path_factory):
     name = request.param
-    ds = load_dataset(ROOT / "data" / f"cyclic-{name}").subset(list(EXPERIMENTS))
+    ds = load_dataset(ROOT / "data" / f"cyclic-{name}")
     out = tmp_path_factory.mktemp(name)
     d = diagnose(ds, out=out, steps=STEPS)  # routed to the cyclic diagnosis: the records unload
     truth = json.loads((TRUTH / f"cyclic-{name}.json").read_text("utf-8"))

@@ -61,12 +61,14 @@ RUN = {
     "tutorial_03_custom_lattice": "t03",
     "tutorial_04_identification": "t04",
     "tutorial_diagnose": "tdiag",
+    "tutorial_cycles": "tcyc",
 }
 t01 = _fixture("tutorial_01_bias_extension")
 t02 = _fixture("tutorial_02_paraview_overlay")
 t03 = _fixture("tutorial_03_custom_lattice")
 t04 = _fixture("tutorial_04_identification")
 tdiag = _fixture("tutorial_diagnose")
+tcyc = _fixture("tutorial_cycles")
 
 
 def test_every_tutorial_is_run_here():
@@ -237,3 +239,27 @@ def test_diagnose_bars_cross_in_the_baseline(tdiag):
     docs/model.rst, "What the model leaves out"), here between 20 and 45 mm."""
     crossing = tdiag["crossing"]
     assert crossing["B1"] is not None and 20 < crossing["B1"] < 45
+
+
+# -- cycles: loading–unloading, elastoplastic pins -------------------------------------
+def test_cycles_recovers_the_yield_moment(tcyc):
+    """The physical quantity: the pins' yield moment and hardening.
+
+    Reference: tests/diagnosis/truth/cyclic-plastic-pins.json (the generator's
+    M_y = 2 N·mm, H_p = 3 N·mm/rad in a Bouc–Wen law, not the fitted one):
+    within 15 % and 30 % (issue 14)."""
+    truth = json.loads((ROOT / "tests/diagnosis/truth/cyclic-plastic-pins.json").read_text())
+    for name, tol in (("M_y", 0.15), ("H_p", 0.30)):
+        assert abs(tcyc["fitted"][name] / truth["params"][name] - 1) < tol, name
+
+
+def test_cycles_energy_balance(tcyc):
+    """Work of the machine over each cycle = dissipation + change of stored energy
+    (energy conservation; trapezoidal work on 0.5 mm steps, 1 % of the work), and
+    the dissipation grows with the level (the loops widen)."""
+    s0 = 0.0
+    for c in tcyc["cyc"].cycles:
+        assert abs(c.work_mJ - c.dissipated_mJ - (c.stored_mJ - s0)) < 0.01 * c.work_mJ + 0.01
+        s0 = c.stored_mJ
+    d = [c.dissipated_mJ for c in tcyc["cyc"].cycles]
+    assert all(b > a > 0 for a, b in zip(d, d[1:]))

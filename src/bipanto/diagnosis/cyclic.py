@@ -56,6 +56,9 @@ MONOTONE_NOTE = (
 )
 #: yield values tried as starts of a candidate refit (N·mm for pins, N for bars)
 YIELD_STARTS = (0.5, 1.5, 4.0)
+#: evaluation budget of a candidate refit (from its best start a candidate that
+#: explains the records converges in 5–8; one that does not only crawls)
+CANDIDATE_EVALUATIONS = 10
 
 
 @dataclass(frozen=True)
@@ -132,10 +135,13 @@ def _last_cycle_holdout(ev, params: Parameters) -> float:
     return float(np.mean(_gn_predict(r, J, train) ** 2)) if (~train).any() else math.nan
 
 
-def fit_cyclic(ds, spec, start, sigma, executor, settings, iterations, bounds=None):
-    """Fit ``spec`` on the dense χ² along branches; ``(ModelFit, final Evaluation)``."""
+def fit_cyclic(ds, spec, start, sigma, executor, settings, iterations, budget=None):
+    """Fit ``spec`` on the dense χ² along branches; ``(ModelFit, final Evaluation)``.
+
+    ``iterations``: Levenberg–Marquardt steps; ``budget``: evaluations (default 3 per step).
+    """
     t0 = time.perf_counter()
-    params = Parameters.for_spec(spec, start, bounds=bounds)
+    params = Parameters.for_spec(spec, start)
     fr = fit(
         ds,
         "levenberg-marquardt",
@@ -144,6 +150,7 @@ def fit_cyclic(ds, spec, start, sigma, executor, settings, iterations, bounds=No
         settings=settings,
         lm=LMOptions(max_iterations=iterations),
         executor=executor,
+        max_evaluations=budget,
     )
     ev = Evaluator(ds, spec, settings, executor).evaluate(fr.values, params.varying)
     st = dense_statistics(ev, params, tail=0.0)
@@ -365,8 +372,9 @@ def diagnose_cyclic(
                 probe = Evaluator(dataset, spec, settings, executor).evaluate_many(starts)
                 best = starts[int(np.argmin([e.cost for e in probe]))]
                 model, evs[name] = fit_cyclic(
-                    dataset, spec, best, sigma, executor, settings, iterations
-                )
+                    dataset, spec, best, sigma, executor, settings, iterations,
+                    CANDIDATE_EVALUATIONS,
+                )  # fmt: skip
                 comp = compare(
                     base.stats, model.stats, model.params, list(model.extras), alpha, len(names)
                 )
