@@ -24,9 +24,10 @@ from _settings import FAST, OUT, show
 import bipanto
 from bipanto.cyclic import simulate_cycles
 from bipanto.diagnosis.cyclic import signatures
-from bipanto.experiments.cycles import CycleSettings, cycle_noise
+from bipanto.experiments.cycles import cycle_noise
 from bipanto.experiments.recordings import load_dataset
 from bipanto.identification import fit
+from bipanto.identification.cost import CycleSettings
 from bipanto.identification.optimize import LMOptions
 from bipanto.physics.plasticity import PlasticitySpec
 

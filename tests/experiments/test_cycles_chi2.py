@@ -22,8 +22,9 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 import bipanto
-from bipanto.experiments.cycles import CycleSettings, cycle_noise, cyclic_target
+from bipanto.experiments.cycles import cycle_noise, cyclic_target
 from bipanto.experiments.recordings import Recording, load_dataset
+from bipanto.identification.cost import CycleSettings
 from bipanto.identification.evaluator import Evaluator
 
 ROOT = Path(__file__).resolve().parents[2]

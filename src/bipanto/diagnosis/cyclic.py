@@ -3,7 +3,7 @@
 :func:`diagnose_cyclic` (what :func:`~bipanto.diagnosis.pipeline.diagnose` runs on
 a data set with loading–unloading records) fits, through the one
 identification engine (:func:`~bipanto.identification.fit`, Levenberg–Marquardt
-on the dense χ² along branches, :class:`~bipanto.experiments.cycles.CycleSettings`,
+on the dense χ² along branches, :class:`~bipanto.identification.cost.CycleSettings`,
 path sensitivities of :func:`~bipanto.solver.history.solve_history`):
 
 a. the **baseline** (elastic springs) from the paper's start;
@@ -35,8 +35,9 @@ import numpy as np
 from ..cyclic import simulate_cycles
 from ..experiments import PAPER_PARAMS, PAPER_START
 from ..experiments.branches import Branches, split_branches
-from ..experiments.cycles import CycleSettings, cycle_noise
+from ..experiments.cycles import cycle_noise
 from ..experiments.recordings import DataSet
+from ..identification.cost import CycleSettings
 from ..identification.evaluator import Evaluator
 from ..identification.executors import make_executor
 from ..identification.optimize import LMOptions, fit

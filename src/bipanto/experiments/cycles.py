@@ -27,14 +27,10 @@ is the sequence of all branch points in time order (a history for
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
-from ..solver.options import NewtonOptions
 from .recordings import Recording
 
 #: equilibria per experiment of the paper's cost (eq. 20), the monotone case
@@ -129,7 +125,7 @@ def cyclic_cost(deltas: list[np.ndarray]) -> float:
     return 0.5 * math.sqrt(total / len(deltas)) if math.isfinite(total) else math.inf
 
 
-# -- the dense χ² along branches: a residual kind of the evaluator ------------------
+# -- noise of a cyclic record (for the dense χ² along branches, CycleSettings) -------
 def cycle_noise(rec: Recording) -> float:
     """Load-cell noise σ (N) of a record: local cubic fits on each branch, pooled.
 
@@ -146,133 +142,3 @@ def cycle_noise(rec: Recording) -> float:
         if math.isfinite(s):
             num, den = num + (o.size) * s * s, den + o.size
     return math.sqrt(num / den) if den else math.nan
-
-
-@dataclass(frozen=True)
-class CycleSettings:
-    """Dense χ² of loading–unloading records along their branches.
-
-    Every recorded sample ``k`` is compared with the model on *its* branch,
-    ``r_k = (F_sim(u_k) − F_k)/σ_i`` (``χ² = Σ r²``, the dense χ² of
-    monotone records generalised). The model follows the record's history:
-    the points of :func:`cyclic_target` with ``n_points`` per ``u_max`` (step
-    ``u_max/n_points`` along every branch, turning points included); its force
-    at a sample is a cubic spline (not-a-knot) through the path states of the
-    sample's branch, from the turning point before it (error ``O(h⁴)`` on smooth
-    branches; linear interpolation on 1 mm steps is off by 0.02 N at 50 mm on A1,
-    about the load-cell noise).
-
-    Attributes
-    ----------
-    sigma
-        Noise σ of each experiment's record, N (:func:`cycle_noise`).
-    n_points
-        Path points per ``u_max`` along every branch.
-    options, fd_step, fd_scheme
-        Newton options; finite differences for parameters without path sensitivities.
-    """
-
-    sigma: Mapping[str, float]
-    n_points: int = 100
-    options: NewtonOptions | None = None
-    fd_step: float = 1e-5
-    fd_scheme: str = "forward"
-    #: χ² statistics, like the dense records of monotone tests
-    kind: ClassVar[str] = "dense"
-    fd_floor: ClassVar[float] = 1e-3
-
-    def target(self, rec: Recording) -> CycleTarget:
-        """The samples of ``rec``, the history to simulate and the interpolation weights."""
-        ct = cyclic_target(rec, self.n_points)
-        P = np.r_[0.0, ct.u]
-        pb = np.r_[0, ct.branch]
-        lab = rec.branches.label(rec.displacement.size)
-        W = np.zeros((rec.displacement.size, P.size))
-        for b in range(int(ct.branch.max()) + 1):
-            idx = np.flatnonzero(pb == b)
-            idx = np.r_[idx[0] - 1, idx] if b else idx  # from the previous turning point
-            idx = idx[np.argsort(P[idx])]
-            m = np.flatnonzero(lab == b)
-            x = np.clip(rec.displacement[m], P[idx[0]], P[idx[-1]])
-            # the spline is linear in the data: its weights are its values on the identity
-            W[np.ix_(m, idx)] = CubicSpline(P[idx], np.eye(idx.size))(x)
-        return CycleTarget(
-            rec.name,
-            rec.build_args,
-            rec.displacement.copy(),
-            rec.force.copy(),
-            float(self.sigma[rec.name]),
-            ct.u,
-            lab,
-            W,
-        )
-
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready description (enters checkpoint fingerprints)."""
-        return {
-            "kind": "cycles",
-            "sigma": dict(self.sigma),
-            "n_points": self.n_points,
-            "options": repr(self.options),
-            "fd_step": self.fd_step,
-            "fd_scheme": self.fd_scheme,
-        }
-
-
-@dataclass(frozen=True, eq=False)
-class CycleTarget:
-    """What one loading–unloading record contributes to the dense χ².
-
-    Attributes
-    ----------
-    name, build_args
-        Experiment name and :func:`~bipanto.experiments.build` arguments.
-    u, measured : (n,)
-        Recorded displacement (mm) and force (N), time order.
-    sigma
-        Noise σ of the record, N.
-    path : (p,) mm
-        The history the solver follows.
-    branch : (n,) int
-        Branch of each sample.
-    weights : (n, p + 1)
-        Sample values from path values: ``F(u_k) = Σ_j W_kj F_j`` with
-        ``F_0 = 0`` at ``u = 0`` prepended to the path.
-    """
-
-    name: str
-    build_args: tuple
-    u: np.ndarray
-    measured: np.ndarray
-    sigma: float
-    path: np.ndarray
-    branch: np.ndarray
-    weights: np.ndarray
-    keep = np.zeros(0, int)
-    inspect = None
-    shape_nodes = np.zeros(0, int)
-    shape_index = np.zeros(0, int)
-    weight = 0.0
-
-    @property
-    def f_max(self) -> float:
-        """Largest measured |force|, N."""
-        return float(np.max(np.abs(self.measured)))
-
-    def finer(self) -> None:
-        """No retry on another path (the history is the record's)."""
-        return None
-
-    def at_samples(self, Y: np.ndarray) -> np.ndarray:
-        """Path values ``(p, c)`` at the samples, ``(n, c)`` (a cubic spline per branch)."""
-        Y = np.vstack([np.zeros((1, Y.shape[1])), Y])
-        ok = np.all(np.isfinite(Y), axis=1)
-        Z = self.weights[:, ok] @ Y[ok]
-        Z[np.any(self.weights[:, ~ok] != 0, axis=1)] = np.nan  # beyond a failed solve
-        return Z
-
-    def compare(self, force, shape_xy, dforce, dshape, names) -> tuple:
-        """``(F_sim at the samples, (F_sim − F)/σ, ∂r/∂p or None)`` of one simulation."""
-        Z = self.at_samples(np.stack([force] + [dforce[n] for n in names], axis=1))
-        r = (Z[:, 0] - self.measured) / self.sigma
-        return Z[:, 0], r, (Z[:, 1:] / self.sigma if names else None)

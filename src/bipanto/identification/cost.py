@@ -19,6 +19,8 @@ Optional full-field term (the paper's outlook): for every ``shapes.csv`` entry
 ``w = 1`` a vertex error of 1 % of the largest displacement weighs like a force
 error of 1 % of the largest force. ``w = 0`` (default) is exactly eq. 20.
 
+**Dense χ² along branches** of loading–unloading records: :class:`CycleSettings`.
+
 **Dense χ²** (:class:`DenseSettings`, :class:`DenseTarget`): every recorded
 sample against the model, whitened by the record's own noise ``σ_i``,
 ``r_ik = (F_sim(u_ik) − F_ik)/σ_i`` and ``χ² = Σ r²`` (the maximum-likelihood
@@ -46,6 +48,8 @@ from ..solver.options import NewtonOptions
 PAPER_POINTS = 20
 #: equal path increments per experiment of a dense evaluation
 DENSE_STEPS = 100
+#: path points per u_max along every branch of a cyclic record
+CYCLE_STEPS = 50
 
 
 @dataclass(frozen=True)
@@ -447,4 +451,83 @@ class DenseTarget:
         else:
             Z = np.full((self.u.size, Y.shape[1]), np.nan)
         r = -(self.measured - Z[:, 0]) / self.sigma
+        return Z[:, 0], r, (Z[:, 1:] / self.sigma if names else None)
+
+
+@dataclass(frozen=True)
+class CycleSettings(DenseSettings):
+    """Dense χ² of loading–unloading records along their branches.
+
+    Every recorded sample ``k`` is compared with the model on *its* branch,
+    ``r_k = (F_sim(u_k) − F_k)/σ_i``: the dense χ² generalised to records
+    that unload (σ from :func:`~bipanto.experiments.cycles.cycle_noise`). The
+    model follows the record's history, the points of
+    :func:`~bipanto.experiments.cycles.cyclic_target` with ``steps`` per
+    ``u_max`` along every branch (turning points included); its force at a
+    sample is a cubic spline (not-a-knot) through the path states of the
+    sample's branch from the turning point before it (``O(h⁴)``; linear
+    interpolation on 1 mm steps is off by 0.02 N at 50 mm on A1, about the
+    load-cell noise). ``keep`` and ``inspect`` are not used.
+    """
+
+    steps: int = CYCLE_STEPS
+
+    def target(self, rec: Recording, steps: int | None = None) -> CycleTarget:
+        """The samples of ``rec``, the history to simulate and the spline weights."""
+        from ..experiments.cycles import cyclic_target
+
+        ct = cyclic_target(rec, self.steps if steps is None else steps)
+        P, pb = np.r_[0.0, ct.u], np.r_[0, ct.branch]
+        lab = rec.branches.label(rec.displacement.size)
+        W = np.zeros((rec.displacement.size, P.size))
+        for b in range(int(ct.branch.max()) + 1):
+            idx = np.flatnonzero(pb == b)
+            idx = np.r_[idx[0] - 1, idx] if b else idx  # from the previous turning point
+            idx = idx[np.argsort(P[idx])]
+            m = np.flatnonzero(lab == b)
+            x = np.clip(rec.displacement[m], P[idx[0]], P[idx[-1]])
+            # the spline is linear in the data: its weights are its values on the identity
+            W[np.ix_(m, idx)] = CubicSpline(P[idx], np.eye(idx.size))(x)
+        u, f, s = rec.displacement.copy(), rec.force.copy(), float(self.sigma[rec.name])
+        return CycleTarget(rec.name, rec.build_args, u, f, s, ct.u, np.zeros(0, int), None,
+                           rec, self, self.steps, lab, W)  # fmt: skip
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {**super().to_dict(), "kind": "cycles"}
+
+
+@dataclass(frozen=True, eq=False)
+class CycleTarget(DenseTarget):
+    """What one loading–unloading record contributes to the dense χ² (:class:`DenseTarget`).
+
+    ``u``, ``measured`` are the samples in time order; ``path`` the history.
+
+    Attributes
+    ----------
+    branch : (n,) int
+        Branch of each sample.
+    weights : (n, p + 1)
+        ``F(u_k) = Σ_j W_kj F_j`` of the path values with ``F_0 = 0`` at ``u = 0`` prepended.
+    """
+
+    branch: np.ndarray
+    weights: np.ndarray
+
+    def finer(self) -> None:
+        """No retry on another path (the history is the record's)."""
+        return None
+
+    def at_samples(self, Y: np.ndarray) -> np.ndarray:
+        """Path values ``(p, c)`` at the samples, ``(n, c)``; NaN beyond a failed solve."""
+        Y = np.vstack([np.zeros((1, Y.shape[1])), Y])
+        ok = np.all(np.isfinite(Y), axis=1)
+        Z = self.weights[:, ok] @ Y[ok]
+        Z[np.any(self.weights[:, ~ok] != 0, axis=1)] = np.nan
+        return Z
+
+    def compare(self, force, shape_xy, dforce, dshape, names) -> tuple:
+        """``(F_sim at the samples, (F_sim − F)/σ, ∂r/∂p or None)`` of one simulation."""
+        Z = self.at_samples(np.stack([force] + [dforce[n] for n in names], axis=1))
+        r = (Z[:, 0] - self.measured) / self.sigma
         return Z[:, 0], r, (Z[:, 1:] / self.sigma if names else None)
