@@ -6,7 +6,8 @@ identification engine (:func:`~bipanto.identification.fit`, Levenberg–Marquard
 on the dense χ² along branches, :class:`~bipanto.identification.cost.CycleSettings`,
 path sensitivities of :func:`~bipanto.solver.history.solve_history`):
 
-a. the **baseline** (elastic springs) from the paper's start;
+a. the **baseline** (elastic springs) from the paper's start (or, where that
+   path cannot be followed, from the paper's identified stiffnesses);
 b. each **candidate** of :data:`CYCLIC_CANDIDATES` — ``plasticity`` (pins,
    ``M_y``, ``H_p``) and ``plasticity_bars`` (bars, ``N_y``, ``H_e``) — from the
    best of a few starts (baseline and paper stiffnesses × three yield values);
@@ -40,11 +41,12 @@ from ..experiments.recordings import DataSet
 from ..identification.cost import CycleSettings
 from ..identification.evaluator import Evaluator
 from ..identification.executors import make_executor
-from ..identification.optimize import LMOptions, fit
+from ..identification.optimize import FitError, LMOptions, fit
 from ..identification.parameters import Parameters
 from ..identification.stats import _gn_predict, dense_statistics
 from ..modelspec import BASE_PARAMETERS, BaseSpec
 from ..physics.plasticity import PLASTIC_PARAMETERS, PlasticitySpec
+from .models import DiagnosisError
 from .result import CandidateResult, ModelFit
 from .selection import compare
 
@@ -359,9 +361,16 @@ def diagnose_cyclic(
     executor = make_executor(workers, dask)
     try:
         ts = time.perf_counter()
-        base, base_ev = fit_cyclic(
-            dataset, BaseSpec(), dict(PAPER_START), sigma, executor, settings, iterations
-        )
+        for k, start in enumerate((PAPER_START, PAPER_PARAMS)):
+            try:  # an elastic path can end at a fold on unloading (the start of the
+                # paper is stiff in bending): then from the paper's identified values
+                base, base_ev = fit_cyclic(
+                    dataset, BaseSpec(), dict(start), sigma, executor, settings, iterations
+                )
+                break
+            except FitError as err:
+                if k:
+                    raise DiagnosisError(f"the baseline model cannot be fitted: {err}") from err
         stages["baseline fit"] = time.perf_counter() - ts
         say(f"baseline fit: RMS/σ = {base.stats.rms_ratio:.3g} ({stages['baseline fit']:.1f} s)")
         results, evs = [], {"baseline": base_ev}
