@@ -148,7 +148,7 @@ def fit_cyclic(ds, spec, start, sigma, executor, settings, iterations, budget=No
     fr = fit(
         ds,
         "levenberg-marquardt",
-        parameters=params,
+        params,
         spec=spec,
         settings=settings,
         lm=LMOptions(max_iterations=iterations),
