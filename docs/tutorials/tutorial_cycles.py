@@ -87,7 +87,7 @@ fig, axes = plt.subplots(1, len(NAMES), figsize=(4.5 * len(NAMES), 3.4), squeeze
 for ax, r in zip(axes[0], ds):
     e = res.per_experiment[r.name]
     ax.plot(r.displacement, r.force, ".", ms=1.5, color="0.4", label="record")
-    ax.plot(e.u, e.simulated, "-", lw=1, color="tab:blue", label="elastoplastic pins")
+    ax.plot(e.u_mm, e.simulated_N, "-", lw=1, color="tab:blue", label="elastoplastic pins")
     ax.set(title=r.name, xlabel="displacement (mm)", ylabel="force (N)")
     ax.legend()
 fig.tight_layout()
