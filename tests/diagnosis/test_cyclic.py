@@ -66,7 +66,7 @@ def blind(request, tmp_path_factory):
     name = request.param
     ds = load_dataset(ROOT / "data" / f"cyclic-{name}")
     out = tmp_path_factory.mktemp(name)
-    d = diagnose(ds, out=out, steps=STEPS)  # routed to the cyclic diagnosis: the records unload
+    d = diagnose(ds, out=out, steps=STEPS, workers=2)  # routed to the cyclic diagnosis: the records unload
     truth = json.loads((TRUTH / f"cyclic-{name}.json").read_text("utf-8"))
     return d, truth, out
 
