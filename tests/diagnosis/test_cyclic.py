@@ -12,9 +12,8 @@
   yield value within 15 %, hardening within 30 %, base stiffnesses within 10 %.
 
 Under ``CI=true`` the blind diagnoses use a coarser path (35 points per
-``u_max``); the full form (50 points, the default) is ``benchmarks/bench_cycles.py``.
-Both use A1 and A2: A1 alone does not separate the bending stiffness ``k_r2``
-from yielding bars (a CI run on A1 alone found k_r2 17 % low).
+``u_max``) and A1 alone where it suffices (:data:`SUBSETS`); the full form (A1
+and A2, 50 points, the defaults) is ``benchmarks/bench_cycles.py --diagnose``.
 """
 
 from __future__ import annotations
@@ -35,6 +34,9 @@ from bipanto.physics.plasticity import PLASTIC_PARAMETERS
 ROOT = Path(__file__).resolve().parents[2]
 TRUTH = Path(__file__).resolve().parent / "truth"
 CI = os.environ.get("CI", "").lower() == "true"
+#: CI: the records a set needs (A1 alone does not separate k_r2 from yielding bars: a CI
+#: run on A1 alone found k_r2 17 % low); full form: both
+SUBSETS = {"plastic-pins": ("A1",), "plastic-bars": ("A1", "A2"), "elastic": ("A1",)}
 STEPS = 70 if CI else 100  # diagnose(steps=...): cycle paths get steps // 2 points per u_max
 FAMILY = {"plasticity": "pin", "plasticity_bars": "bar"}
 
@@ -65,8 +67,9 @@ def test_monotone_records_cannot_tell_plasticity() -> None:
 def blind(request, tmp_path_factory):
     name = request.param
     ds = load_dataset(ROOT / "data" / f"cyclic-{name}")
+    ds = ds.subset(list(SUBSETS[name])) if CI else ds
     out = tmp_path_factory.mktemp(name)
-    d = diagnose(ds, out=out, steps=STEPS, workers=2)  # routed to the cyclic diagnosis: the records unload
+    d = diagnose(ds, out=out, steps=STEPS, workers=2)  # the records unload: the cyclic diagnosis
     truth = json.loads((TRUTH / f"cyclic-{name}.json").read_text("utf-8"))
     return d, truth, out
 
