@@ -18,9 +18,6 @@ from .args import CLIError, dataset_args, number, split_names
 
 def register(subparsers) -> dict:
     """Add ``diagnose``; returns ``{"diagnose": handler}``."""
-    from ..physics import CANDIDATES
-
-    CANDIDATES = (*CANDIDATES, "slack", "force_offset")  # diagnosis.models.CANDIDATE_NAMES
     p = subparsers.add_parser(
         "diagnose",
         help="find what the baseline model misses in a data set",
@@ -36,8 +33,9 @@ def register(subparsers) -> dict:
     )
     p.add_argument(
         "--candidates",
-        default=",".join(CANDIDATES),
-        help=f"comma-separated candidate physics (default all: {', '.join(CANDIDATES)})",
+        default=None,
+        help="comma-separated candidate physics (default all that apply: "
+        f"{', '.join(known_candidates())})",
     )
     p.add_argument(
         "--method",
@@ -57,19 +55,26 @@ def register(subparsers) -> dict:
     return {"diagnose": run}
 
 
+def known_candidates() -> tuple[str, ...]:
+    """Candidate names of monotone (then cyclic) diagnoses."""
+    from ..diagnosis.cyclic import CYCLIC_CANDIDATES
+    from ..diagnosis.models import CANDIDATE_NAMES
+
+    return (*CANDIDATE_NAMES, *CYCLIC_CANDIDATES)
+
+
 def run(args: argparse.Namespace) -> int:
     """Handler of ``bipanto diagnose``."""
-    from ..diagnosis.models import CANDIDATE_NAMES as CANDIDATES
     from ..diagnosis.pipeline import DiagnosisError, DiagnosisOptions, diagnose
     from ..diagnosis.result import NO_PHYSICS_NEEDED
     from ..experiments.recordings import RecordingError, load_dataset
 
-    names = split_names(args.candidates)
-    unknown = [n for n in names if n not in CANDIDATES]
-    if unknown or not names:
+    names = None if args.candidates is None else split_names(args.candidates)
+    unknown = [n for n in names or () if n not in known_candidates()]
+    if unknown or names == []:
         raise CLIError(
             f"bipanto diagnose: unknown candidate(s) {', '.join(unknown) or '(none)'};"
-            f" choose from {', '.join(CANDIDATES)}"
+            f" choose from {', '.join(known_candidates())}"
         )
     if args.out.exists() and not args.out.is_dir():
         raise CLIError(f"bipanto diagnose: --out {args.out} exists and is not a directory")

@@ -317,6 +317,16 @@ def diagnose(
     opts = options or DiagnosisOptions()
     if not isinstance(opts, DiagnosisOptions):
         raise TypeError(f"options must be a DiagnosisOptions, got {type(opts).__name__}")
+    from .cyclic import CYCLIC_CANDIDATES, MONOTONE_NOTE, diagnose_cyclic
+
+    if any(r.cyclic for r in ds):  # loading–unloading records: paths with memory; their
+        # branches add up to ~4 u_max of travel, so half the increments per u_max
+        return diagnose_cyclic(ds, candidates=candidates, workers=workers, dask=dask, out=out,
+                               progress=progress, alpha=opts.alpha,
+                               n_points=max(opts.steps // 2, 20), iterations=opts.iterations,
+                               figures=opts.figures)  # fmt: skip
+    if any(getattr(c, "name", c) in CYCLIC_CANDIDATES for c in candidates or ()):
+        raise DiagnosisError(MONOTONE_NOTE)
     opts = replace(opts, fit_progress=opts.fit_progress or progress is True)
     terms = candidate_terms(candidates)
     stages = _Stages(progress, 4 + 4 * len(terms))

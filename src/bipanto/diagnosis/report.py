@@ -9,6 +9,7 @@ from pathlib import Path
 from ..experiments.recordings import DataSet
 from ..io.atomic import write_text
 from ..modelspec import ModelSpec
+from .cyclic import MONOTONE_NOTE
 from .result import NO_PHYSICS_NEEDED, Diagnosis, ModelFit
 from .summary import where as where_text
 
@@ -55,6 +56,8 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         ),
         "",
         d.conclusion,
+        "",
+        MONOTONE_NOTE,
         "",
         "## Cost per experiment, before and after",
         "",
