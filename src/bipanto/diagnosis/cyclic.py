@@ -43,7 +43,7 @@ from ..identification.evaluator import Evaluator
 from ..identification.executors import make_executor
 from ..identification.optimize import FitError, LMOptions, fit
 from ..identification.parameters import Parameters
-from ..identification.stats import _gn_predict, dense_statistics
+from ..identification.stats import gn_predict, dense_statistics
 from ..modelspec import BASE_PARAMETERS, BaseSpec
 from ..physics.plasticity import PLASTIC_PARAMETERS, PlasticitySpec
 from .models import DiagnosisError
@@ -135,7 +135,7 @@ def _last_cycle_holdout(ev, params: Parameters) -> float:
     train = np.concatenate(
         [t.branch < max(int(t.branch.max()) - 1, 1) for t in ev.targets.values()]
     )
-    return float(np.mean(_gn_predict(r, J, train) ** 2)) if (~train).any() else math.nan
+    return float(np.mean(gn_predict(r, J, train) ** 2)) if (~train).any() else math.nan
 
 
 def fit_cyclic(ds, spec, start, sigma, executor, settings, iterations, budget=None):

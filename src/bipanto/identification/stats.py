@@ -217,7 +217,7 @@ class FitStatistics:
         )
 
 
-def _gn_predict(r: np.ndarray, J: np.ndarray, train: np.ndarray) -> np.ndarray:
+def gn_predict(r: np.ndarray, J: np.ndarray, train: np.ndarray) -> np.ndarray:
     """Residuals of the held-out rows after a Gauss–Newton refit on ``train`` rows."""
     step, *_ = np.linalg.lstsq(J[train], -r[train], rcond=None)
     test = ~train
@@ -271,11 +271,11 @@ def dense_statistics(ev: Evaluation, parameters: Parameters, tail: float = 0.25)
     if tail > 0:
         train = np.concatenate([u <= (1 - tail) * u[-1] for u in us])
         if train.any() and (~train).any():
-            out.holdout_tail = float(np.mean(_gn_predict(r, J, train) ** 2))
+            out.holdout_tail = float(np.mean(gn_predict(r, J, train) ** 2))
     if len(us) > 1:
         owner = np.concatenate([np.full(u.size, i) for i, u in enumerate(us)])
         out.holdout_experiments = {
-            nm: float(np.mean(_gn_predict(r, J, owner != i) ** 2))
+            nm: float(np.mean(gn_predict(r, J, owner != i) ** 2))
             for i, nm in enumerate(ev.targets)
         }
     return out

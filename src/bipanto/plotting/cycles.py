@@ -14,14 +14,14 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .diagnosis import BEFORE_COLOR, _axes
+from .diagnosis import BEFORE_COLOR, panel_axes
 from .figures import MEAS_COLOR, SIM_COLOR, save, style
 
 
 def hysteresis_loops(d, path: str | os.PathLike) -> Path:
     """Measured vs simulated force–displacement loops per experiment (PNG); returns the file."""
     with style():
-        fig, axes = _axes(len(d.curves))
+        fig, axes = panel_axes(len(d.curves))
         for ax, (name, c) in zip(axes, d.curves.items()):
             ax.plot(c["u"], c["measured"], ".", color=MEAS_COLOR, ms=1.5, label="record")
             rb = d.baseline.stats.per_experiment[name]["rms_ratio"]
@@ -47,7 +47,7 @@ def residual_displacements(d, path: str | os.PathLike) -> Path:
     """Residual displacement vs peak displacement per cycle, record and models (PNG)."""
     marks = {"measured": ("o", MEAS_COLOR), "baseline": ("s", BEFORE_COLOR)}
     with style():
-        fig, axes = _axes(len(d.experiments))
+        fig, axes = panel_axes(len(d.experiments))
         for ax, name in zip(axes, d.experiments):
             for k, (m, per) in enumerate(d.signatures.items()):
                 s = per.get(name, [])

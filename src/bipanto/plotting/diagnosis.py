@@ -27,7 +27,8 @@ from .figures import MEAS_COLOR, SIM_COLOR, grid_shape, save, style
 BEFORE_COLOR = "tab:red"
 
 
-def _axes(n: int):
+def panel_axes(n: int):
+    """A figure with ``n`` panels in a near-square grid: ``(figure, axes)``."""
     plt = pyplot()
     nrows, ncols = grid_shape(n, None)
     fig, axes = plt.subplots(
@@ -41,7 +42,7 @@ def _axes(n: int):
 def force_curves(d, path: str | os.PathLike) -> Path:
     """Measured force and both fits per experiment (PNG); returns the file."""
     with style():
-        fig, axes = _axes(len(d.curves))
+        fig, axes = panel_axes(len(d.curves))
         for ax, (name, c) in zip(axes, d.curves.items()):
             rb = d.baseline.stats.per_experiment[name]["rms_ratio"]
             ri = d.improved.stats.per_experiment[name]["rms_ratio"]
@@ -68,7 +69,7 @@ def force_curves(d, path: str | os.PathLike) -> Path:
 def residual_plot(d, path: str | os.PathLike) -> Path:
     """Residuals of both fits with the ±2σ band, onsets and first crossings (PNG)."""
     with style():
-        fig, axes = _axes(len(d.curves))
+        fig, axes = panel_axes(len(d.curves))
         for ax, (name, c) in zip(axes, d.curves.items()):
             u = np.asarray(c["u"])
             m = np.asarray(c["measured"])
