@@ -43,7 +43,7 @@ from ..identification.evaluator import Evaluator
 from ..identification.executors import make_executor
 from ..identification.optimize import FitError, LMOptions, fit
 from ..identification.parameters import Parameters
-from ..identification.stats import gn_predict, dense_statistics
+from ..identification.stats import dense_statistics, gn_predict
 from ..modelspec import BASE_PARAMETERS, BaseSpec
 from ..physics.plasticity import PLASTIC_PARAMETERS, PlasticitySpec
 from .models import DiagnosisError

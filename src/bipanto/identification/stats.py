@@ -275,7 +275,6 @@ def dense_statistics(ev: Evaluation, parameters: Parameters, tail: float = 0.25)
     if len(us) > 1:
         owner = np.concatenate([np.full(u.size, i) for i, u in enumerate(us)])
         out.holdout_experiments = {
-            nm: float(np.mean(gn_predict(r, J, owner != i) ** 2))
-            for i, nm in enumerate(ev.targets)
+            nm: float(np.mean(gn_predict(r, J, owner != i) ** 2)) for i, nm in enumerate(ev.targets)
         }
     return out
