@@ -53,11 +53,16 @@ def test_failed_candidate_is_reported_and_the_others_run(small):
     broken = d.candidate("broken_physics")
     assert not broken.ok and "not implemented" in broken.failure
     assert d.candidates[-1].physics == "broken_physics"  # failed ones last
-    rot = d.candidate("nonlinear_rotation")
-    assert rot.ok and rot.model is not None and not rot.accepted
-    assert d.verdict == [] and d.improved.physics == "baseline"
-    assert "broken_physics" in d.conclusion
+    # the rotation law is refitted only if its score is significant at α; either way
+    # it is not accepted on data of the baseline model itself
     scr = {s.physics: s for s in d.screening}
+    refitted = [c for c in d.candidates if c.physics == "nonlinear_rotation"]
+    assert refitted or scr["nonlinear_rotation"].p_value >= 0.01
+    assert all(c.ok and not c.accepted for c in refitted)
+    assert d.verdict == [] and d.improved.physics == []
+    assert d.unexplained == [] and d.instrument == {}
+    assert [s["step"] for s in d.steps] == [0]  # nothing added
+    assert "broken_physics" in d.conclusion
     assert "not implemented" in scr["broken_physics"].failure
     # the baseline is the generating model: residuals at the noise floor
     assert 0.85 < d.baseline.stats.rms_ratio < 1.15
@@ -85,14 +90,16 @@ def test_cli_says_the_baseline_fits_to_noise(small, tmp_path, capsys):
     assert np.isfinite(d["baseline"]["cost"])
     assert d["verdict"] == [] and d["mismatches"] == []
     assert d["improved"]["params"] == d["baseline"]["params"]
-    assert [c["physics"] for c in d["candidates"]] and all(
-        {"physics", "cost", "criterion", "accepted", "params"} <= set(c) for c in d["candidates"]
-    )
-    crit = [c["criterion"] for c in d["candidates"] if c["ok"]]
-    assert crit == sorted(crit)
-    assert {"k_clamp"} <= set(
-        d["candidates"][[c["physics"] for c in d["candidates"]].index("clamp_compliance")]["params"]
-    )
+    # both candidates screened at the baseline; refitted only where the score is
+    # significant at α, and never accepted on the baseline's own data
+    assert {s["physics"] for s in d["screening"]} == {"nonlinear_extension", "clamp_compliance"}
+    for c in d["candidates"]:
+        assert {"physics", "cost", "criterion", "accepted", "params", "step"} <= set(c)
+        assert not c["accepted"]
+    refitted = {c["physics"] for c in d["candidates"]}
+    assert all(s["p_value"] >= 0.01 for s in d["screening"] if s["physics"] not in refitted)
+    assert d["steps"][0]["added"] == "" and len(d["steps"]) == 1
+    assert d["instrument"] == {} and d["unexplained"] == [] and d["improved"]["physics"] == []
     report = (out / "report.md").read_text(encoding="utf-8")
     assert NO_PHYSICS_NEEDED in report and "force_curves.png" in report
     assert (out / "force_curves.png").stat().st_size > 1000

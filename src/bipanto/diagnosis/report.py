@@ -9,7 +9,9 @@ from pathlib import Path
 from ..experiments.recordings import DataSet
 from ..io.atomic import write_text
 from ..modelspec import ModelSpec
+from .cyclic import MONOTONE_NOTE
 from .result import NO_PHYSICS_NEEDED, Diagnosis, ModelFit
+from .summary import where as where_text
 
 
 def _params(m: ModelFit) -> str:
@@ -20,78 +22,19 @@ def _params(m: ModelFit) -> str:
     )
 
 
-def text_report(d: Diagnosis) -> str:
-    """Plain-text summary (what the CLI prints)."""
-    b = d.baseline
-    verdict = (
-        ", ".join(d.verdict)
-        if d.verdict
-        else (
-            "[] — " + NO_PHYSICS_NEEDED
-            if d.fits_to_noise
-            else "[] (no candidate explains the mismatch)"
-        )
-    )
-    lines = [
-        f"diagnosis of {d.dataset or 'data set'} ({', '.join(d.experiments)}): verdict {verdict}",
-        "  noise σ from the records: "
-        + ", ".join(f"{k} {1e3 * v:.3g} mN" for k, v in d.sigma.items()),
-        f"  baseline: K = {b.cost:.5g}, RMS/σ = {b.stats.rms_ratio:.3g}, BIC = "
-        f"{b.stats.bic:.6g}; {_params(b)}",
+def _step_rows(d: Diagnosis) -> list[str]:
+    """One line per forward step: what it added, cost, RMS/σ, BIC."""
+    return [
+        f"{s['step']}: {s['added'] or 'baseline'}{' (' + s['form'] + ')' if s['form'] else ''}"
+        f" — K = {s['cost']:.4g}, χ² = {s['chi2']:.5g}, RMS/σ = {s['rms_ratio']:.3g}, "
+        f"BIC = {s['bic']:.6g}"
+        for s in d.steps
     ]
-    if d.mismatches:
-        lines.append("  mismatches of the baseline (all findings in diagnosis.json, report.md):")
-        for name in d.experiments:
-            ms = [m for m in d.mismatches if m.experiment == name]
-            if not ms:
-                continue
-            on = [m for m in ms if m.signal.startswith("onset")]
-            where = f", residual leaves ±3σ for good from {on[0].from_mm:.3g} mm" if on else ""
-            lines.append(
-                f"    {name}: {len(ms) - len(on)} significant tests (smallest p = "
-                f"{min(m.p_value for m in ms):.2g}){where}"
-            )
-    else:
-        lines.append("  mismatches of the baseline: none beyond noise")
-    for s in d.states:
-        if s.kind in ("crossing", "near_contact"):
-            lines.append(f"    state {s.experiment}: {s.signal} ({s.from_mm:.3g}–{s.to_mm:.3g} mm)")
-    lines.append("  screening (score S ~ χ²(1) under the baseline):")
-    for s in d.screening:
-        if s.failure:
-            lines.append(f"    {s.physics:20s} FAILED: {s.failure}")
-            continue
-        imp = ", ".join(f"{k} ≈ {v:.3g}" for k, v in s.implied.items())
-        lines.append(
-            f"    {s.physics:20s} S = {s.statistic:10.4g}  ρ = {s.correlation:+.2f}  {imp}"
-        )
-    lines.append("  refits (best first):")
-    for c in d.candidates:
-        if not c.ok:
-            lines.append(f"    {c.physics:20s} FAILED: {c.failure}")
-            continue
-        m, k = c.model, c.comparison
-        lines.append(
-            f"    {c.physics:20s} {'ACCEPTED' if c.accepted else 'rejected'}  K = "
-            f"{m.cost:.4g}  RMS/σ = {m.stats.rms_ratio:.3g}  BIC = {m.stats.bic:.6g}"
-            f"  F = {k.f_statistic:.3g} (p = {k.f_p:.2g})  z({k.null_parameter}) = "
-            f"{k.z:.3g}  hold-out {m.stats.holdout_tail:.3g} vs "
-            f"{b.stats.holdout_tail:.3g}"
-        )
-        lines.append(f"      {_params(m)}")
-        if k.reasons or c.note:
-            lines.append("      " + "; ".join(k.reasons + ([c.note] if c.note else [])))
-    lines.append(
-        f"  improved fit ({d.improved.physics}): K = {d.improved.cost:.5g}, RMS/σ = "
-        f"{d.improved.stats.rms_ratio:.3g}"
-    )
-    lines.append("  " + d.conclusion)
-    lines.append(
-        "  wall time "
-        + ", ".join(f"{k} {v:.1f} s" for k, v in d.stages.items())
-        + f"; total {d.wall_s:.1f} s"
-    )
-    return "\n".join(lines)
+
+
+def text_report(d: Diagnosis) -> str:
+    """The report the CLI prints: ``report.md`` without its figures."""
+    return markdown_report(d, {})
 
 
 def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
@@ -101,6 +44,7 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         f"# Diagnosis of `{d.dataset or 'data set'}`",
         "",
         f"**Verdict:** {', '.join(d.verdict) if d.verdict else '[]'}"
+        + (" — partial: systematic residual remains (see Unexplained)" if d.partial else "")
         + (
             ""
             if d.verdict
@@ -113,11 +57,13 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         "",
         d.conclusion,
         "",
+        MONOTONE_NOTE,
+        "",
         "## Cost per experiment, before and after",
         "",
-        f"Baseline vs improved fit ({i.physics}). K_i is the paper's cost (eq. 20) of "
-        "one experiment; RMS/σ compares every recorded sample with the noise estimated "
-        "from the record itself (1 = noise floor).",
+        f"Baseline vs improved fit ({'+'.join(i.physics) or 'baseline'}). K_i is the "
+        "paper's cost (eq. 20) of one experiment; RMS/σ compares every recorded sample "
+        "with the noise estimated from the record itself (1 = noise floor).",
         "",
         "| experiment | σ (mN) | K_i before | K_i after | RMS/σ before | RMS/σ after |",
         "|---|---|---|---|---|---|",
@@ -133,30 +79,41 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         f"| all | | {b.cost:.4g} | {i.cost:.4g} | {b.stats.rms_ratio:.3g} | "
         f"{i.stats.rms_ratio:.3g} |",
         "",
-        "## Candidates",
+        "## Forward selection",
         "",
-        "Hold-out: mean squared error (σ² units) of the largest 25 % of each record "
-        "predicted from the rest; LOEO: of each experiment predicted from the others "
-        "(both by one Gauss–Newton step from the full fit).",
+        *[f"- step {row}" for row in _step_rows(d)],
         "",
-        "| physics | accepted | K | RMS/σ | BIC | F (p) | z of extra | hold-out | LOEO | "
+        "## Refits",
+        "",
+        "Each refit extends the model of its step's start. Hold-out: mean squared "
+        "error (σ² units) of the largest 25 % of each record predicted from the rest; "
+        "LOEO: of each experiment predicted from the others (both by one Gauss–Newton "
+        "step from the full fit).",
+        "",
+        "| step | physics | accepted | K | RMS/σ | BIC | F (p) | z of extra | hold-out | LOEO | "
         "parameters |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-        f"| baseline | — | {b.cost:.4g} | {b.stats.rms_ratio:.3g} | {b.stats.bic:.6g} | — "
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+        f"| 0 | baseline | — | {b.cost:.4g} | {b.stats.rms_ratio:.3g} | {b.stats.bic:.6g} | — "
         f"| — | {b.stats.holdout_tail:.3g} | {b.stats.holdout_loeo:.3g} | {_params(b)} |",
     ]
     for c in d.candidates:
         if not c.ok:
-            out.append(f"| {c.physics} | failed | | | | | | | | {c.failure} |")
+            out.append(f"| {c.step} | {c.physics} | failed | | | | | | | | {c.failure} |")
             continue
         m, k = c.model, c.comparison
         yes = ("**yes**" if c.needed else "yes (not needed)") if c.accepted else "no"
         out.append(
-            f"| {c.physics} | {yes} | {m.cost:.4g} | "
-            f"{m.stats.rms_ratio:.3g} | {m.stats.bic:.6g} | {k.f_statistic:.3g} "
+            f"| {c.step} | {c.physics}{' (' + c.form + ')' if c.form else ''} | {yes} | "
+            f"{m.cost:.4g} | {m.stats.rms_ratio:.3g} | {m.stats.bic:.6g} | {k.f_statistic:.3g} "
             f"({k.f_p:.2g}) | {k.z:.3g} ({k.null_parameter}) | "
             f"{m.stats.holdout_tail:.3g} | {m.stats.holdout_loeo:.3g} | {_params(m)} |"
         )
+    out += [
+        f"- instrument {n}: " + ", ".join(f"{k} = {v:.3g}" for k, v in x.items())
+        for n, x in d.instrument.items()
+    ]
+    if d.unexplained:
+        out += ["", "## Unexplained", ""] + [f"- {where_text([u])}" for u in d.unexplained]
     if i.extras:
         out += [
             "",
@@ -188,12 +145,12 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
         "",
         "## Screening",
         "",
-        "| physics | signature | S | ρ | implied |",
-        "|---|---|---|---|---|",
+        "| step | physics | signature | S | ρ | implied |",
+        "|---|---|---|---|---|---|",
     ]
     for s in d.screening:
         out.append(
-            f"| {s.physics} | {s.signature or s.failure} | {s.statistic:.4g} | "
+            f"| {s.step} | {s.physics} | {s.signature or s.failure} | {s.statistic:.4g} | "
             f"{s.correlation:+.2f} | "
             + ", ".join(f"{k} ≈ {v:.3g}" for k, v in s.implied.items())
             + " |"

@@ -9,7 +9,9 @@
 * :mod:`~bipanto.physics.specs` — one :class:`~bipanto.modelspec.ModelSpec` per
   candidate, the registry :data:`CANDIDATES` and all named extensions :data:`EXTENSIONS`;
 * :mod:`~bipanto.physics.instrument` — grip slack and load-cell offset of a test,
-  applied to a simulated record (with derivatives);
+  applied to a simulated record (with derivatives), and :class:`InstrumentSpec`
+  (a spec behind each test's instrument);
+* :mod:`~bipanto.physics.crossings` — crossing bars and gaps of a deformed state;
 * :mod:`~bipanto.physics.defects` — print defects: per-cell stiffness factors of one
   specimen; :mod:`~bipanto.physics.freeform` — a free-form monotone spring law.
 """
@@ -18,7 +20,13 @@ from .clamp import ClampSetup, MachineSpring, compliant_clamp
 from .contact import ContactSettings, ContactTerm, PairRule
 from .defects import DefectSpec
 from .freeform import FreeFormLaw, FreeFormSpec
-from .instrument import INSTRUMENT_PARAMETERS, Instrument, InstrumentError, InstrumentResponse
+from .instrument import (
+    INSTRUMENT_PARAMETERS,
+    Instrument,
+    InstrumentError,
+    InstrumentResponse,
+    InstrumentSpec,
+)
 from .laws import FORMS, ParametricLaw
 from .model import PhysicsModel
 from .plasticity import PlasticLaw, PlasticModel, plastic_model
@@ -56,6 +64,7 @@ __all__ = [
     "Instrument",
     "InstrumentError",
     "InstrumentResponse",
+    "InstrumentSpec",
     "MachineSpring",
     "NonlinearBendingSpec",
     "NonlinearExtensionSpec",
