@@ -33,7 +33,9 @@ def test_stability_monitor_matches_discrete_euler_buckling():
     )
     u_cr = 4 * k / (L * k_e)  # from N = -2k/l with l ≈ L (first order)
     u = np.linspace(0.2, 2.0, 10) * u_cr
-    res = bipanto.simulate(exp, model.params, u, NewtonOptions(stability=True), model=model)
+    # solved well below the 1e-9 of the comparison (the default rtol is 1e-8 of the load)
+    opts = NewtonOptions(stability=True, rtol=1e-12, atol=1e-12)
+    res = bipanto.simulate(exp, model.params, u, opts, model=model)
     l = L - u / 2
     N = k_e * (l - L)
     lam = 4 * k / l**2 + 2 * N / l

@@ -13,6 +13,7 @@ halving on failure followed by re-growth.
 from __future__ import annotations
 
 import logging
+import math
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -33,9 +34,11 @@ from .stability import count_negative
 
 log = logging.getLogger(__name__)
 
-#: reduced systems at least this large evaluate line-search trial states without tangents
-LEAN_TRIALS = 100_000
-
+#: relative residual at which :meth:`PathSolver.refined_solve` accepts (a direct solve
+#: of the A1 tangent reaches ~1e-16; sensitivities are compared with FD to 1e-8)
+REFINE_TOL = 1e-13
+#: refinement solves before :meth:`PathSolver.refined_solve` factorises after all
+REFINE_STEPS = 4
 
 @dataclass
 class _State:
@@ -84,6 +87,14 @@ class PathSolver:
         self.n_mult = sum(self._mult_sizes)
         self.n_solves = 0
         self.n_factorizations = 0
+        #: corrections made with an earlier factorisation (chord steps, see :meth:`newton`)
+        self.n_chord = 0
+        #: refinement solves of :meth:`refined_solve`
+        self.n_refinements = 0
+        #: the state whose tangent the last factorisation of :meth:`newton` holds
+        self.factored_state: _State | None = None
+        #: element indices of each fixed-connectivity term that touch a driven dof
+        self._loaded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._rpattern: ReducedPattern | None = None
         self.factorizer = Factorizer(self.opt.linear_solver)
         self.last_ratios: list[float] = []  # Newton correction / predicted increment
@@ -122,13 +133,13 @@ class PathSolver:
 
     def tangent_times(self, s: _State, v: np.ndarray) -> np.ndarray:
         """``K v`` for a global vector ``v`` ``(n_dof,)`` from the element blocks of ``s``."""
-        allv = s.vals + s.extra
+        allv = self.ensure_tangent(s).vals + s.extra
         prods = [np.einsum("eij,ej->ei", x.tangent, v[x.dofs]) for x in allv]
         return assemble_vector([x.dofs for x in allv], prods, self.red.n_dof)
 
     def full_tangent(self, s: _State) -> sp.csr_matrix:
         """Global tangent ``K`` ``(n_dof, n_dof)`` at a state."""
-        allv = s.vals + s.extra
+        allv = self.ensure_tangent(s).vals + s.extra
         return assemble_coo([x.dofs for x in allv], [x.tangent for x in allv], self.red.n_dof)
 
     def _converged(self, s: _State) -> bool:
@@ -148,6 +159,7 @@ class PathSolver:
     def reduced_tangent(self, s: _State) -> sp.spmatrix:
         """Reduced tangent at a state (augmented with constraint rows if any)."""
         red = self.red
+        self.ensure_tangent(s)
         if self._rpattern is None:
             self._rpattern = ReducedPattern(
                 [t.dofs for t in self.model.terms],
@@ -218,53 +230,81 @@ class PathSolver:
         return solve, A
 
     # -- Newton -------------------------------------------------------------
-    def newton(self, z: np.ndarray, lam: np.ndarray, u: float):
+    def newton(self, z: np.ndarray, lam: np.ndarray, u: float, solve=None):
         """Newton iterations at fixed ``u`` from the guess ``(z, lam)``.
 
         Returns ``(ok, state, iterations, history, solve)`` where ``solve`` is
-        the last factorisation (of the state before the final update).
+        the last factorisation, of the state :attr:`factored_state` (an earlier
+        iterate than ``state`` unless nothing was factorised).
 
-        On systems of at least :data:`LEAN_TRIALS` unknowns the line search's trial
-        states carry forces only; the accepted one gets its tangent afterwards.
-        Element tangents of a 300×300-cell sheet take ~1 GB per state, and up to
-        three states (current, best and latest trial) are alive at once.
+        A correction that would only finish the iterations reuses the last
+        factorisation (a chord step): when the last Newton correction reduced the
+        residual by ``ρ = r_{k+1}/r_k``, a chord step from ``r_{k+1}`` contracts by
+        about ``ρ`` too (the tangent moved by ``O(‖Δz‖)``), so if ``ρ r_{k+1}`` is
+        within ``NewtonOptions.chord`` times the tolerance, one solve replaces a
+        factorisation. Every correction before that is a full Newton step, so
+        the iterations converge quadratically; a chord step that does not at least
+        halve the merit is dropped for a Newton step.
+
+        Trial states carry forces only; a state gets its element tangents when it is
+        factorised (element tangents of a 300×300-cell sheet take ~1 GB per state).
         """
         o = self.opt
         s = self._state(z, lam, u)
-        trial_order = 1 if self.red.nz >= LEAN_TRIALS else 2
         hist = [s.res]
-        solve = None
         nz = self.red.nz
-        for it in range(o.max_iter + 1):
+        # residual contraction of the last correction with `solve`; a factorisation
+        # handed over from the last equilibrium gets one chord try from the guess
+        rho = 0.0 if solve is not None else math.inf
+        if solve is None:
+            self.factored_state = None
+        it = 0
+        while True:
             if not np.isfinite(s.res):
                 return False, s, it, hist, solve
             if self._converged(s):
-                return True, self._with_tangent(s), it, hist, solve
-            if it == o.max_iter:
-                break
-            s = self._with_tangent(s)
+                return True, s, it, hist, solve
+            if it >= o.max_iter:
+                return False, s, it, hist, solve
+            it += 1
+            rhs = np.concatenate([s.r, s.c]) if s.c.size else s.r
+            tol = o.rtol * s.level + o.atol
+            if solve is not None and o.chord > 0 and rho * s.res <= o.chord * tol:
+                # finish with the last factorisation (see the docstring)
+                t0 = time.perf_counter()
+                d = -solve(rhs)
+                self.timings["solve"] += time.perf_counter() - t0
+                self.n_solves += 1
+                self.n_chord += 1
+                t = self._trial(s, d, 1.0)
+                m0, mt = self._merit(s), self._merit(t)
+                if np.isfinite(mt) and mt <= 0.5 * m0:
+                    rho = mt / m0
+                    s = t
+                    hist.append(s.res)
+                    continue
+                t = None  # not contracting: a fresh Newton step from s instead
+            self.factored_state = None  # the previous tangent goes before the next one
             try:
                 solve = None  # free the previous factor before building the next
                 solve, _ = self._factor(s)
             except SingularTangentError:
-                return False, s, it, hist, solve
-            rhs = np.concatenate([s.r, s.c]) if s.c.size else s.r
+                return False, s, it - 1, hist, solve
+            self.factored_state = s
             t0 = time.perf_counter()
             try:
                 d = -solve(rhs)
             except SingularTangentError:  # found by a checked solve's fallback
-                return False, s, it, hist, None
+                return False, s, it - 1, hist, None
             self.timings["solve"] += time.perf_counter() - t0
             self.n_solves += 1
             if not np.all(np.isfinite(d)):
-                return False, s, it, hist, solve
+                return False, s, it - 1, hist, solve
             m0 = self._merit(s)
             alpha, best = 1.0, None
             for _ in range(o.max_backtracks + 1 if o.line_search else 1):
-                zt = s.z + alpha * d[:nz]
-                lt = s.lam + alpha * d[nz:] if s.lam.size else s.lam
                 t = None  # the previous trial's element arrays go before the next's
-                t = self._state(zt, lt, u, order=trial_order)
+                t = self._trial(s, d, alpha)
                 mt = self._merit(t)
                 if np.isfinite(mt) and (best is None or mt < best[0]):
                     best = (mt, t)
@@ -272,19 +312,28 @@ class PathSolver:
                     break
                 alpha *= 0.5
             if best is None:
-                return False, s, it + 1, hist, solve
+                return False, s, it, hist, solve
             if o.line_search and best[0] >= m0 and not self._converged(best[1]):
-                return False, best[1], it + 1, hist + [best[1].res], solve
+                return False, best[1], it, hist + [best[1].res], solve
+            # a full step's contraction predicts the next chord step's; a damped one none
+            rho = best[0] / m0 if alpha == 1.0 and m0 > 0 else math.inf
             s = best[1]
             best = t = None
             hist.append(s.res)
-        return False, s, o.max_iter, hist, solve
 
-    def _with_tangent(self, s: _State) -> _State:
-        """``s`` with element tangents (re-evaluated if its state was force-only)."""
-        if all(v.tangent is not None for v in s.vals + s.extra):
-            return s
-        return self._state(s.z, s.lam, s.u, order=2)
+    def _trial(self, s: _State, d: np.ndarray, alpha: float) -> _State:
+        """Force-only state at ``s + alpha d`` (``d`` stacks ``dz`` and ``dλ``)."""
+        nz = self.red.nz
+        zt = s.z + alpha * d[:nz]
+        lt = s.lam + alpha * d[nz:] if s.lam.size else s.lam
+        return self._state(zt, lt, s.u, order=1)
+
+    def ensure_tangent(self, s: _State) -> _State:
+        """Give ``s`` its element tangents (in place, if it carries forces only); ``s``."""
+        if any(v.tangent is None for v in s.vals + s.extra):
+            t = self._state(s.z, s.lam, s.u, order=2)
+            s.vals, s.extra = t.vals, t.extra
+        return s
 
     # -- path -----------------------------------------------------------------
     def solve_path(
@@ -318,7 +367,7 @@ class PathSolver:
         dz_du: np.ndarray | None = None
         prev: tuple[float, np.ndarray] | None = None
         prev_slope: tuple[float, np.ndarray] | None = None  # (u, dz/du) one state back
-        if o.predictor in ("tangent", "quadratic"):
+        if o.predictor in ("tangent", "quadratic", "cubic"):
             # slope at the reference state: saves Newton iterations on the first step
             s0 = self._state(z, lam, 0.0)
             try:
@@ -336,6 +385,7 @@ class PathSolver:
         message = ""
         complete = True
         last_ok: _State | None = None
+        kept: list = []  # the factorisation handed to the next step's newton()
         for ut in path:
             h_full = ut - u_now
             h = h_full
@@ -343,9 +393,11 @@ class PathSolver:
             while True:
                 du = h if abs(ut - u_now) > abs(h) * (1 + 1e-12) else ut - u_now
                 z_guess = z
-                if o.predictor in ("tangent", "quadratic") and dz_du is not None:
+                if o.predictor in ("tangent", "quadratic", "cubic") and dz_du is not None:
                     z_guess = z + du * dz_du
-                    if o.predictor == "quadratic" and prev_slope is not None:
+                    if o.predictor == "cubic" and prev_slope is not None and prev[0] == prev_slope[0]:
+                        z_guess = hermite(prev[0], prev[1], prev_slope[1], u_now, z, dz_du, u_now + du)
+                    elif o.predictor in ("quadratic", "cubic") and prev_slope is not None:
                         # curvature of the path from the change of slope between states
                         z_guess = z_guess + 0.5 * du * du * (dz_du - prev_slope[1]) / (
                             u_now - prev_slope[0]
@@ -353,7 +405,11 @@ class PathSolver:
                 elif o.predictor == "secant" and prev is not None and u_now != prev[0]:
                     z_guess = z + du * (z - prev[1]) / (u_now - prev[0])
                 solve = None  # the caller's factor must not outlive into the next solve
-                ok, s, it, hh, solve = self.newton(z_guess, lam, u_now + du)
+                # the last equilibrium's factorisation, for a first chord correction
+                # (popped: newton() holds the only reference and frees it to refactorise)
+                ok, s, it, hh, solve = self.newton(
+                    z_guess, lam, u_now + du, kept.pop() if kept else None
+                )
                 its += it
                 hist.extend(hh)
                 if (
@@ -385,14 +441,19 @@ class PathSolver:
                     last_ok = s
                     if hasattr(self.model, "commit"):  # history variables (plasticity)
                         self.model.commit(s.q)
-                    need_fresh = sensitivities or o.stability or solve is None
-                    if need_fresh:
-                        solve = None
+                    if o.stability or solve is None:
+                        # the inertia is that of this state's own tangent
+                        solve = self.factored_state = None
                         solve, A = self._factor(s)
-                    if o.predictor in ("tangent", "quadratic"):
+                        self.factored_state = s
+                    if o.predictor in ("tangent", "quadratic", "cubic"):
                         if dz_du is not None and u_now != prev[0]:
                             prev_slope = (prev[0], dz_du)
-                        dz_du = self._tangent_direction(s, solve)
+                        # the slope from the factorised iterate: a predictor, exact
+                        # to the last correction (O(|Δz|) off the converged state's)
+                        dz_du = self._tangent_direction(self.factored_state, solve)
+                    if o.chord > 0:
+                        kept = [solve]
                     if abs(u_now - ut) <= 1e-12 * max(1.0, abs(ut)):
                         break
                     h = h * 2 if abs(2 * h) <= abs(h_full) else h_full  # re-grow after a cut
@@ -492,14 +553,36 @@ class PathSolver:
         return msg
 
     def _load_tangent(self, s: _State) -> tuple[np.ndarray, np.ndarray]:
-        """``(K + Σλ g_qq) q_u`` ``(n_dof,)`` and ``G_q q_u`` ``(n_mult,)`` at a state."""
+        """``(K + Σλ g_qq) q_u`` ``(n_dof,)`` and ``G_q q_u`` ``(n_mult,)`` at a state.
+
+        Only the elements on a driven dof contribute to ``K q_u`` (a clamp edge of a
+        sheet: a few per cent of its springs), so only their blocks are multiplied.
+        """
         qu = self.red.q_u
-        Kqu = self.tangent_times(s, qu)
+        self.ensure_tangent(s)
+        dofs, prods = [], []
+        for k, x in enumerate(s.vals + s.extra):
+            sel = self._loaded_elements(k, x.dofs) if k < len(s.vals) else None
+            if sel is None:
+                sel = np.flatnonzero(np.any(qu[x.dofs] != 0, axis=1))
+            if sel.size:
+                d = x.dofs[sel]
+                dofs.append(d)
+                prods.append(np.einsum("eij,ej->ei", x.tangent[sel], qu[d]))
+        Kqu = assemble_vector(dofs, prods, self.red.n_dof)
         H = self._multiplier_curvature(s) if s.G is not None else None
         if H is not None:
             Kqu = Kqu + H @ qu
         gu = s.Gq @ qu if s.Gq is not None else np.zeros(0)
         return Kqu, gu
+
+    def _loaded_elements(self, k: int, dofs: np.ndarray) -> np.ndarray:
+        """Indices of the elements of spring term ``k`` with a driven dof (cached)."""
+        hit = self._loaded.get(k)
+        if hit is None or hit[0] is not dofs:
+            sel = np.flatnonzero(np.any(self.red.q_u[dofs] != 0, axis=1))
+            hit = self._loaded[k] = (dofs, sel)
+        return hit[1]
 
     def _tangent_direction(self, s: _State, solve) -> np.ndarray:
         """``dz/du`` at an equilibrium from ``d/du [r; g] = 0``."""
@@ -515,6 +598,10 @@ class PathSolver:
 
         ``[[K_r, G^T], [G, 0]] [dz; dλ] = -[J^T ∂f/∂p; 0]``, then
         ``dF/dp = ∂f/∂p·q_u + ((K + Σλ g_qq) q_u)·(J dz) + dλ·(G_q q_u)``.
+
+        ``solve`` may hold the tangent of an earlier Newton iterate
+        (:attr:`factored_state`): the solve is then refined against this state's
+        own tangent (:meth:`refined_solve`) instead of refactorising.
         """
         red = self.red
         f_p = self.model.force_parameter_derivatives(s.q)
@@ -522,8 +609,11 @@ class PathSolver:
         B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
         if s.c.size:
             B = np.vstack([B, np.zeros((s.c.size, len(names)))])
-        sol = -solve(B)
-        self.n_solves += 1
+        if self.factored_state is s:
+            sol = -solve(B)
+            self.n_solves += 1
+        else:
+            sol = -self.refined_solve(s, solve, B)
         dz, dlam = sol[: red.nz], sol[red.nz :]
         Kqu, gu = self._load_tangent(s)
         out = {}
@@ -534,6 +624,40 @@ class PathSolver:
                 dF += float(dlam[:, k] @ gu)
             out[p] = (dF, dq.reshape(-1, 2))
         return out
+
+    def refined_solve(self, s: _State, solve, B: np.ndarray) -> np.ndarray:
+        """``A⁻¹ B`` for the reduced (augmented) tangent ``A`` of ``s``, by iterative
+        refinement on ``solve``, a factorisation of a nearby tangent.
+
+        From an iterate one Newton correction away, each refinement step gains the
+        factor ``‖A_old⁻¹(A - A_old)‖`` — about the residual contraction of that
+        correction (1e-4 on A1) — so two or three solves give a residual at round-off,
+        for the price of one refill and no factorisation. Accepted when
+        ``‖A X - B‖∞ ≤`` :data:`REFINE_TOL` ``(‖B‖∞ + max|A| ‖X‖∞)``; if the
+        refinement stalls, ``A`` is factorised after all.
+        """
+        A = self.reduced_tangent(s)
+        X = solve(B)
+        self.n_solves += 1
+        amax = float(abs(A).max()) if A.nnz else 0.0
+        last = math.inf
+        for _ in range(REFINE_STEPS):
+            R = B - A @ X
+            rel = np.abs(R).max() / max(np.abs(B).max() + amax * np.abs(X).max(), 1e-300)
+            if rel <= REFINE_TOL:
+                return X
+            if not (rel < 0.1 * last):  # not contracting: factorise A itself
+                break
+            last = rel
+            X = X + solve(R)
+            self.n_solves += 1
+            self.n_refinements += 1
+        log.debug("refinement stalled at relative residual %.2g: refactorising", last)
+        self.factored_state = None
+        fresh, _ = self._factor(s)
+        self.factored_state = s
+        self.n_solves += 1
+        return fresh(B)
 
     @staticmethod
     def _min_eig(A: sp.spmatrix) -> float:
@@ -547,6 +671,19 @@ class PathSolver:
             return float(w[0])
         except (RuntimeError, spla.ArpackError):
             return float("nan")
+
+
+def hermite(u0, z0, m0, u1, z1, m1, u):
+    """Cubic Hermite extrapolation of ``z(u)`` from values and slopes at ``u0``, ``u1``."""
+    h = u1 - u0
+    t = (u - u0) / h
+    t2, t3 = t * t, t * t * t
+    return (
+        (2 * t3 - 3 * t2 + 1) * z0
+        + (t3 - 2 * t2 + t) * h * m0
+        + (-2 * t3 + 3 * t2) * z1
+        + (t3 - t2) * h * m1
+    )
 
 
 def check_path(displacements: Sequence[float] | np.ndarray) -> np.ndarray:

@@ -47,6 +47,11 @@ class NewtonOptions:
         ``"cholmod"`` (scikit-sparse; SPD tangents, indefinite ones fall back),
         ``"qdldl"`` (LDLᵀ wheel, any platform; inertia) or ``"splu"``
         (SuperLU, always available).
+    chord
+        Finish the Newton iterations with the last factorisation (a chord step
+        instead of a new factorisation) when the last Newton correction's
+        residual contraction ``ρ`` predicts ``ρ · r ≤ chord · tolerance``; 0
+        disables it (pure Newton: one factorisation per correction).
     stability
         Also compute the eigenvalue of smallest magnitude of the reduced
         tangent at every recorded state (costs an eigen-solve per state) and
@@ -60,15 +65,16 @@ class NewtonOptions:
     max_iter: int = 25
     line_search: bool = True
     max_backtracks: int = 8
-    predictor: str = "quadratic"
+    predictor: str = "cubic"
     max_cuts: int = 10
     max_correction: float = 1.0
     on_failure: str = "raise"
     linear_solver: str = "auto"
     stability: bool = False
+    chord: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("rtol", "atol", "ctol", "max_correction"):
+        for name in ("rtol", "atol", "ctol", "max_correction", "chord"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"NewtonOptions.{name} must be a finite number >= 0, got {v!r}")
@@ -79,7 +85,7 @@ class NewtonOptions:
         if self.max_iter < 1:
             raise ValueError("NewtonOptions.max_iter must be >= 1")
         choices = {
-            "predictor": ("quadratic", "tangent", "secant", "none"),
+            "predictor": ("cubic", "quadratic", "tangent", "secant", "none"),
             "on_failure": ("raise", "return"),
             "linear_solver": ("auto", "pardiso", "cholmod", "qdldl", "splu"),
         }

@@ -134,12 +134,19 @@ class PardisoLDL:
         ip = self.iparm
         ip[0] = 1  # user-supplied iparm
         ip[1] = 2  # METIS nested dissection
-        ip[7] = 2  # up to 2 steps of iterative refinement when pivots were perturbed
+        # 0: two steps of iterative refinement only when pivots were perturbed; a
+        # positive count makes every solve compute a residual first (A1: 0.2 against
+        # 0.08 ms per solve of the 1.6k-unknown tangent)
+        ip[7] = 0
         ip[9] = 8  # perturb pivots below 1e-8 · norm
         ip[10] = 0  # no scaling (symmetric indefinite default)
         ip[12] = 0  # no weighted matching (keeps Bunch–Kaufman inertia exact)
         ip[17] = -1  # report nnz(L)
         ip[20] = 1  # Bunch–Kaufman 1×1/2×2 pivoting
+        # not the two-level factorisation (iparm[23] = 1), though it is 20 % faster on
+        # the A1 tangent: its Cholesky accepted 5 of 200 random indefinite matrices
+        # without the error -4 that sends them to the LDLᵀ (and a NaN 1×1 factor)
+        ip[23] = 0
         ip[34] = 1  # zero-based indices
         self.mtype = mtype
         self.n_negative = self.n_positive = self.n_perturbed = 0
