@@ -18,6 +18,8 @@ Two paths:
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 
 import numpy as np
@@ -184,6 +186,25 @@ class ReducedPattern:
         self.indices = (ukeys % self.nz).astype(np.int32)
         self.indptr = np.searchsorted(ukeys // self.nz, np.arange(self.nz + 1)).astype(np.int32)
         self.nnz = len(ukeys)
+        self._diag: dict[tuple[int, int], np.ndarray] = {}
+        #: identifies the matrices :meth:`fill` returns as having this pattern
+        self.token = object()
+
+    def diagonal_slots(self, start: int, count: int) -> np.ndarray:
+        """Positions in :meth:`fill`'s ``data`` of the diagonal entries ``start … start +
+        count - 1`` (cached); a missing one is an error."""
+        key = (start, count)
+        if key not in self._diag:
+            a = np.arange(start, start + count)
+            pos = np.empty(count, np.int64)
+            for i, r in enumerate(a):
+                row = self.indices[self.indptr[r] : self.indptr[r + 1]]
+                k = np.searchsorted(row, r)
+                if k >= row.size or row[k] != r:
+                    raise ValueError(f"reduced coordinate {r} has no diagonal entry in the pattern")
+                pos[i] = self.indptr[r] + k
+            self._diag[key] = pos
+        return self._diag[key]
 
     def fill(self, blocks: Sequence[np.ndarray], w: np.ndarray | None = None) -> sp.csr_matrix:
         """Reduced CSR matrix from element blocks and dof weights ``w`` (``None``: all 1)."""
@@ -199,15 +220,59 @@ class ReducedPattern:
                     compiled.scatter_block(data, slot, vals, mask, _NONE_F, _NONE_I, _NONE_I)
                 else:
                     compiled.scatter_block(data, slot, vals, mask, w, rc[0], rc[1])
-            M = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nz, self.nz))
-            # sorted by construction: spares every consumer scipy's O(nnz) check
-            M.has_sorted_indices = True
-            return M
-        for b, (m, slot, rc) in zip(blocks, self._terms):
-            vals = b.ravel() if m is None else b.ravel()[m]
-            if w is not None:
-                if rc is None:
-                    raise ValueError("this pattern was built without weights (weighted=False)")
-                vals = vals * (w[rc[0]] * w[rc[1]])
-            data += np.bincount(slot, weights=vals, minlength=self.nnz)
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nz, self.nz))
+        else:
+            for b, (m, slot, rc) in zip(blocks, self._terms):
+                vals = b.ravel() if m is None else b.ravel()[m]
+                if w is not None:
+                    if rc is None:
+                        raise ValueError("this pattern was built without weights (weighted=False)")
+                    vals = vals * (w[rc[0]] * w[rc[1]])
+                data += np.bincount(slot, weights=vals, minlength=self.nnz)
+        M = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nz, self.nz))
+        # sorted by construction: spares every consumer scipy's O(nnz) check
+        M.has_sorted_indices = True
+        # the same pattern as every other refill: lets a factorisation skip comparing
+        # index arrays (solver.linear); scipy copies them, so identity cannot tell
+        M.pattern_token = self.token
+        return M
+
+
+#: patterns with at most this many block entries are kept by :func:`reduced_pattern`
+CACHE_ENTRIES = 2_000_000
+#: patterns kept (least recently used dropped first)
+CACHE_SIZE = 16
+_CACHE: OrderedDict[tuple, ReducedPattern] = OrderedDict()
+_CACHE_LOCK = threading.Lock()
+
+
+def reduced_pattern(
+    dofs: Sequence[np.ndarray], index: np.ndarray, nz: int, weighted: bool = True
+) -> ReducedPattern:
+    """:class:`ReducedPattern` of these arguments, shared between solvers of one problem.
+
+    Building the pattern of the A1 tangent takes ~3 ms, a twentieth of a whole path,
+    and a fit rebuilds it for every simulation of every experiment: patterns of up
+    to :data:`CACHE_ENTRIES` block entries are kept, keyed by the arrays' contents
+    (a pattern is never modified after construction). Larger ones are built afresh
+    (one at 300×300 cells takes GBs).
+    """
+    entries = sum(d.shape[0] * d.shape[1] ** 2 for d in dofs)
+    if entries > CACHE_ENTRIES:
+        return ReducedPattern(dofs, index, nz, weighted)
+    key = (
+        int(nz),
+        bool(weighted),
+        np.ascontiguousarray(index, np.int64).tobytes(),
+        tuple((d.shape, np.ascontiguousarray(d, np.int64).tobytes()) for d in dofs),
+    )
+    with _CACHE_LOCK:
+        hit = _CACHE.get(key)
+        if hit is not None:
+            _CACHE.move_to_end(key)
+            return hit
+    pattern = ReducedPattern(dofs, index, nz, weighted)
+    with _CACHE_LOCK:
+        _CACHE[key] = pattern
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return pattern

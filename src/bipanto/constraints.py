@@ -268,10 +268,16 @@ class Reduction:
         if not self.rigid:
             return None
         d = np.zeros(self.nz)
-        for r, (dofs, Xr, _) in enumerate(self.rigid):
-            th = z[self.nf + r]
-            d[self.nf + r] = f[dofs] @ (-(Xr @ _rot(th).T)).ravel()
+        d[self.nf : self.nf + self.nr] = self.curvature_diagonal(z, f)
         return sp.diags(d, format="csr")
+
+    def curvature_diagonal(self, z: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """The nonzero entries of :meth:`curvature`: ``(nr,)``, on the rotation angles'
+        diagonal (``z[nf:nf + nr]``), N·mm/rad²; the solver adds them in place."""
+        d = np.empty(self.nr)
+        for r, (dofs, Xr, _) in enumerate(self.rigid):
+            d[r] = f[dofs] @ (-(Xr @ _rot(z[self.nf + r]).T)).ravel()
+        return d
 
     def rotations(self, z: np.ndarray) -> np.ndarray:
         """Rigid-body rotation angles (rad), one per :class:`PivotedRigidBody`."""

@@ -3,7 +3,9 @@
 Optional: used when numba is importable and ``BIPANTO_NUMBA`` is not ``0``.
 Each kernel fuses kinematics, the chain rule and the tangent's outer product
 into one pass over the elements, which removes the numpy temporaries that
-dominate the cost on sheets of a few thousand springs. The constitutive law
+dominate the cost on sheets of a few thousand springs. Node positions are read
+through the connectivity (``q[conn[e, a]]``), not gathered into an ``(m, k, 2)``
+copy first (on the A1 hinges the gather took half of a force evaluation). The constitutive law
 stays a numpy callable on ``(m,)`` arrays: the kernels take ``psi_s`` and
 ``psi_ss`` per spring. ``tests/elements/test_compiled.py`` checks them against
 the numpy kinematics to round-off.
@@ -32,27 +34,27 @@ except ImportError:  # pragma: no cover
 
 
 @njit(cache=True, error_model="numpy")
-def truss_strain(x: np.ndarray, rest: np.ndarray) -> np.ndarray:
-    """``l - l0`` of bars with node positions ``x`` ``(m, 2, 2)``."""
-    m = x.shape[0]
+def truss_strain(q: np.ndarray, conn: np.ndarray, rest: np.ndarray) -> np.ndarray:
+    """``l - l0`` of bars ``conn`` ``(m, 2)`` at node positions ``q`` ``(n_nodes, 2)``."""
+    m = conn.shape[0]
     s = np.empty(m)
     for e in range(m):
-        dx = x[e, 1, 0] - x[e, 0, 0]
-        dy = x[e, 1, 1] - x[e, 0, 1]
+        dx = q[conn[e, 1], 0] - q[conn[e, 0], 0]
+        dy = q[conn[e, 1], 1] - q[conn[e, 0], 1]
         s[e] = np.sqrt(dx * dx + dy * dy) - rest[e]
     return s
 
 
 @njit(cache=True, error_model="numpy")
-def truss_force_tangent(x, psi_s, psi_ss, want_tangent):
+def truss_force_tangent(q, conn, psi_s, psi_ss, want_tangent):
     """Force ``(m, 4)`` and tangent ``(m, 4, 4)`` of bars from the law's derivatives."""
-    m = x.shape[0]
+    m = conn.shape[0]
     f = np.empty((m, 4))
     K = np.empty((m, 4, 4) if want_tangent else (0, 4, 4))
     g = np.empty(4)
     for e in range(m):
-        dx = x[e, 1, 0] - x[e, 0, 0]
-        dy = x[e, 1, 1] - x[e, 0, 1]
+        dx = q[conn[e, 1], 0] - q[conn[e, 0], 0]
+        dy = q[conn[e, 1], 1] - q[conn[e, 0], 1]
         l = np.sqrt(dx * dx + dy * dy)
         ex = dx / l
         ey = dy / l
@@ -81,33 +83,33 @@ def truss_force_tangent(x, psi_s, psi_ss, want_tangent):
 
 
 @njit(cache=True, error_model="numpy")
-def rotation_strain(x: np.ndarray, rest: np.ndarray) -> np.ndarray:
-    """``phi - phi0`` of hinges ``(p, s, q)`` with positions ``x`` ``(m, 3, 2)``."""
-    m = x.shape[0]
+def rotation_strain(q: np.ndarray, conn: np.ndarray, rest: np.ndarray) -> np.ndarray:
+    """``phi - phi0`` of hinges ``conn`` ``(m, 3)`` as ``(p, s, q)`` at positions ``q``."""
+    m = conn.shape[0]
     s = np.empty(m)
     for e in range(m):
-        ax = x[e, 1, 0] - x[e, 0, 0]
-        ay = x[e, 1, 1] - x[e, 0, 1]
-        bx = x[e, 2, 0] - x[e, 1, 0]
-        by = x[e, 2, 1] - x[e, 1, 1]
+        ax = q[conn[e, 1], 0] - q[conn[e, 0], 0]
+        ay = q[conn[e, 1], 1] - q[conn[e, 0], 1]
+        bx = q[conn[e, 2], 0] - q[conn[e, 1], 0]
+        by = q[conn[e, 2], 1] - q[conn[e, 1], 1]
         s[e] = np.arctan2(ax * by - ay * bx, ax * bx + ay * by) - rest[e]
     return s
 
 
 @njit(cache=True, error_model="numpy")
-def rotation_force_tangent(x, psi_s, psi_ss, want_tangent):
+def rotation_force_tangent(q, conn, psi_s, psi_ss, want_tangent):
     """Force ``(m, 6)`` and tangent ``(m, 6, 6)`` of hinges from the law's derivatives."""
-    m = x.shape[0]
+    m = conn.shape[0]
     f = np.empty((m, 6))
     K = np.empty((m, 6, 6) if want_tangent else (0, 6, 6))
     g = np.empty(6)
     H1 = np.empty((2, 2))
     H2 = np.empty((2, 2))
     for e in range(m):
-        ax = x[e, 1, 0] - x[e, 0, 0]
-        ay = x[e, 1, 1] - x[e, 0, 1]
-        bx = x[e, 2, 0] - x[e, 1, 0]
-        by = x[e, 2, 1] - x[e, 1, 1]
+        ax = q[conn[e, 1], 0] - q[conn[e, 0], 0]
+        ay = q[conn[e, 1], 1] - q[conn[e, 0], 1]
+        bx = q[conn[e, 2], 0] - q[conn[e, 1], 0]
+        by = q[conn[e, 2], 1] - q[conn[e, 1], 1]
         n1 = ax * ax + ay * ay
         n2 = bx * bx + by * by
         g1x, g1y = ay / n1, -ax / n1  # d phi / d r1

@@ -147,16 +147,16 @@ class SpringTerm:
         return ElementValues(psi, force, tangent, self.dofs)
 
     def _evaluate_compiled(self, q: np.ndarray, order: int) -> ElementValues:
-        x = np.ascontiguousarray(q.reshape(-1, 2)[self.conn])
+        x = np.ascontiguousarray(q, dtype=float).reshape(-1, 2)
         if self.kind == "truss":
             strain, force_tangent = compiled.truss_strain, compiled.truss_force_tangent
         else:
             strain, force_tangent = compiled.rotation_strain, compiled.rotation_force_tangent
-        s = strain(x, self.rest)
+        s = strain(x, self.conn, self.rest)
         psi, psi_s, psi_ss = self.law(s, self.k)
         psi_s = np.ascontiguousarray(np.broadcast_to(psi_s, s.shape), dtype=float)
         psi_ss = np.ascontiguousarray(np.broadcast_to(psi_ss, s.shape), dtype=float)
-        force, tangent = force_tangent(x, psi_s, psi_ss, order >= 2)
+        force, tangent = force_tangent(x, self.conn, psi_s, psi_ss, order >= 2)
         return ElementValues(psi, force, tangent if order >= 2 else None, self.dofs)
 
     def with_stiffness(self, k: float | np.ndarray) -> SpringTerm:

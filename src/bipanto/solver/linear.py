@@ -20,6 +20,7 @@ for CHOLMOD's simplicial LDLᵀ on the 1.8M-unknown tangent that needed it; see
 from __future__ import annotations
 
 import logging
+import threading
 from collections.abc import Callable
 
 import numpy as np
@@ -187,6 +188,13 @@ class _Refactor:
             raise SingularTangentError("qdldl: zero or non-finite pivot")
         self.n_negative = int(np.count_nonzero(d < 0))
 
+    def reset(self) -> None:
+        """Free the numerical factor and forget the last matrix (the analysis stays)."""
+        self.generation += 1  # solves of the last factorisation rebuild their own
+        if self.method == "pardiso":
+            self._F.reset()
+        self.n_negative, self.n_perturbed = None, 0
+
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve with the last factorisation; ``b`` ``(n,)`` or ``(n, k)``."""
         if self.method == "pardiso":
@@ -196,19 +204,55 @@ class _Refactor:
         return np.stack([self._F.solve(b[:, j]) for j in range(b.shape[1])], axis=1)
 
 
+#: analysed PARDISO patterns up to this many unknowns are kept for the next solver
+POOL_UNKNOWNS = 100_000
+#: analyses kept, least recently returned dropped first
+POOL_SIZE = 8
+_POOL: list[_Refactor] = []
+_POOL_LOCK = threading.Lock()
+
+
+def _take(method: str, A: sp.csr_matrix) -> _Refactor:
+    """A backend analysed for ``A``'s pattern: from the pool, else analysed now.
+
+    A fit simulates the same experiments again and again, each time with a new
+    :class:`Factorizer`; PARDISO's analysis of the A1 pattern (METIS ordering,
+    symbolic factorisation) costs ~3 factorisations. A pooled backend belongs to
+    one Factorizer at a time (taken out, put back when that one is done); solves
+    kept from its previous owner refactorise their own matrix (:class:`_Generation`).
+    """
+    if method == "pardiso" and A.shape[0] <= POOL_UNKNOWNS:
+        with _POOL_LOCK:
+            for i, R in enumerate(_POOL):
+                if _same_pattern(R.key, A):
+                    return _POOL.pop(i)
+    return _Refactor(method, A)
+
+
+def _recycle(R: _Refactor | None) -> None:
+    """Put ``R`` back into the pool (its numerical factor freed), if it qualifies."""
+    if R is None or R.method != "pardiso" or R.key[0][0] > POOL_UNKNOWNS:
+        return
+    R.reset()
+    with _POOL_LOCK:
+        _POOL.append(R)
+        while len(_POOL) > POOL_SIZE:
+            _POOL.pop(0)
+
+
 def _pattern_key(A: sp.spmatrix) -> tuple:
     A = sp.csr_matrix(A)
-    return (A.shape, A.nnz, A.indptr.copy(), A.indices.copy())
+    # copies to compare with, and the token of a refilled assembly.ReducedPattern
+    return (A.shape, A.nnz, A.indptr.copy(), A.indices.copy(), getattr(A, "pattern_token", None))
 
 
 def _same_pattern(key: tuple | None, A: sp.csr_matrix) -> bool:
-    return (
-        key is not None
-        and key[0] == A.shape
-        and key[1] == A.nnz
-        and np.array_equal(key[2], A.indptr)
-        and np.array_equal(key[3], A.indices)
-    )
+    if key is None or key[0] != A.shape or key[1] != A.nnz:
+        return False
+    token = getattr(A, "pattern_token", None)
+    if token is not None and key[4] is token:
+        return True  # refills of one assembly.ReducedPattern: nothing to compare
+    return np.array_equal(key[2], A.indptr) and np.array_equal(key[3], A.indices)
 
 
 class Factorizer:
@@ -229,9 +273,12 @@ class Factorizer:
         indefinite tangent falls back as described in the module docstring),
         ``"qdldl"`` (LDLᵀ wheel without pivoting; inertia) or ``"splu"``.
         A named backend that is not installed is an error.
+    pool
+        Take PARDISO analyses of small patterns from a process-wide pool and put
+        them back when done (see :func:`_take`).
     """
 
-    def __init__(self, method: str = "auto") -> None:
+    def __init__(self, method: str = "auto", pool: bool = True) -> None:
         if method not in METHODS:
             raise ValueError(f"linear solver must be one of {', '.join(METHODS)}, got {method!r}")
         have = available_methods()
@@ -247,6 +294,7 @@ class Factorizer:
                 }[method]
             )
         self.method = method
+        self._pool = pool
         self._symbolic = None
         self._key: tuple | None = None
         self._mode = "simplicial"
@@ -270,7 +318,8 @@ class Factorizer:
         return self._cholmod(A, symmetric)
 
     def _pattern_ldl(self, A: sp.spmatrix) -> Solve:
-        A = sp.csr_matrix(A)
+        if not isinstance(A, sp.csr_matrix):
+            A = sp.csr_matrix(A)
         if not A.has_sorted_indices:
             A = A.copy()
             A.sort_indices()
@@ -278,9 +327,11 @@ class Factorizer:
             self.n_negative = 0
             return lambda b: np.zeros_like(b, dtype=float)
         if self._refactor is None or not _same_pattern(self._refactor.key, A):
+            if self._pool:
+                _recycle(self._refactor)
             self._refactor = None  # free the old analysis first (large sheets)
             try:
-                self._refactor = _Refactor(self.method, A)
+                self._refactor = _take(self.method, A) if self._pool else _Refactor(self.method, A)
             except Exception as exc:  # a backend error code: SuperLU decides
                 log.info("%s analysis failed (%s): SuperLU instead", self.method, exc)
                 self.fallbacks += 1
@@ -300,14 +351,22 @@ class Factorizer:
         method = self.method
 
         def rebuild(M):
-            # a fresh analysis of the same backend: SuperLU's fill would not fit on a sheet
-            return Factorizer(method)(M)
+            # a fresh analysis of the same backend (SuperLU's fill would not fit on a
+            # sheet), its own for good: a pooled one would be reset under the solve
+            return Factorizer(method, pool=False)(M)
 
         solve = _Generation(R, A, rebuild)
         if self.method == "qdldl" or R.n_perturbed:
             # no pivoting (qdldl) or perturbed pivots (PARDISO): accept solves by residual
             return _CheckedSolve(solve, A, lambda: factorize(A, "splu", True))
         return solve
+
+    def __del__(self) -> None:
+        try:
+            if self._pool:
+                _recycle(self._refactor)
+        except Exception:  # interpreter shutdown
+            pass
 
     def _cholmod(self, A: sp.spmatrix, symmetric: bool) -> Solve:
         from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze

@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..assembly import ReducedPattern, assemble_coo, assemble_vector
+from ..assembly import assemble_coo, assemble_vector, reduced_pattern
 from ..constraints import Reduction
 from ..elements.springs import ElementValues
 from ..model import SpringModel
@@ -39,6 +39,7 @@ log = logging.getLogger(__name__)
 REFINE_TOL = 1e-13
 #: refinement solves before :meth:`PathSolver.refined_solve` factorises after all
 REFINE_STEPS = 4
+
 
 @dataclass
 class _State:
@@ -95,7 +96,7 @@ class PathSolver:
         self.factored_state: _State | None = None
         #: element indices of each fixed-connectivity term that touch a driven dof
         self._loaded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._rpattern: ReducedPattern | None = None
+        self._rpattern = None  # assembly.ReducedPattern of the tangent, on first need
         self.factorizer = Factorizer(self.opt.linear_solver)
         self.last_ratios: list[float] = []  # Newton correction / predicted increment
         #: wall time (s) spent per phase, accumulated over all solves
@@ -161,7 +162,7 @@ class PathSolver:
         red = self.red
         self.ensure_tangent(s)
         if self._rpattern is None:
-            self._rpattern = ReducedPattern(
+            self._rpattern = reduced_pattern(
                 [t.dofs for t in self.model.terms],
                 red.index,
                 red.nz,
@@ -173,9 +174,12 @@ class PathSolver:
         if s.extra:
             Kx = assemble_coo([v.dofs for v in s.extra], [v.tangent for v in s.extra], red.n_dof)
             Kr = Kr + (J.T @ Kx @ J)
-        C = red.curvature(s.z, s.f)
-        if C is not None:
-            Kr = Kr + C
+        if red.rigid:
+            # the rotation angles' diagonal entries are in the pattern (their bodies'
+            # springs couple them to themselves): add the curvature there, no sparse sum
+            Kr.data[self._rpattern.diagonal_slots(red.nf, red.nr)] += red.curvature_diagonal(
+                s.z, s.f
+            )
         if s.G is None:
             return Kr
         lamterm = self._multiplier_curvature(s)
@@ -252,7 +256,6 @@ class PathSolver:
         o = self.opt
         s = self._state(z, lam, u)
         hist = [s.res]
-        nz = self.red.nz
         # residual contraction of the last correction with `solve`; a factorisation
         # handed over from the last equilibrium gets one chord try from the guess
         rho = 0.0 if solve is not None else math.inf
@@ -395,8 +398,13 @@ class PathSolver:
                 z_guess = z
                 if o.predictor in ("tangent", "quadratic", "cubic") and dz_du is not None:
                     z_guess = z + du * dz_du
-                    if o.predictor == "cubic" and prev_slope is not None and prev[0] == prev_slope[0]:
-                        z_guess = hermite(prev[0], prev[1], prev_slope[1], u_now, z, dz_du, u_now + du)
+                    if (
+                        o.predictor == "cubic"
+                        and prev_slope is not None
+                        and prev[0] == prev_slope[0]
+                    ):
+                        # cubic through the values and slopes of the last two states
+                        z_guess = hermite(*prev, prev_slope[1], u_now, z, dz_du, u_now + du)
                     elif o.predictor in ("quadratic", "cubic") and prev_slope is not None:
                         # curvature of the path from the change of slope between states
                         z_guess = z_guess + 0.5 * du * du * (dz_du - prev_slope[1]) / (

@@ -27,8 +27,10 @@ class NewtonOptions:
     max_backtracks
         Halvings of the step length per line search.
     predictor
-        ``"quadratic"`` (tangent plus the path curvature estimated from the
-        change of dz/du between the last two states), ``"tangent"``
+        ``"cubic"`` (Hermite extrapolation through the values and slopes dz/du
+        of the last two states: on A1 its guesses start Newton 10× closer than
+        the quadratic's), ``"quadratic"`` (tangent plus the path curvature
+        estimated from the change of dz/du between the last two states), ``"tangent"``
         (extrapolate with dz/du from the last tangent),
         ``"secant"`` (extrapolate the last two converged states) or ``"none"``.
     max_cuts

@@ -301,6 +301,15 @@ class SymmetricPardiso:
         self.n_negative, self.n_perturbed = self._ldl.n_negative, self._ldl.n_perturbed
         self._indefinite = self.n_negative > 0
 
+    def reset(self) -> None:
+        """Free both numerical factors; the next matrix starts with the Cholesky again."""
+        self._spd.release()
+        if self._ldl is not None:
+            self._ldl.release()
+        self._indefinite = False
+        self._active = self._spd
+        self.n_negative = self.n_perturbed = 0
+
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve with the last factorisation; ``b`` ``(n,)`` or ``(n, k)``."""
         return self._active.solve(b)
