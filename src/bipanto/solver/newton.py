@@ -454,15 +454,18 @@ class PathSolver:
                         solve = self.factored_state = None
                         solve, A = self._factor(s)
                         self.factored_state = s
+                    final = abs(u_now - ut) <= 1e-12 * max(1.0, abs(ut))
+                    slope = None
+                    if sensitivities and final:
+                        # one refined solve for dF/dp, dx/dp and the exact slope
+                        sens, slope = self._sensitivities(s, solve, slope=True)
                     if o.predictor in ("tangent", "quadratic", "cubic"):
                         if dz_du is not None and u_now != prev[0]:
                             prev_slope = (prev[0], dz_du)
-                        # the slope from the factorised iterate: a predictor, exact
-                        # to the last correction (O(|Δz|) off the converged state's)
-                        dz_du = self._tangent_direction(self.factored_state, solve)
+                        dz_du = slope if slope is not None else self._slope(s, solve)
                     if o.chord > 0:
                         kept = [solve]
-                    if abs(u_now - ut) <= 1e-12 * max(1.0, abs(ut)):
+                    if final:
                         break
                     h = h * 2 if abs(2 * h) <= abs(h_full) else h_full  # re-grow after a cut
                     continue
@@ -495,7 +498,7 @@ class PathSolver:
                     neg = count_negative(A, solve)
                 rec["neg"].append(-1 if neg is None else neg)
             if sensitivities:
-                for p, (dF, dx) in self._sensitivities(s, solve).items():
+                for p, (dF, dx) in sens.items():
                     sens_F.setdefault(p, []).append(dF)
                     sens_x.setdefault(p, []).append(dx)
             if progress is not None:
@@ -592,6 +595,30 @@ class PathSolver:
             hit = self._loaded[k] = (dofs, sel)
         return hit[1]
 
+    def _slope(self, s: _State, solve) -> np.ndarray:
+        """``dz/du`` at the equilibrium ``s`` for the next step's predictor.
+
+        From the factorisation of the last Newton iterate (:attr:`factored_state`),
+        which is one correction away: accurate to that correction, except where
+        rigid bodies rotate. There the slope from the iterate's tangent left the
+        predictor of A3 (point force on a pivoted body) 10-50× worse every other
+        step, so it gets one refinement step with the converged state's own tangent
+        (``A dz = b``: ``dz ← dz + solve(b - A dz)``; A3: 40 → 24 factorisations per
+        20-step curve, no change on A1).
+        """
+        f = self.factored_state if self.factored_state is not None else s
+        if f is s or not self.red.rigid:
+            return self._tangent_direction(f, solve)
+        Kqu, gu = self._load_tangent(s)
+        b = self.red.JT(Kqu, s.w)
+        if s.c.size:
+            b = np.concatenate([b, gu])
+        A = self.reduced_tangent(s)
+        x = solve(b)
+        x = x + solve(b - A @ x)
+        self.n_solves += 2
+        return -x[: self.red.nz]
+
     def _tangent_direction(self, s: _State, solve) -> np.ndarray:
         """``dz/du`` at an equilibrium from ``d/du [r; g] = 0``."""
         Kqu, gu = self._load_tangent(s)
@@ -601,7 +628,7 @@ class PathSolver:
         self.n_solves += 1
         return -solve(rhs)[: self.red.nz]
 
-    def _sensitivities(self, s: _State, solve) -> dict[str, tuple[float, np.ndarray]]:
+    def _sensitivities(self, s: _State, solve, slope: bool = False):
         """``dF/dp`` and ``dx/dp`` by implicit differentiation of the equilibrium.
 
         ``[[K_r, G^T], [G, 0]] [dz; dλ] = -[J^T ∂f/∂p; 0]``, then
@@ -610,6 +637,9 @@ class PathSolver:
         ``solve`` may hold the tangent of an earlier Newton iterate
         (:attr:`factored_state`): the solve is then refined against this state's
         own tangent (:meth:`refined_solve`) instead of refactorising.
+
+        Returns ``{p: (dF/dp, dx/dp (n_nodes, 2))}``; with ``slope``, also ``dz/du``
+        ``(nz,)``, solved in the same refined solve.
         """
         red = self.red
         f_p = self.model.force_parameter_derivatives(s.q)
@@ -617,13 +647,16 @@ class PathSolver:
         B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
         if s.c.size:
             B = np.vstack([B, np.zeros((s.c.size, len(names)))])
+        Kqu, gu = self._load_tangent(s)
+        if slope:  # d/du of the equilibrium: the load column
+            b_u = red.JT(Kqu, s.w)
+            B = np.column_stack([B, np.concatenate([b_u, gu]) if s.c.size else b_u])
         if self.factored_state is s:
             sol = -solve(B)
             self.n_solves += 1
         else:
             sol = -self.refined_solve(s, solve, B)
         dz, dlam = sol[: red.nz], sol[red.nz :]
-        Kqu, gu = self._load_tangent(s)
         out = {}
         for k, p in enumerate(names):
             dq = red.Jv(dz[:, k], s.w)
@@ -631,6 +664,8 @@ class PathSolver:
             if gu.size:
                 dF += float(dlam[:, k] @ gu)
             out[p] = (dF, dq.reshape(-1, 2))
+        if slope:
+            return out, dz[:, len(names)]
         return out
 
     def refined_solve(self, s: _State, solve, B: np.ndarray) -> np.ndarray:
