@@ -109,17 +109,20 @@ class SpringModel:
                 mask = np.isin(labels, fams)
                 if not mask.any():
                     continue
-                pnames = np.array([self.family_parameters[f] for f in labels[mask]])
-                k = np.array([self.params[p] for p in pnames], dtype=float)
+                # per family, not per spring (a simulation builds its model: ~2 ms of
+                # a 60 ms A1 curve went into these lookups)
+                present, which = np.unique(labels[mask], return_inverse=True)
+                pnames = np.array([self.family_parameters[f] for f in present])[which]
+                k = np.array([self.params[self.family_parameters[f]] for f in present])[which]
                 terms.append(
                     SpringTerm(
                         kind,
                         conn[mask],
                         rest[mask],
-                        k,
+                        k.astype(float),
                         law=law,
                         parameter=pnames,
-                        name="+".join(f for f in fams if f in set(labels[mask])),
+                        name="+".join(f for f in fams if f in set(present)),
                     )
                 )
         self.terms = terms

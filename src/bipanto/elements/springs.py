@@ -153,9 +153,15 @@ class SpringTerm:
         else:
             strain, force_tangent = compiled.rotation_strain, compiled.rotation_force_tangent
         s = strain(x, self.conn, self.rest)
-        psi, psi_s, psi_ss = self.law(s, self.k)
-        psi_s = np.ascontiguousarray(np.broadcast_to(psi_s, s.shape), dtype=float)
-        psi_ss = np.ascontiguousarray(np.broadcast_to(psi_ss, s.shape), dtype=float)
+        if type(self.law) is Linear:
+            # Hookean: the law's three arrays without its broadcasting (a few µs each,
+            # four times per state, on A1's 20 µs kernels)
+            psi_s = self.k * s
+            psi, psi_ss = 0.5 * psi_s * s, self.k
+        else:
+            psi, psi_s, psi_ss = self.law(s, self.k)
+            psi_s = np.ascontiguousarray(np.broadcast_to(psi_s, s.shape), dtype=float)
+            psi_ss = np.ascontiguousarray(np.broadcast_to(psi_ss, s.shape), dtype=float)
         force, tangent = force_tangent(x, self.conn, psi_s, psi_ss, order >= 2)
         return ElementValues(psi, force, tangent if order >= 2 else None, self.dofs)
 
