@@ -217,10 +217,8 @@ class SpringModel:
                     out[p] = out[p] + v if p in out else np.asarray(v, float).copy()
         for t in self.terms:
             v = t.evaluate(q, order=1)
-            labels = t.parameter_labels()
             unit = v.force / t.k[:, None]
-            for p in map(str, np.unique(labels)):
-                m = labels == p
+            for p, m in t.parameter_groups():
                 vec = assemble_vector([v.dofs[m]], [unit[m]], self.n_dof)
                 out[p] = out[p] + vec if p in out else vec
         return out

@@ -104,6 +104,17 @@ class SpringTerm:
             return self.parameter
         return np.full(self.conn.shape[0], self.parameter or "")
 
+    def parameter_groups(self) -> list[tuple[str, np.ndarray]]:
+        """``(name, spring indices)`` per parameter name, sorted by name (cached: the
+        sensitivities ask for them at every state, and grouping strings costs ~0.1 ms)."""
+        groups = self.__dict__.get("_groups")
+        if groups is None:
+            labels = self.parameter_labels()
+            names, which = np.unique(labels, return_inverse=True)
+            groups = [(str(p), np.flatnonzero(which == i)) for i, p in enumerate(names)]
+            object.__setattr__(self, "_groups", groups)
+        return groups
+
     @property
     def dofs(self) -> np.ndarray:
         """Global dofs of each spring, ``(m, 4)`` or ``(m, 6)``."""
