@@ -241,14 +241,16 @@ class PathSolver:
         the last factorisation, of the state :attr:`factored_state` (an earlier
         iterate than ``state`` unless nothing was factorised).
 
-        A correction that would only finish the iterations reuses the last
-        factorisation (a chord step): when the last Newton correction reduced the
-        residual by ``ρ = r_{k+1}/r_k``, a chord step from ``r_{k+1}`` contracts by
-        about ``ρ`` too (the tangent moved by ``O(‖Δz‖)``), so if ``ρ r_{k+1}`` is
-        within ``NewtonOptions.chord`` times the tolerance, one solve replaces a
-        factorisation. Every correction before that is a full Newton step, so
-        the iterations converge quadratically; a chord step that does not at least
-        halve the merit is dropped for a Newton step.
+        Corrections that would only finish the iterations reuse the last
+        factorisation (chord steps): when the last correction reduced the residual
+        by ``ρ = r_{k+1}/r_k``, a chord step from ``r_{k+1}`` contracts by about
+        ``ρ`` too (the tangent moved by ``O(‖Δz‖)``), so if two of them would
+        finish, ``ρ² r_{k+1} ≤ NewtonOptions.chord ×`` tolerance, solves replace a
+        factorisation (A1: 1 ms for a factorisation, 0.15 ms for a chord step with
+        its force evaluation). Every correction before that is a full Newton step,
+        so the iterations converge quadratically; a chord step that does not at
+        least halve the merit is dropped for a Newton step. A factorisation handed
+        over from the last equilibrium (``solve``) gets one chord try first.
 
         Trial states carry forces only; a state gets its element tangents when it is
         factorised (element tangents of a 300×300-cell sheet take ~1 GB per state).
@@ -272,7 +274,7 @@ class PathSolver:
             it += 1
             rhs = np.concatenate([s.r, s.c]) if s.c.size else s.r
             tol = o.rtol * s.level + o.atol
-            if solve is not None and o.chord > 0 and rho * s.res <= o.chord * tol:
+            if solve is not None and o.chord > 0 and rho * rho * s.res <= o.chord * tol:
                 # finish with the last factorisation (see the docstring)
                 t0 = time.perf_counter()
                 d = -solve(rhs)

@@ -50,10 +50,10 @@ class NewtonOptions:
         ``"qdldl"`` (LDLᵀ wheel, any platform; inertia) or ``"splu"``
         (SuperLU, always available).
     chord
-        Finish the Newton iterations with the last factorisation (a chord step
-        instead of a new factorisation) when the last Newton correction's
-        residual contraction ``ρ`` predicts ``ρ · r ≤ chord · tolerance``; 0
-        disables it (pure Newton: one factorisation per correction).
+        Finish the Newton iterations with the last factorisation (chord steps
+        instead of a new factorisation) when the last correction's residual
+        contraction ``ρ`` predicts that two of them finish, ``ρ² r ≤ chord ·
+        tolerance``; 0 disables it (pure Newton: one factorisation per correction).
     stability
         Also compute the eigenvalue of smallest magnitude of the reduced
         tangent at every recorded state (costs an eigen-solve per state) and
