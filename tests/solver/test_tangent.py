@@ -94,6 +94,40 @@ def test_extra_term_and_rigid_body(net):
     check_tangent(model, red, seed=3)
 
 
+class _Link:
+    """Extra energy term: ½ c |(x_a - x_b) - (X_a - X_b)|² between two nodes no spring joins.
+
+    Its block adds entries outside the springs' pattern (as contact pairs do), so the
+    reduced tangent's sparsity changes — the rigid body's curvature must still land on
+    the rotation angle's diagonal.
+    """
+
+    def __init__(self, a, b, X, c):
+        self.dofs = np.array([[2 * a, 2 * a + 1, 2 * b, 2 * b + 1]])
+        self.D, self.c = np.asarray(X[a] - X[b], float), c
+        B = np.hstack([np.eye(2), -np.eye(2)])
+        self.K = c * (B.T @ B)[None]
+
+    def evaluate(self, q, order=2):
+        x = q[self.dofs[0]]
+        d = x[:2] - x[2:] - self.D
+        f = self.c * np.concatenate([d, -d])[None]
+        return ElementValues(
+            np.array([0.5 * self.c * d @ d]), f, self.K if order >= 2 else None, self.dofs
+        )
+
+
+def test_extra_term_outside_the_pattern_and_rigid_body(net):
+    a, b = (int(i) for i in net.nodes("centres")[[0, 3]])
+    model = SpringModel(net, PAPER_PARAMS, extra_terms=[_Link(a, b, net.X, 7.0)])
+    p = net.X[net.vertex(0, 0)] + [-5.1, -4.35]
+    red = Reduction(net, [PivotedRigidBody("left", tuple(p)), Prescribed("right")])
+    solver = PathSolver(model, red)
+    s = solver._state(red.z0(), np.zeros(0), U)
+    assert solver.reduced_tangent(s).nnz > solver._rpattern.nnz  # the link is new structure
+    check_tangent(model, red, seed=5)
+
+
 def circle(node: int, centre, radius: float, n_dof: int, name: str) -> Bilateral:
     """g(q) = |x_node - c|² - R² (one row), g_q = 2 (x - c)ᵀ, Σλ g_qq = 2 λ₀ I on the node.
 

@@ -37,6 +37,10 @@ log = logging.getLogger(__name__)
 #: relative residual at which :meth:`PathSolver.refined_solve` accepts (a direct solve
 #: of the A1 tangent reaches ~1e-16; sensitivities are compared with FD to 1e-8)
 REFINE_TOL = 1e-13
+#: relative residual to which the predictor's slope is refined (a predictor needs no more)
+SLOPE_TOL = 1e-10
+#: an iterate's slope further than this fraction of the secant from it is refined
+SLOPE_CHECK = 0.5
 #: refinement solves before :meth:`PathSolver.refined_solve` factorises after all
 REFINE_STEPS = 4
 
@@ -92,6 +96,8 @@ class PathSolver:
         self.n_chord = 0
         #: refinement solves of :meth:`refined_solve`
         self.n_refinements = 0
+        #: predictor slopes refined because they disagreed with the secant
+        self.n_slope_refinements = 0
         #: the state whose tangent the last factorisation of :meth:`newton` holds
         self.factored_state: _State | None = None
         #: element indices of each fixed-connectivity term that touch a driven dof
@@ -169,17 +175,18 @@ class PathSolver:
                 weighted=red.weights(red.z0()) is not None,
             )
         Kr = self._rpattern.fill([v.tangent for v in s.vals], s.w)
+        if red.rigid:
+            # the rotation angles' diagonal entries are in the pattern (their bodies'
+            # springs couple them to themselves): add the curvature there, no sparse
+            # sum — into the refilled pattern, before extra terms change the structure
+            Kr.data[self._rpattern.diagonal_slots(red.nf, red.nr)] += red.curvature_diagonal(
+                s.z, s.f
+            )
         if s.extra or s.G is not None:
             J = red.J(s.z)
         if s.extra:
             Kx = assemble_coo([v.dofs for v in s.extra], [v.tangent for v in s.extra], red.n_dof)
             Kr = Kr + (J.T @ Kx @ J)
-        if red.rigid:
-            # the rotation angles' diagonal entries are in the pattern (their bodies'
-            # springs couple them to themselves): add the curvature there, no sparse sum
-            Kr.data[self._rpattern.diagonal_slots(red.nf, red.nr)] += red.curvature_diagonal(
-                s.z, s.f
-            )
         if s.G is None:
             return Kr
         lamterm = self._multiplier_curvature(s)
@@ -464,7 +471,10 @@ class PathSolver:
                     if o.predictor in ("tangent", "quadratic", "cubic"):
                         if dz_du is not None and u_now != prev[0]:
                             prev_slope = (prev[0], dz_du)
-                        dz_du = slope if slope is not None else self._slope(s, solve)
+                        if slope is None:
+                            secant = (z - prev[1]) / (u_now - prev[0]) if u_now != prev[0] else None
+                            slope = self._slope(s, solve, secant)
+                        dz_du = slope
                     if o.chord > 0:
                         kept = [solve]
                     if final:
@@ -597,29 +607,34 @@ class PathSolver:
             hit = self._loaded[k] = (dofs, sel)
         return hit[1]
 
-    def _slope(self, s: _State, solve) -> np.ndarray:
+    def _slope(self, s: _State, solve, secant: np.ndarray | None = None) -> np.ndarray:
         """``dz/du`` at the equilibrium ``s`` for the next step's predictor.
 
         From the factorisation of the last Newton iterate (:attr:`factored_state`),
-        which is one correction away: accurate to that correction, except where
-        rigid bodies rotate. There the slope from the iterate's tangent left the
-        predictor of A3 (point force on a pivoted body) 10-50× worse every other
-        step, so it gets one refinement step with the converged state's own tangent
-        (``A dz = b``: ``dz ← dz + solve(b - A dz)``; A3: 40 → 24 factorisations per
-        20-step curve, no change on A1).
+        one to three corrections away: accurate to those corrections, unless the
+        tangent is nearly singular (near a limit point ``K⁻¹`` amplifies the
+        difference of the tangents) or rigid bodies rotate. Then it is solved with
+        the converged state's own tangent by :meth:`refined_solve` (to
+        :data:`SLOPE_TOL`): always where rigid bodies rotate (the iterate's slope
+        left the predictor of A3, a point force on a pivoted body, 10-50× worse
+        every other step: 40 → 24 factorisations per 20-step curve), and wherever it
+        differs from the ``secant`` of the last two states by more than
+        :data:`SLOPE_CHECK` of the secant (B1 with contact near a limit point at
+        48 mm: the iterate's slope made every step cut fail).
         """
         f = self.factored_state if self.factored_state is not None else s
-        if f is s or not self.red.rigid:
-            return self._tangent_direction(f, solve)
+        if f is s:
+            return self._tangent_direction(s, solve)
+        if not self.red.rigid:
+            d = self._tangent_direction(f, solve)
+            if secant is None or np.abs(d - secant).max() <= SLOPE_CHECK * np.abs(secant).max():
+                return d
+            self.n_slope_refinements += 1
         Kqu, gu = self._load_tangent(s)
         b = self.red.JT(Kqu, s.w)
         if s.c.size:
             b = np.concatenate([b, gu])
-        A = self.reduced_tangent(s)
-        x = solve(b)
-        x = x + solve(b - A @ x)
-        self.n_solves += 2
-        return -x[: self.red.nz]
+        return -self.refined_solve(s, solve, b[:, None], SLOPE_TOL)[: self.red.nz, 0]
 
     def _tangent_direction(self, s: _State, solve) -> np.ndarray:
         """``dz/du`` at an equilibrium from ``d/du [r; g] = 0``."""
@@ -670,7 +685,9 @@ class PathSolver:
             return out, dz[:, len(names)]
         return out
 
-    def refined_solve(self, s: _State, solve, B: np.ndarray) -> np.ndarray:
+    def refined_solve(
+        self, s: _State, solve, B: np.ndarray, tol: float | None = None
+    ) -> np.ndarray:
         """``A⁻¹ B`` for the reduced (augmented) tangent ``A`` of ``s``, by iterative
         refinement on ``solve``, a factorisation of a nearby tangent.
 
@@ -679,8 +696,10 @@ class PathSolver:
         correction (1e-4 on A1) — so two or three solves give a residual at round-off,
         for the price of one refill and no factorisation. Accepted when
         ``‖A X - B‖∞ ≤`` :data:`REFINE_TOL` ``(‖B‖∞ + max|A| ‖X‖∞)``; if the
-        refinement stalls, ``A`` is factorised after all.
+        refinement stalls, ``A`` is factorised after all. ``tol`` replaces
+        :data:`REFINE_TOL`.
         """
+        tol = REFINE_TOL if tol is None else tol
         A = self.reduced_tangent(s)
         X = solve(B)
         self.n_solves += 1
@@ -689,7 +708,7 @@ class PathSolver:
         for _ in range(REFINE_STEPS):
             R = B - A @ X
             rel = np.abs(R).max() / max(np.abs(B).max() + amax * np.abs(X).max(), 1e-300)
-            if rel <= REFINE_TOL:
+            if rel <= tol:
                 return X
             if not (rel < 0.1 * last):  # not contracting: factorise A itself
                 break
