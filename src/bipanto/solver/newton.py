@@ -627,7 +627,11 @@ class PathSolver:
             return self._tangent_direction(s, solve)
         if not self.red.rigid:
             d = self._tangent_direction(f, solve)
-            if secant is None or np.abs(d - secant).max() <= SLOPE_CHECK * np.abs(secant).max():
+            if (
+                secant is None
+                or not secant.size
+                or np.abs(d - secant).max() <= SLOPE_CHECK * np.abs(secant).max()
+            ):
                 return d
             self.n_slope_refinements += 1
         Kqu, gu = self._load_tangent(s)
