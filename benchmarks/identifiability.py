@@ -28,8 +28,9 @@ from bipanto import PAPER_PARAMS, PAPER_START
 from bipanto.experiments import PRESETS
 from bipanto.experiments.presets import EPS
 from bipanto.experiments.recordings import DataSet, Recording
-from bipanto.identification import Evaluator, fit, synthesize
+from bipanto.identification import Evaluator, fit
 from bipanto.io.atomic import write_text
+from bipanto.synthetic import synthesize
 
 NAMES = ("k_e", "k_r1", "k_r2")
 SIGMA = 0.025  # N, the paper's load-cell precision
@@ -129,7 +130,7 @@ def monte_carlo(ds: DataSet, realisations: int, workers: int) -> dict:
             )
         )
         res = fit(noisy, "least-squares", PAPER_START, workers=workers)
-        fits.append([res.params[n] for n in NAMES])
+        fits.append([res.values[n] for n in NAMES])
         ses.append([res.stderr[n] for n in NAMES])
         evals.append(res.evaluations)
         walls.append(res.wall_s)
