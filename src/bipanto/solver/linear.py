@@ -188,6 +188,11 @@ class _Refactor:
             raise SingularTangentError("qdldl: zero or non-finite pivot")
         self.n_negative = int(np.count_nonzero(d < 0))
 
+    @property
+    def alive(self) -> bool:
+        """Whether the backend's analysis still exists (PARDISO: not yet finalised)."""
+        return self.method != "pardiso" or self._F.alive
+
     def reset(self) -> None:
         """Free the numerical factor and forget the last matrix (the analysis stays)."""
         self.generation += 1  # solves of the last factorisation rebuild their own
@@ -224,15 +229,15 @@ def _take(method: str, A: sp.csr_matrix) -> _Refactor:
     if method == "pardiso" and A.shape[0] <= POOL_UNKNOWNS:
         with _POOL_LOCK:
             for i, R in enumerate(_POOL):
-                if _same_pattern(R.key, A):
+                if R.alive and _same_pattern(R.key, A):
                     return _POOL.pop(i)
     return _Refactor(method, A)
 
 
 def _recycle(R: _Refactor | None) -> None:
     """Put ``R`` back into the pool (its numerical factor freed), if it qualifies."""
-    if R is None or R.method != "pardiso" or R.key[0][0] > POOL_UNKNOWNS:
-        return
+    if R is None or R.method != "pardiso" or R.key[0][0] > POOL_UNKNOWNS or not R.alive:
+        return  # (not alive: finalised with its owner's reference cycle, see PardisoLDL)
     R.reset()
     with _POOL_LOCK:
         _POOL.append(R)

@@ -268,6 +268,7 @@ class PathSolver:
         # residual contraction of the last correction with `solve`; a factorisation
         # handed over from the last equilibrium gets one chord try from the guess
         rho = 0.0 if solve is not None else math.inf
+        chorded = False  # the last correction was a chord step
         if solve is None:
             self.factored_state = None
         it = 0
@@ -275,6 +276,8 @@ class PathSolver:
             if not np.isfinite(s.res):
                 return False, s, it, hist, solve
             if self._converged(s):
+                if chorded:
+                    s = self._polish(s, solve, hist)
                 return True, s, it, hist, solve
             if it >= o.max_iter:
                 return False, s, it, hist, solve
@@ -294,8 +297,10 @@ class PathSolver:
                     rho = mt / m0
                     s = t
                     hist.append(s.res)
+                    chorded = True
                     continue
                 t = None  # not contracting: a fresh Newton step from s instead
+            chorded = False
             self.factored_state = None  # the previous tangent goes before the next one
             try:
                 solve = None  # free the previous factor before building the next
@@ -332,6 +337,24 @@ class PathSolver:
             s = best[1]
             best = t = None
             hist.append(s.res)
+
+    def _polish(self, s: _State, solve, hist: list) -> _State:
+        """One more chord step after a chord step met the tolerance, if it lowers the merit.
+
+        A chord step lands just below the tolerance where Newton's last, quadratic step
+        overshot it by orders of magnitude; finite differences of simulated forces
+        (h = 1e-4 relative in the diagnosis tests) divide that error by h. One solve and
+        one force evaluation take it down by the chord's contraction again (A1: 1e-9 →
+        1e-12 N), back to what Newton gave.
+        """
+        rhs = np.concatenate([s.r, s.c]) if s.c.size else s.r
+        d = -solve(rhs)
+        self.n_solves += 1
+        t = self._trial(s, d, 1.0)
+        if np.isfinite(t.res) and self._merit(t) < self._merit(s):
+            hist.append(t.res)
+            return t
+        return s
 
     def _trial(self, s: _State, d: np.ndarray, alpha: float) -> _State:
         """Force-only state at ``s + alpha d`` (``d`` stacks ``dz`` and ``dλ``)."""

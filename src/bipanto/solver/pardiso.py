@@ -225,6 +225,8 @@ class PardisoLDL:
 
     def factor(self, A: sp.spmatrix) -> None:
         """Numerical factorisation of ``A`` (the analysed pattern, new values)."""
+        if not self._analysed:
+            raise PardisoError("PARDISO handle already freed")
         self._data = np.ascontiguousarray(self.upper_values(A), dtype=float)
         self._call(22, self._data)
         if self.mtype == 2:  # a Cholesky factorisation that succeeded
@@ -236,7 +238,7 @@ class PardisoLDL:
 
     def release(self) -> None:
         """Free the numerical factor (phase 0); the analysis is kept."""
-        if self._data is not None:
+        if self._data is not None and self._analysed:
             self._call(0, self._data)
             self._data = None
 
@@ -256,9 +258,19 @@ class PardisoLDL:
         B = np.asfortranarray(b, dtype=float)
         return np.ascontiguousarray(self._call(33, self._data, B))
 
+    @property
+    def alive(self) -> bool:
+        """Whether PARDISO still holds this analysis (False once :meth:`__del__` freed it)."""
+        return self._analysed
+
     def __del__(self) -> None:
         try:
             if self._analysed:
+                # unusable from here on: the garbage collector may finalise a cycle in any
+                # order, and an owner finalised after this must not hand the freed
+                # handle on (solver.linear's pool checks ``alive``)
+                self._analysed = False
+                self._data = None
                 self._call(-1, np.zeros(1))
         except Exception:  # interpreter shutdown: nothing left to free
             pass
@@ -312,6 +324,11 @@ class SymmetricPardiso:
         self._active = self._ldl
         self.n_negative, self.n_perturbed = self._ldl.n_negative, self._ldl.n_perturbed
         self._indefinite = self.n_negative > 0
+
+    @property
+    def alive(self) -> bool:
+        """Whether both analyses are still held by PARDISO."""
+        return self._spd.alive and (self._ldl is None or self._ldl.alive)
 
     def reset(self) -> None:
         """Free both numerical factors; the next matrix starts with the Cholesky again."""
