@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 from pathlib import Path
 
 import numpy as np
@@ -74,7 +75,10 @@ def test_column_far_past_euler_returns_what_converged(numpy_kernels, caplog) -> 
     np.testing.assert_allclose(res.positions[:, 1, 0], L - COLUMN_PATH[:7] / 2, atol=1e-8)
     msg = res.message
     assert msg.startswith("column: Newton failed to converge beyond u = 19.99"), msg
-    assert "attempted u = 20 mm" in msg and "after 10 step cuts" in msg and "residual nan" in msg
+    assert "attempted u = 20 mm" in msg and "after 10 step cuts" in msg
+    # why: zero-length bars give NaN forces, or (guessed a hair off the singular state)
+    # forces of ~1e18 N that the load-level guard rejects
+    assert "residual nan" in msg or re.search(r"load level [\d.]+e\+1\d N", msg), msg
     cuts = _cuts(caplog)
     assert len(cuts) >= 10 and all(r.levelname == "INFO" for r in cuts)
     assert "u = 20 mm" in cuts[0].message  # the first cut is at the singular state
@@ -86,7 +90,7 @@ def test_column_default_raises_with_the_partial_result(numpy_kernels) -> None:
         bipanto.simulate(exp, model.params, COLUMN_PATH, model=model)
     err = info.value
     assert 17.5 < err.displacement < 20.0 and err.attempted == pytest.approx(20.0)
-    assert not np.isfinite(err.residual)
+    assert not np.isfinite(err.residual) or re.search(r"load level [\d.]+e\+1\d N", str(err))
     assert err.result is not None and err.result.complete is False
     np.testing.assert_allclose(err.result.displacement, COLUMN_PATH[:7])
 

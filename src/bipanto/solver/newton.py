@@ -37,6 +37,8 @@ log = logging.getLogger(__name__)
 #: relative residual at which :meth:`PathSolver.refined_solve` accepts (a direct solve
 #: of the A1 tangent reaches ~1e-16; sensitivities are compared with FD to 1e-8)
 REFINE_TOL = 1e-13
+#: a converged state whose load level exceeds the last one's by this factor is rejected
+LEVEL_JUMP = 1e3
 #: relative residual to which the predictor's slope is refined (a predictor needs no more)
 SLOPE_TOL = 1e-10
 #: an iterate's slope further than this fraction of the secant from it is refined
@@ -269,6 +271,7 @@ class PathSolver:
         # handed over from the last equilibrium gets one chord try from the guess
         rho = 0.0 if solve is not None else math.inf
         chorded = False  # the last correction was a chord step
+        chords = 0  # chord steps taken
         if solve is None:
             self.factored_state = None
         it = 0
@@ -279,7 +282,9 @@ class PathSolver:
                 if chorded:
                     s = self._polish(s, solve, hist)
                 return True, s, it, hist, solve
-            if it >= o.max_iter:
+            # max_iter bounds the Newton corrections (factorisations); chord steps, which
+            # must halve the merit, come on top (at most 2 max_iter of them)
+            if it - chords >= o.max_iter or chords >= 2 * o.max_iter:
                 return False, s, it, hist, solve
             it += 1
             rhs = np.concatenate([s.r, s.c]) if s.c.size else s.r
@@ -298,6 +303,7 @@ class PathSolver:
                     s = t
                     hist.append(s.res)
                     chorded = True
+                    chords += 1
                     continue
                 t = None  # not contracting: a fresh Newton step from s instead
             chorded = False
@@ -475,6 +481,18 @@ class PathSolver:
                             incr,
                             u_now + du,
                         )
+                if ok and last_ok is not None and s.level > LEVEL_JUMP * last_ok.level > 0:
+                    # a reaction 1000× the last one within one (sub)step is a degenerate
+                    # state (bars of ~zero length give forces of 1e18 N, and a residual of
+                    # 2000 N passes a tolerance relative to them), not a path: cut
+                    ok = False
+                    log.info(
+                        "%s: load level jumped from %.3g to %.3g N at u = %.6g mm",
+                        name,
+                        last_ok.level,
+                        s.level,
+                        u_now + du,
+                    )
                 if ok:
                     prev = (u_now, z)
                     z, lam, u_now = s.z, s.lam, s.u
