@@ -11,20 +11,25 @@ evaluator and :func:`~bipanto.identification.fit`). May import
   lag-1 correlation, block chi-square, onset); :mod:`~.positions` —
   node-wise position residuals;
 * :mod:`~bipanto.diagnosis.states` — unphysical simulated states (crossing
-  bars (:mod:`~.crossings`), near-zero gaps, extreme strains or rotations);
+  bars (:mod:`bipanto.physics.crossings`), near-zero gaps, extreme strains or rotations);
 * :mod:`~bipanto.diagnosis.dense` — what the diagnosis reads from a dense-χ²
   evaluation, per experiment;
 * :mod:`~bipanto.diagnosis.screening`, :mod:`~bipanto.diagnosis.selection` —
   candidate signatures and the tests of a candidate against the baseline;
-* :mod:`~bipanto.diagnosis.models` — fitting the baseline and each candidate;
+* :mod:`~bipanto.diagnosis.models` — options, candidates as terms, fitting the
+  baseline and joint models;
 * :mod:`~bipanto.diagnosis.pipeline` — :func:`diagnose`: baseline fit, locate,
-  screen, refit each candidate, rank, accept only beyond noise;
+  forward selection of a joint model (screen, refit, accept only beyond noise),
+  what stays unexplained;
 * :mod:`~bipanto.diagnosis.result` — the records (:class:`Mismatch`,
-  :class:`Diagnosis` ...) and their JSON round trip;
+  :class:`Diagnosis` ...) and their JSON round trip.
+
+The synthetic data sets that prove it are made by :mod:`bipanto.synthetic`
+(``scripts/make_concealed.py``) and ``scripts/make_openworld.py``.
 """
 
-from .crossings import CrossingReport, crossings
-from .pipeline import DiagnosisError, candidate_specs, diagnose
+from ..physics.crossings import CrossingReport, crossings
+from .pipeline import DiagnosisError, DiagnosisOptions, candidate_terms, diagnose
 from .positions import PositionMismatch, cell_index, position_residuals
 from .residuals import block_chi2, lag1_test, locate, onset, runs_test, scan
 from .result import NO_PHYSICS_NEEDED, CandidateResult, Diagnosis, Mismatch, ModelFit
@@ -36,13 +41,14 @@ __all__ = [
     "CrossingReport",
     "Diagnosis",
     "DiagnosisError",
+    "DiagnosisOptions",
     "Mismatch",
     "ModelFit",
     "PositionMismatch",
     "StateFlag",
     "StateMeasures",
     "block_chi2",
-    "candidate_specs",
+    "candidate_terms",
     "cell_index",
     "crossings",
     "diagnose",

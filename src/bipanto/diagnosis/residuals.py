@@ -237,3 +237,135 @@ def locate(
                 )
             )
     return sorted(found, key=lambda m: (m.from_mm, m.p_value))
+
+
+def events(
+    u: np.ndarray, residual: np.ndarray, sigma: float, alpha: float = 0.01, m: int = 5
+) -> list[tuple]:
+    """Sudden force drops or jumps: a discontinuity of the residual between neighbours.
+
+    Around each gap ``(u_k, u_{k+1})``, the ``m`` samples on either side are fitted
+    with a continuous curve — a parabola whose slope may change at the gap's
+    middle ``c`` (a smooth residual or a kink) — plus a step ``D`` between the sides::
+
+        e_i = α + β_L min(x_i, 0) + β_R max(x_i, 0) + γ x_i² + D [i > k],  x = u − c
+
+    ``z = D̂/se(D̂)`` (known σ) beyond the two-sided Bonferroni bound over the gaps
+    is an event, the largest within ``m`` samples. Returns ``(u_k, u_{k+1}, D̂ N)``
+    per event (negative ``D̂``: a drop).
+    """
+    u, e = _series(u, residual)
+    z, D = np.zeros(u.size - 1), np.zeros(u.size - 1)
+    for k in range(m - 1, u.size - m):
+        i = np.arange(k - m + 1, k + m + 1)
+        x = u[i] - 0.5 * (u[k] + u[k + 1])
+        A = np.column_stack([np.ones(i.size), np.minimum(x, 0), np.maximum(x, 0), x * x, i > k])
+        cov = np.linalg.pinv(A.T @ A)
+        D[k] = (cov @ A.T @ e[i])[-1]
+        z[k] = D[k] / (sigma * np.sqrt(max(cov[-1, -1], 1e-300)))
+    bound = stats.norm.isf(alpha / (2 * max(u.size - 2 * m + 1, 1)))
+    out: list[int] = []
+    for k in np.argsort(-np.abs(z)):
+        if abs(z[k]) <= bound:
+            break
+        if all(abs(k - j) > m for j in out):
+            out.append(int(k))
+    return [(float(u[k]), float(u[k + 1]), float(D[k])) for k in sorted(out)]
+
+
+def censor(ds, final, alpha: float = 0.01) -> tuple:
+    """The data set cut before each experiment's first sudden event, and the events.
+
+    A record after a sudden event (a crack, a slipping grip) is no longer that of
+    the specimen the model describes: the diagnosis compares models before it and
+    reports the event as unexplained (:func:`find_unexplained`).
+    """
+    from dataclasses import replace
+
+    from ..experiments.recordings import DataSet
+
+    cut, found = {}, []
+    for name, e in final.experiments.items():
+        ev = events(e.u, e.residual, e.sigma, alpha)
+        if ev:
+            cut[name] = ev[0][0]
+            found += [
+                x for x in find_unexplained(final, alpha, only=name) if "sudden" in x["signal"]
+            ]
+    if not cut:
+        return ds, found
+
+    def before(r):
+        m = r.displacement <= cut[r.name] + 1e-9
+        sh = r.shapes
+        if sh is not None:
+            k = sh.displacement <= cut[r.name] + 1e-9
+            sh = replace(
+                sh,
+                **{f: getattr(sh, f)[k] for f in ("displacement", "row", "col", "xy")},
+                time=None if sh.time is None else sh.time[k],
+            )
+        return replace(
+            r,
+            displacement=r.displacement[m],
+            force=r.force[m],
+            shapes=sh,
+            time=None if r.time is None else r.time[m],
+        )
+
+    return DataSet(tuple(before(r) if r.name in cut else r for r in ds), ds.path), found
+
+
+def find_unexplained(
+    final,
+    alpha: float = 0.01,
+    positions: list | None = None,
+    only: str | None = None,
+    floor: float = 1.2,
+) -> list[dict]:
+    """What the final model leaves: sudden events, then systematic residual, located.
+
+    ``final`` is the final model's :class:`~.dense.DenseEval`. Per experiment:
+    every event of :func:`events` (with the RMS/σ of the residual after it),
+    else the range of the significant :func:`locate` findings when its RMS/σ
+    exceeds ``floor`` (a pattern of a magnitude beyond noise);
+    the baseline's position mismatch of that experiment (``positions``) adds
+    the rows and columns where the DIC residual concentrates.
+    """
+    out = []
+    for name, e in final.experiments.items():
+        if only is not None and name != only:
+            continue
+        r = e.residual
+        cells = next((p.signal for p in positions or [] if p.experiment == name), None)
+        found = [
+            {
+                "experiment": name,
+                "from_mm": a,
+                "to_mm": b,
+                "signal": f"sudden force {'drop' if s < 0 else 'jump'} of {abs(s):.3g} N "
+                f"({abs(s) / e.sigma:.3g} σ) between neighbouring samples",
+                "rms_ratio": float(np.sqrt(np.mean(r[e.u >= b] ** 2)) / e.sigma),
+            }
+            for a, b, s in events(e.u, r, e.sigma, alpha)
+        ]
+        ms = [] if found else locate(name, e.u, r, e.sigma, alpha)
+        if ms:  # from the onset if there is one, else over the significant windows
+            on = [m for m in ms if m.signal.startswith("onset")]
+            span = on or [m for m in ms if m.to_mm - m.from_mm < np.ptp(e.u)] or ms
+            lo, hi = min(m.from_mm for m in span), max(m.to_mm for m in span)
+            sel = (e.u >= lo) & (e.u <= hi)
+            worst = min(ms, key=lambda m: m.p_value)
+            rms = float(np.sqrt(np.mean(r[sel] ** 2)) / e.sigma)
+            if rms > floor:  # a pattern, and a magnitude beyond the noise floor
+                found.append(
+                    {
+                        "experiment": name,
+                        "from_mm": lo,
+                        "to_mm": hi,
+                        "signal": f"systematic residual: {worst.signal}",
+                        "rms_ratio": rms,
+                    }
+                )
+        out += [{**f, "cells": cells} if cells else f for f in found]
+    return out

@@ -123,3 +123,22 @@ def cyclic_cost(deltas: list[np.ndarray]) -> float:
         raise ValueError("the cost needs at least one experiment")
     total = sum(float(np.sum(np.square(d))) for d in deltas)
     return 0.5 * math.sqrt(total / len(deltas)) if math.isfinite(total) else math.inf
+
+
+# -- noise of a cyclic record (for the dense χ² along branches, CycleSettings) -------
+def cycle_noise(rec: Recording) -> float:
+    """Load-cell noise σ (N) of a record: local cubic fits on each branch, pooled.
+
+    :func:`~bipanto.identification.stats.estimate_noise` on every branch of at
+    least 8 samples (ordered by displacement), ``σ² = Σ n_b σ_b² / Σ n_b``.
+    """
+    from ..identification.stats import estimate_noise
+
+    br, u, f = rec.branches, rec.displacement, rec.force
+    num = den = 0.0
+    for lo, hi in zip(br.start, br.stop):
+        o = lo + np.argsort(u[lo : hi + 1], kind="stable")
+        s = estimate_noise(u[o], f[o])
+        if math.isfinite(s):
+            num, den = num + (o.size) * s * s, den + o.size
+    return math.sqrt(num / den) if den else math.nan

@@ -17,17 +17,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..diagnosis.crossings import crossings
 from ..experiments.recordings import DataSet
 from ..modelspec import BaseSpec, ModelSpec
 from ..physics.contact import ContactSettings, ContactTerm
+from ..physics.crossings import crossings
 from .backend import pyplot
 from .figures import MEAS_COLOR, SIM_COLOR, grid_shape, save, style
 
 BEFORE_COLOR = "tab:red"
 
 
-def _axes(n: int):
+def panel_axes(n: int):
+    """A figure with ``n`` panels in a near-square grid: ``(figure, axes)``."""
     plt = pyplot()
     nrows, ncols = grid_shape(n, None)
     fig, axes = plt.subplots(
@@ -41,7 +42,7 @@ def _axes(n: int):
 def force_curves(d, path: str | os.PathLike) -> Path:
     """Measured force and both fits per experiment (PNG); returns the file."""
     with style():
-        fig, axes = _axes(len(d.curves))
+        fig, axes = panel_axes(len(d.curves))
         for ax, (name, c) in zip(axes, d.curves.items()):
             rb = d.baseline.stats.per_experiment[name]["rms_ratio"]
             ri = d.improved.stats.per_experiment[name]["rms_ratio"]
@@ -49,13 +50,13 @@ def force_curves(d, path: str | os.PathLike) -> Path:
             ax.plot(
                 c["u"], c["baseline"], "--", color=BEFORE_COLOR, label=f"baseline (RMS {rb:.3g}σ)"
             )
-            if d.improved.physics != "baseline":
+            if d.verdict:
                 ax.plot(
                     c["u"],
                     c["improved"],
                     "-",
                     color=SIM_COLOR,
-                    label=f"{d.improved.physics} ({ri:.3g}σ)",
+                    label=f"{'+'.join(d.verdict)} ({ri:.3g}σ)",
                 )
             ax.set_title(name)
             ax.set_xlabel("displacement u (mm)")
@@ -68,7 +69,7 @@ def force_curves(d, path: str | os.PathLike) -> Path:
 def residual_plot(d, path: str | os.PathLike) -> Path:
     """Residuals of both fits with the ±2σ band, onsets and first crossings (PNG)."""
     with style():
-        fig, axes = _axes(len(d.curves))
+        fig, axes = panel_axes(len(d.curves))
         for ax, (name, c) in zip(axes, d.curves.items()):
             u = np.asarray(c["u"])
             m = np.asarray(c["measured"])
@@ -77,14 +78,14 @@ def residual_plot(d, path: str | os.PathLike) -> Path:
             ax.plot(
                 u, m - np.asarray(c["baseline"]), ".", color=BEFORE_COLOR, ms=2, label="baseline"
             )
-            if d.improved.physics != "baseline":
+            if d.verdict:
                 ax.plot(
                     u,
                     m - np.asarray(c["improved"]),
                     ".",
                     color=SIM_COLOR,
                     ms=2,
-                    label=d.improved.physics,
+                    label="+".join(d.verdict),
                 )
             for mm in d.mismatches:
                 if mm.experiment == name and mm.signal.startswith("onset"):
@@ -165,10 +166,10 @@ def worst_shape(d, ds: DataSet, specs: Sequence[ModelSpec], path: str | os.PathL
     exp = ds[name].experiment()
     panels = [("baseline", _state(BaseSpec(), exp, d.baseline.params, u))]
     gap = float(d.improved.params.get("t_c", d.settings.get("contact_gap_mm", 1.0)))
-    if d.improved.physics != "baseline":
-        spec = next((s for s in specs if getattr(s, "name", "") == d.improved.physics), None)
+    if d.verdict:
+        spec = specs[0] if specs else None  # the joint model of the verdict
         if spec is not None:
-            panels.append((d.improved.physics, _state(spec, exp, d.improved.params, u)))
+            panels.append(("+".join(d.verdict), _state(spec, exp, d.improved.params, u)))
     panels = [(t, x) for t, x in panels if x is not None]
     if not panels:
         return None
