@@ -104,6 +104,17 @@ class SpringTerm:
             return self.parameter
         return np.full(self.conn.shape[0], self.parameter or "")
 
+    def parameter_groups(self) -> list[tuple[str, np.ndarray]]:
+        """``(name, spring indices)`` per parameter name, sorted by name (cached: the
+        sensitivities ask for them at every state, and grouping strings costs ~0.1 ms)."""
+        groups = self.__dict__.get("_groups")
+        if groups is None:
+            labels = self.parameter_labels()
+            names, which = np.unique(labels, return_inverse=True)
+            groups = [(str(p), np.flatnonzero(which == i)) for i, p in enumerate(names)]
+            object.__setattr__(self, "_groups", groups)
+        return groups
+
     @property
     def dofs(self) -> np.ndarray:
         """Global dofs of each spring, ``(m, 4)`` or ``(m, 6)``."""
@@ -147,16 +158,22 @@ class SpringTerm:
         return ElementValues(psi, force, tangent, self.dofs)
 
     def _evaluate_compiled(self, q: np.ndarray, order: int) -> ElementValues:
-        x = np.ascontiguousarray(q.reshape(-1, 2)[self.conn])
+        x = np.ascontiguousarray(q, dtype=float).reshape(-1, 2)
         if self.kind == "truss":
             strain, force_tangent = compiled.truss_strain, compiled.truss_force_tangent
         else:
             strain, force_tangent = compiled.rotation_strain, compiled.rotation_force_tangent
-        s = strain(x, self.rest)
-        psi, psi_s, psi_ss = self.law(s, self.k)
-        psi_s = np.ascontiguousarray(np.broadcast_to(psi_s, s.shape), dtype=float)
-        psi_ss = np.ascontiguousarray(np.broadcast_to(psi_ss, s.shape), dtype=float)
-        force, tangent = force_tangent(x, psi_s, psi_ss, order >= 2)
+        s = strain(x, self.conn, self.rest)
+        if type(self.law) is Linear:
+            # Hookean: the law's three arrays without its broadcasting (a few µs each,
+            # four times per state, on A1's 20 µs kernels)
+            psi_s = self.k * s
+            psi, psi_ss = 0.5 * psi_s * s, self.k
+        else:
+            psi, psi_s, psi_ss = self.law(s, self.k)
+            psi_s = np.ascontiguousarray(np.broadcast_to(psi_s, s.shape), dtype=float)
+            psi_ss = np.ascontiguousarray(np.broadcast_to(psi_ss, s.shape), dtype=float)
+        force, tangent = force_tangent(x, self.conn, psi_s, psi_ss, order >= 2)
         return ElementValues(psi, force, tangent if order >= 2 else None, self.dofs)
 
     def with_stiffness(self, k: float | np.ndarray) -> SpringTerm:

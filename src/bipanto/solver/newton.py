@@ -13,6 +13,7 @@ halving on failure followed by re-growth.
 from __future__ import annotations
 
 import logging
+import math
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -22,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..assembly import ReducedPattern, assemble_coo, assemble_vector
+from ..assembly import assemble_coo, assemble_vector, reduced_pattern
 from ..constraints import Reduction
 from ..elements.springs import ElementValues
 from ..model import SpringModel
@@ -33,8 +34,17 @@ from .stability import count_negative
 
 log = logging.getLogger(__name__)
 
-#: reduced systems at least this large evaluate line-search trial states without tangents
-LEAN_TRIALS = 100_000
+#: relative residual at which :meth:`PathSolver.refined_solve` accepts (a direct solve
+#: of the A1 tangent reaches ~1e-16; sensitivities are compared with FD to 1e-8)
+REFINE_TOL = 1e-13
+#: a converged state whose load level exceeds the last one's by this factor is rejected
+LEVEL_JUMP = 1e3
+#: relative residual to which the predictor's slope is refined (a predictor needs no more)
+SLOPE_TOL = 1e-10
+#: an iterate's slope further than this fraction of the secant from it is refined
+SLOPE_CHECK = 0.5
+#: refinement solves before :meth:`PathSolver.refined_solve` factorises after all
+REFINE_STEPS = 4
 
 
 @dataclass
@@ -84,7 +94,17 @@ class PathSolver:
         self.n_mult = sum(self._mult_sizes)
         self.n_solves = 0
         self.n_factorizations = 0
-        self._rpattern: ReducedPattern | None = None
+        #: corrections made with an earlier factorisation (chord steps, see :meth:`newton`)
+        self.n_chord = 0
+        #: refinement solves of :meth:`refined_solve`
+        self.n_refinements = 0
+        #: predictor slopes refined because they disagreed with the secant
+        self.n_slope_refinements = 0
+        #: the state whose tangent the last factorisation of :meth:`newton` holds
+        self.factored_state: _State | None = None
+        #: element indices of each fixed-connectivity term that touch a driven dof
+        self._loaded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._rpattern = None  # assembly.ReducedPattern of the tangent, on first need
         self.factorizer = Factorizer(self.opt.linear_solver)
         self.last_ratios: list[float] = []  # Newton correction / predicted increment
         #: wall time (s) spent per phase, accumulated over all solves
@@ -122,13 +142,13 @@ class PathSolver:
 
     def tangent_times(self, s: _State, v: np.ndarray) -> np.ndarray:
         """``K v`` for a global vector ``v`` ``(n_dof,)`` from the element blocks of ``s``."""
-        allv = s.vals + s.extra
+        allv = self.ensure_tangent(s).vals + s.extra
         prods = [np.einsum("eij,ej->ei", x.tangent, v[x.dofs]) for x in allv]
         return assemble_vector([x.dofs for x in allv], prods, self.red.n_dof)
 
     def full_tangent(self, s: _State) -> sp.csr_matrix:
         """Global tangent ``K`` ``(n_dof, n_dof)`` at a state."""
-        allv = s.vals + s.extra
+        allv = self.ensure_tangent(s).vals + s.extra
         return assemble_coo([x.dofs for x in allv], [x.tangent for x in allv], self.red.n_dof)
 
     def _converged(self, s: _State) -> bool:
@@ -148,22 +168,27 @@ class PathSolver:
     def reduced_tangent(self, s: _State) -> sp.spmatrix:
         """Reduced tangent at a state (augmented with constraint rows if any)."""
         red = self.red
+        self.ensure_tangent(s)
         if self._rpattern is None:
-            self._rpattern = ReducedPattern(
+            self._rpattern = reduced_pattern(
                 [t.dofs for t in self.model.terms],
                 red.index,
                 red.nz,
                 weighted=red.weights(red.z0()) is not None,
             )
         Kr = self._rpattern.fill([v.tangent for v in s.vals], s.w)
+        if red.rigid:
+            # the rotation angles' diagonal entries are in the pattern (their bodies'
+            # springs couple them to themselves): add the curvature there, no sparse
+            # sum — into the refilled pattern, before extra terms change the structure
+            Kr.data[self._rpattern.diagonal_slots(red.nf, red.nr)] += red.curvature_diagonal(
+                s.z, s.f
+            )
         if s.extra or s.G is not None:
             J = red.J(s.z)
         if s.extra:
             Kx = assemble_coo([v.dofs for v in s.extra], [v.tangent for v in s.extra], red.n_dof)
             Kr = Kr + (J.T @ Kx @ J)
-        C = red.curvature(s.z, s.f)
-        if C is not None:
-            Kr = Kr + C
         if s.G is None:
             return Kr
         lamterm = self._multiplier_curvature(s)
@@ -218,53 +243,91 @@ class PathSolver:
         return solve, A
 
     # -- Newton -------------------------------------------------------------
-    def newton(self, z: np.ndarray, lam: np.ndarray, u: float):
+    def newton(self, z: np.ndarray, lam: np.ndarray, u: float, solve=None):
         """Newton iterations at fixed ``u`` from the guess ``(z, lam)``.
 
         Returns ``(ok, state, iterations, history, solve)`` where ``solve`` is
-        the last factorisation (of the state before the final update).
+        the last factorisation, of the state :attr:`factored_state` (an earlier
+        iterate than ``state`` unless nothing was factorised).
 
-        On systems of at least :data:`LEAN_TRIALS` unknowns the line search's trial
-        states carry forces only; the accepted one gets its tangent afterwards.
-        Element tangents of a 300×300-cell sheet take ~1 GB per state, and up to
-        three states (current, best and latest trial) are alive at once.
+        Corrections that would only finish the iterations reuse the last
+        factorisation (chord steps): when the last correction reduced the residual
+        by ``ρ = r_{k+1}/r_k``, a chord step from ``r_{k+1}`` contracts by about
+        ``ρ`` too (the tangent moved by ``O(‖Δz‖)``), so if two of them would
+        finish, ``ρ² r_{k+1} ≤ NewtonOptions.chord ×`` tolerance, solves replace a
+        factorisation (A1: 1 ms for a factorisation, 0.15 ms for a chord step with
+        its force evaluation). Every correction before that is a full Newton step,
+        so the iterations converge quadratically; a chord step that does not at
+        least halve the merit is dropped for a Newton step. A factorisation handed
+        over from the last equilibrium (``solve``) gets one chord try first.
+
+        Trial states carry forces only; a state gets its element tangents when it is
+        factorised (element tangents of a 300×300-cell sheet take ~1 GB per state).
         """
         o = self.opt
         s = self._state(z, lam, u)
-        trial_order = 1 if self.red.nz >= LEAN_TRIALS else 2
         hist = [s.res]
-        solve = None
-        nz = self.red.nz
-        for it in range(o.max_iter + 1):
+        # residual contraction of the last correction with `solve`; a factorisation
+        # handed over from the last equilibrium gets one chord try from the guess
+        rho = 0.0 if solve is not None else math.inf
+        chorded = False  # the last correction was a chord step
+        chords = 0  # chord steps taken
+        if solve is None:
+            self.factored_state = None
+        it = 0
+        while True:
             if not np.isfinite(s.res):
                 return False, s, it, hist, solve
             if self._converged(s):
-                return True, self._with_tangent(s), it, hist, solve
-            if it == o.max_iter:
-                break
-            s = self._with_tangent(s)
+                if chorded:
+                    s = self._polish(s, solve, hist)
+                return True, s, it, hist, solve
+            # max_iter bounds the Newton corrections (factorisations); chord steps, which
+            # must halve the merit, come on top (at most 2 max_iter of them)
+            if it - chords >= o.max_iter or chords >= 2 * o.max_iter:
+                return False, s, it, hist, solve
+            it += 1
+            rhs = np.concatenate([s.r, s.c]) if s.c.size else s.r
+            tol = o.rtol * s.level + o.atol
+            if solve is not None and o.chord > 0 and rho * rho * s.res <= o.chord * tol:
+                # finish with the last factorisation (see the docstring)
+                t0 = time.perf_counter()
+                d = -solve(rhs)
+                self.timings["solve"] += time.perf_counter() - t0
+                self.n_solves += 1
+                self.n_chord += 1
+                t = self._trial(s, d, 1.0)
+                m0, mt = self._merit(s), self._merit(t)
+                if np.isfinite(mt) and mt <= 0.5 * m0:
+                    rho = mt / m0
+                    s = t
+                    hist.append(s.res)
+                    chorded = True
+                    chords += 1
+                    continue
+                t = None  # not contracting: a fresh Newton step from s instead
+            chorded = False
+            self.factored_state = None  # the previous tangent goes before the next one
             try:
                 solve = None  # free the previous factor before building the next
                 solve, _ = self._factor(s)
             except SingularTangentError:
-                return False, s, it, hist, solve
-            rhs = np.concatenate([s.r, s.c]) if s.c.size else s.r
+                return False, s, it - 1, hist, solve
+            self.factored_state = s
             t0 = time.perf_counter()
             try:
                 d = -solve(rhs)
             except SingularTangentError:  # found by a checked solve's fallback
-                return False, s, it, hist, None
+                return False, s, it - 1, hist, None
             self.timings["solve"] += time.perf_counter() - t0
             self.n_solves += 1
             if not np.all(np.isfinite(d)):
-                return False, s, it, hist, solve
+                return False, s, it - 1, hist, solve
             m0 = self._merit(s)
             alpha, best = 1.0, None
             for _ in range(o.max_backtracks + 1 if o.line_search else 1):
-                zt = s.z + alpha * d[:nz]
-                lt = s.lam + alpha * d[nz:] if s.lam.size else s.lam
                 t = None  # the previous trial's element arrays go before the next's
-                t = self._state(zt, lt, u, order=trial_order)
+                t = self._trial(s, d, alpha)
                 mt = self._merit(t)
                 if np.isfinite(mt) and (best is None or mt < best[0]):
                     best = (mt, t)
@@ -272,19 +335,46 @@ class PathSolver:
                     break
                 alpha *= 0.5
             if best is None:
-                return False, s, it + 1, hist, solve
+                return False, s, it, hist, solve
             if o.line_search and best[0] >= m0 and not self._converged(best[1]):
-                return False, best[1], it + 1, hist + [best[1].res], solve
+                return False, best[1], it, hist + [best[1].res], solve
+            # a full step's contraction predicts the next chord step's; a damped one none
+            rho = best[0] / m0 if alpha == 1.0 and m0 > 0 else math.inf
             s = best[1]
             best = t = None
             hist.append(s.res)
-        return False, s, o.max_iter, hist, solve
 
-    def _with_tangent(self, s: _State) -> _State:
-        """``s`` with element tangents (re-evaluated if its state was force-only)."""
-        if all(v.tangent is not None for v in s.vals + s.extra):
-            return s
-        return self._state(s.z, s.lam, s.u, order=2)
+    def _polish(self, s: _State, solve, hist: list) -> _State:
+        """One more chord step after a chord step met the tolerance, if it lowers the merit.
+
+        A chord step lands just below the tolerance where Newton's last, quadratic step
+        overshot it by orders of magnitude; finite differences of simulated forces
+        (h = 1e-4 relative in the diagnosis tests) divide that error by h. One solve and
+        one force evaluation take it down by the chord's contraction again (A1: 1e-9 →
+        1e-12 N), back to what Newton gave.
+        """
+        rhs = np.concatenate([s.r, s.c]) if s.c.size else s.r
+        d = -solve(rhs)
+        self.n_solves += 1
+        t = self._trial(s, d, 1.0)
+        if np.isfinite(t.res) and self._merit(t) < self._merit(s):
+            hist.append(t.res)
+            return t
+        return s
+
+    def _trial(self, s: _State, d: np.ndarray, alpha: float) -> _State:
+        """Force-only state at ``s + alpha d`` (``d`` stacks ``dz`` and ``dλ``)."""
+        nz = self.red.nz
+        zt = s.z + alpha * d[:nz]
+        lt = s.lam + alpha * d[nz:] if s.lam.size else s.lam
+        return self._state(zt, lt, s.u, order=1)
+
+    def ensure_tangent(self, s: _State) -> _State:
+        """Give ``s`` its element tangents (in place, if it carries forces only); ``s``."""
+        if any(v.tangent is None for v in s.vals + s.extra):
+            t = self._state(s.z, s.lam, s.u, order=2)
+            s.vals, s.extra = t.vals, t.extra
+        return s
 
     # -- path -----------------------------------------------------------------
     def solve_path(
@@ -318,7 +408,7 @@ class PathSolver:
         dz_du: np.ndarray | None = None
         prev: tuple[float, np.ndarray] | None = None
         prev_slope: tuple[float, np.ndarray] | None = None  # (u, dz/du) one state back
-        if o.predictor in ("tangent", "quadratic"):
+        if o.predictor in ("tangent", "quadratic", "cubic"):
             # slope at the reference state: saves Newton iterations on the first step
             s0 = self._state(z, lam, 0.0)
             try:
@@ -336,6 +426,7 @@ class PathSolver:
         message = ""
         complete = True
         last_ok: _State | None = None
+        kept: list = []  # the factorisation handed to the next step's newton()
         for ut in path:
             h_full = ut - u_now
             h = h_full
@@ -343,9 +434,16 @@ class PathSolver:
             while True:
                 du = h if abs(ut - u_now) > abs(h) * (1 + 1e-12) else ut - u_now
                 z_guess = z
-                if o.predictor in ("tangent", "quadratic") and dz_du is not None:
+                if o.predictor in ("tangent", "quadratic", "cubic") and dz_du is not None:
                     z_guess = z + du * dz_du
-                    if o.predictor == "quadratic" and prev_slope is not None:
+                    if (
+                        o.predictor == "cubic"
+                        and prev_slope is not None
+                        and prev[0] == prev_slope[0]
+                    ):
+                        # cubic through the values and slopes of the last two states
+                        z_guess = hermite(*prev, prev_slope[1], u_now, z, dz_du, u_now + du)
+                    elif o.predictor in ("quadratic", "cubic") and prev_slope is not None:
                         # curvature of the path from the change of slope between states
                         z_guess = z_guess + 0.5 * du * du * (dz_du - prev_slope[1]) / (
                             u_now - prev_slope[0]
@@ -353,7 +451,11 @@ class PathSolver:
                 elif o.predictor == "secant" and prev is not None and u_now != prev[0]:
                     z_guess = z + du * (z - prev[1]) / (u_now - prev[0])
                 solve = None  # the caller's factor must not outlive into the next solve
-                ok, s, it, hh, solve = self.newton(z_guess, lam, u_now + du)
+                # the last equilibrium's factorisation, for a first chord correction
+                # (popped: newton() holds the only reference and frees it to refactorise)
+                ok, s, it, hh, solve = self.newton(
+                    z_guess, lam, u_now + du, kept.pop() if kept else None
+                )
                 its += it
                 hist.extend(hh)
                 if (
@@ -379,21 +481,44 @@ class PathSolver:
                             incr,
                             u_now + du,
                         )
+                if ok and last_ok is not None and s.level > LEVEL_JUMP * last_ok.level > 0:
+                    # a reaction 1000× the last one within one (sub)step is a degenerate
+                    # state (bars of ~zero length give forces of 1e18 N, and a residual of
+                    # 2000 N passes a tolerance relative to them), not a path: cut
+                    ok = False
+                    log.info(
+                        "%s: load level jumped from %.3g to %.3g N at u = %.6g mm",
+                        name,
+                        last_ok.level,
+                        s.level,
+                        u_now + du,
+                    )
                 if ok:
                     prev = (u_now, z)
                     z, lam, u_now = s.z, s.lam, s.u
                     last_ok = s
                     if hasattr(self.model, "commit"):  # history variables (plasticity)
                         self.model.commit(s.q)
-                    need_fresh = sensitivities or o.stability or solve is None
-                    if need_fresh:
-                        solve = None
+                    if o.stability or solve is None:
+                        # the inertia is that of this state's own tangent
+                        solve = self.factored_state = None
                         solve, A = self._factor(s)
-                    if o.predictor in ("tangent", "quadratic"):
+                        self.factored_state = s
+                    final = abs(u_now - ut) <= 1e-12 * max(1.0, abs(ut))
+                    slope = None
+                    if sensitivities and final:
+                        # one refined solve for dF/dp, dx/dp and the exact slope
+                        sens, slope = self._sensitivities(s, solve, slope=True)
+                    if o.predictor in ("tangent", "quadratic", "cubic"):
                         if dz_du is not None and u_now != prev[0]:
                             prev_slope = (prev[0], dz_du)
-                        dz_du = self._tangent_direction(s, solve)
-                    if abs(u_now - ut) <= 1e-12 * max(1.0, abs(ut)):
+                        if slope is None:
+                            secant = (z - prev[1]) / (u_now - prev[0]) if u_now != prev[0] else None
+                            slope = self._slope(s, solve, secant)
+                        dz_du = slope
+                    if o.chord > 0:
+                        kept = [solve]
+                    if final:
                         break
                     h = h * 2 if abs(2 * h) <= abs(h_full) else h_full  # re-grow after a cut
                     continue
@@ -426,7 +551,7 @@ class PathSolver:
                     neg = count_negative(A, solve)
                 rec["neg"].append(-1 if neg is None else neg)
             if sensitivities:
-                for p, (dF, dx) in self._sensitivities(s, solve).items():
+                for p, (dF, dx) in sens.items():
                     sens_F.setdefault(p, []).append(dF)
                     sens_x.setdefault(p, []).append(dx)
             if progress is not None:
@@ -492,14 +617,69 @@ class PathSolver:
         return msg
 
     def _load_tangent(self, s: _State) -> tuple[np.ndarray, np.ndarray]:
-        """``(K + Σλ g_qq) q_u`` ``(n_dof,)`` and ``G_q q_u`` ``(n_mult,)`` at a state."""
+        """``(K + Σλ g_qq) q_u`` ``(n_dof,)`` and ``G_q q_u`` ``(n_mult,)`` at a state.
+
+        Only the elements on a driven dof contribute to ``K q_u`` (a clamp edge of a
+        sheet: a few per cent of its springs), so only their blocks are multiplied.
+        """
         qu = self.red.q_u
-        Kqu = self.tangent_times(s, qu)
+        self.ensure_tangent(s)
+        dofs, prods = [], []
+        for k, x in enumerate(s.vals + s.extra):
+            sel = self._loaded_elements(k, x.dofs) if k < len(s.vals) else None
+            if sel is None:
+                sel = np.flatnonzero(np.any(qu[x.dofs] != 0, axis=1))
+            if sel.size:
+                d = x.dofs[sel]
+                dofs.append(d)
+                prods.append(np.einsum("eij,ej->ei", x.tangent[sel], qu[d]))
+        Kqu = assemble_vector(dofs, prods, self.red.n_dof)
         H = self._multiplier_curvature(s) if s.G is not None else None
         if H is not None:
             Kqu = Kqu + H @ qu
         gu = s.Gq @ qu if s.Gq is not None else np.zeros(0)
         return Kqu, gu
+
+    def _loaded_elements(self, k: int, dofs: np.ndarray) -> np.ndarray:
+        """Indices of the elements of spring term ``k`` with a driven dof (cached)."""
+        hit = self._loaded.get(k)
+        if hit is None or hit[0] is not dofs:
+            sel = np.flatnonzero(np.any(self.red.q_u[dofs] != 0, axis=1))
+            hit = self._loaded[k] = (dofs, sel)
+        return hit[1]
+
+    def _slope(self, s: _State, solve, secant: np.ndarray | None = None) -> np.ndarray:
+        """``dz/du`` at the equilibrium ``s`` for the next step's predictor.
+
+        From the factorisation of the last Newton iterate (:attr:`factored_state`),
+        one to three corrections away: accurate to those corrections, unless the
+        tangent is nearly singular (near a limit point ``K⁻¹`` amplifies the
+        difference of the tangents) or rigid bodies rotate. Then it is solved with
+        the converged state's own tangent by :meth:`refined_solve` (to
+        :data:`SLOPE_TOL`): always where rigid bodies rotate (the iterate's slope
+        left the predictor of A3, a point force on a pivoted body, 10-50× worse
+        every other step: 40 → 24 factorisations per 20-step curve), and wherever it
+        differs from the ``secant`` of the last two states by more than
+        :data:`SLOPE_CHECK` of the secant (B1 with contact near a limit point at
+        48 mm: the iterate's slope made every step cut fail).
+        """
+        f = self.factored_state if self.factored_state is not None else s
+        if f is s:
+            return self._tangent_direction(s, solve)
+        if not self.red.rigid:
+            d = self._tangent_direction(f, solve)
+            if (
+                secant is None
+                or not secant.size
+                or np.abs(d - secant).max() <= SLOPE_CHECK * np.abs(secant).max()
+            ):
+                return d
+            self.n_slope_refinements += 1
+        Kqu, gu = self._load_tangent(s)
+        b = self.red.JT(Kqu, s.w)
+        if s.c.size:
+            b = np.concatenate([b, gu])
+        return -self.refined_solve(s, solve, b[:, None], SLOPE_TOL)[: self.red.nz, 0]
 
     def _tangent_direction(self, s: _State, solve) -> np.ndarray:
         """``dz/du`` at an equilibrium from ``d/du [r; g] = 0``."""
@@ -510,11 +690,18 @@ class PathSolver:
         self.n_solves += 1
         return -solve(rhs)[: self.red.nz]
 
-    def _sensitivities(self, s: _State, solve) -> dict[str, tuple[float, np.ndarray]]:
+    def _sensitivities(self, s: _State, solve, slope: bool = False):
         """``dF/dp`` and ``dx/dp`` by implicit differentiation of the equilibrium.
 
         ``[[K_r, G^T], [G, 0]] [dz; dλ] = -[J^T ∂f/∂p; 0]``, then
         ``dF/dp = ∂f/∂p·q_u + ((K + Σλ g_qq) q_u)·(J dz) + dλ·(G_q q_u)``.
+
+        ``solve`` may hold the tangent of an earlier Newton iterate
+        (:attr:`factored_state`): the solve is then refined against this state's
+        own tangent (:meth:`refined_solve`) instead of refactorising.
+
+        Returns ``{p: (dF/dp, dx/dp (n_nodes, 2))}``; with ``slope``, also ``dz/du``
+        ``(nz,)``, solved in the same refined solve.
         """
         red = self.red
         f_p = self.model.force_parameter_derivatives(s.q)
@@ -522,10 +709,16 @@ class PathSolver:
         B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
         if s.c.size:
             B = np.vstack([B, np.zeros((s.c.size, len(names)))])
-        sol = -solve(B)
-        self.n_solves += 1
-        dz, dlam = sol[: red.nz], sol[red.nz :]
         Kqu, gu = self._load_tangent(s)
+        if slope:  # d/du of the equilibrium: the load column
+            b_u = red.JT(Kqu, s.w)
+            B = np.column_stack([B, np.concatenate([b_u, gu]) if s.c.size else b_u])
+        if self.factored_state is s:
+            sol = -solve(B)
+            self.n_solves += 1
+        else:
+            sol = -self.refined_solve(s, solve, B)
+        dz, dlam = sol[: red.nz], sol[red.nz :]
         out = {}
         for k, p in enumerate(names):
             dq = red.Jv(dz[:, k], s.w)
@@ -533,7 +726,47 @@ class PathSolver:
             if gu.size:
                 dF += float(dlam[:, k] @ gu)
             out[p] = (dF, dq.reshape(-1, 2))
+        if slope:
+            return out, dz[:, len(names)]
         return out
+
+    def refined_solve(
+        self, s: _State, solve, B: np.ndarray, tol: float | None = None
+    ) -> np.ndarray:
+        """``A⁻¹ B`` for the reduced (augmented) tangent ``A`` of ``s``, by iterative
+        refinement on ``solve``, a factorisation of a nearby tangent.
+
+        From an iterate one Newton correction away, each refinement step gains the
+        factor ``‖A_old⁻¹(A - A_old)‖`` — about the residual contraction of that
+        correction (1e-4 on A1) — so two or three solves give a residual at round-off,
+        for the price of one refill and no factorisation. Accepted when
+        ``‖A X - B‖∞ ≤`` :data:`REFINE_TOL` ``(‖B‖∞ + max|A| ‖X‖∞)``; if the
+        refinement stalls, ``A`` is factorised after all. ``tol`` replaces
+        :data:`REFINE_TOL`.
+        """
+        tol = REFINE_TOL if tol is None else tol
+        A = self.reduced_tangent(s)
+        X = solve(B)
+        self.n_solves += 1
+        amax = float(abs(A).max()) if A.nnz else 0.0
+        last = math.inf
+        for _ in range(REFINE_STEPS):
+            R = B - A @ X
+            rel = np.abs(R).max() / max(np.abs(B).max() + amax * np.abs(X).max(), 1e-300)
+            if rel <= tol:
+                return X
+            if not (rel < 0.1 * last):  # not contracting: factorise A itself
+                break
+            last = rel
+            X = X + solve(R)
+            self.n_solves += 1
+            self.n_refinements += 1
+        log.debug("refinement stalled at relative residual %.2g: refactorising", last)
+        self.factored_state = None
+        fresh, _ = self._factor(s)
+        self.factored_state = s
+        self.n_solves += 1
+        return fresh(B)
 
     @staticmethod
     def _min_eig(A: sp.spmatrix) -> float:
@@ -547,6 +780,19 @@ class PathSolver:
             return float(w[0])
         except (RuntimeError, spla.ArpackError):
             return float("nan")
+
+
+def hermite(u0, z0, m0, u1, z1, m1, u):
+    """Cubic Hermite extrapolation of ``z(u)`` from values and slopes at ``u0``, ``u1``."""
+    h = u1 - u0
+    t = (u - u0) / h
+    t2, t3 = t * t, t * t * t
+    return (
+        (2 * t3 - 3 * t2 + 1) * z0
+        + (t3 - 2 * t2 + t) * h * m0
+        + (-2 * t3 + 3 * t2) * z1
+        + (t3 - t2) * h * m1
+    )
 
 
 def check_path(displacements: Sequence[float] | np.ndarray) -> np.ndarray:

@@ -74,6 +74,9 @@ def _threads_for(n: int) -> int:
     return DEFAULT_THREADS
 
 
+#: systems below this many unknowns solve several right-hand sides one by one
+SMALL = 10_000
+
 _INT = ctypes.POINTER(ctypes.c_int32)
 _DBL = ctypes.POINTER(ctypes.c_double)
 
@@ -134,12 +137,19 @@ class PardisoLDL:
         ip = self.iparm
         ip[0] = 1  # user-supplied iparm
         ip[1] = 2  # METIS nested dissection
-        ip[7] = 2  # up to 2 steps of iterative refinement when pivots were perturbed
+        # 0: two steps of iterative refinement only when pivots were perturbed; a
+        # positive count makes every solve compute a residual first (A1: 0.2 against
+        # 0.08 ms per solve of the 1.6k-unknown tangent)
+        ip[7] = 0
         ip[9] = 8  # perturb pivots below 1e-8 · norm
         ip[10] = 0  # no scaling (symmetric indefinite default)
         ip[12] = 0  # no weighted matching (keeps Bunch–Kaufman inertia exact)
         ip[17] = -1  # report nnz(L)
         ip[20] = 1  # Bunch–Kaufman 1×1/2×2 pivoting
+        # not the two-level factorisation (iparm[23] = 1), though it is 20 % faster on
+        # the A1 tangent: its Cholesky accepted 5 of 200 random indefinite matrices
+        # without the error -4 that sends them to the LDLᵀ (and a NaN 1×1 factor)
+        ip[23] = 0
         ip[34] = 1  # zero-based indices
         self.mtype = mtype
         self.n_negative = self.n_positive = self.n_perturbed = 0
@@ -215,6 +225,8 @@ class PardisoLDL:
 
     def factor(self, A: sp.spmatrix) -> None:
         """Numerical factorisation of ``A`` (the analysed pattern, new values)."""
+        if not self._analysed:
+            raise PardisoError("PARDISO handle already freed")
         self._data = np.ascontiguousarray(self.upper_values(A), dtype=float)
         self._call(22, self._data)
         if self.mtype == 2:  # a Cholesky factorisation that succeeded
@@ -226,7 +238,7 @@ class PardisoLDL:
 
     def release(self) -> None:
         """Free the numerical factor (phase 0); the analysis is kept."""
-        if self._data is not None:
+        if self._data is not None and self._analysed:
             self._call(0, self._data)
             self._data = None
 
@@ -234,12 +246,31 @@ class PardisoLDL:
         """Solve with the last factorisation; ``b`` is ``(n,)`` or ``(n, k)``."""
         if self._data is None:
             raise RuntimeError("PardisoLDL.solve before factor")
+        if b.ndim == 2 and self.n < SMALL and b.shape[1] > 1:
+            # small systems: a column at a time is faster than PARDISO's block solve
+            # (A1, 1.6k unknowns, 4 columns: 0.35 against 0.43 ms; 2 columns 0.17
+            # against 0.31 ms); from ~10k unknowns on the block solve wins (50k: 22
+            # against 34 ms for 4 columns)
+            X = np.empty((self.n, b.shape[1]))
+            for j in range(b.shape[1]):
+                X[:, j] = self._call(33, self._data, np.ascontiguousarray(b[:, j], dtype=float))
+            return X
         B = np.asfortranarray(b, dtype=float)
         return np.ascontiguousarray(self._call(33, self._data, B))
+
+    @property
+    def alive(self) -> bool:
+        """Whether PARDISO still holds this analysis (False once :meth:`__del__` freed it)."""
+        return self._analysed
 
     def __del__(self) -> None:
         try:
             if self._analysed:
+                # unusable from here on: the garbage collector may finalise a cycle in any
+                # order, and an owner finalised after this must not hand the freed
+                # handle on (solver.linear's pool checks ``alive``)
+                self._analysed = False
+                self._data = None
                 self._call(-1, np.zeros(1))
         except Exception:  # interpreter shutdown: nothing left to free
             pass
@@ -293,6 +324,20 @@ class SymmetricPardiso:
         self._active = self._ldl
         self.n_negative, self.n_perturbed = self._ldl.n_negative, self._ldl.n_perturbed
         self._indefinite = self.n_negative > 0
+
+    @property
+    def alive(self) -> bool:
+        """Whether both analyses are still held by PARDISO."""
+        return self._spd.alive and (self._ldl is None or self._ldl.alive)
+
+    def reset(self) -> None:
+        """Free both numerical factors; the next matrix starts with the Cholesky again."""
+        self._spd.release()
+        if self._ldl is not None:
+            self._ldl.release()
+        self._indefinite = False
+        self._active = self._spd
+        self.n_negative = self.n_perturbed = 0
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve with the last factorisation; ``b`` ``(n,)`` or ``(n, k)``."""
