@@ -27,7 +27,7 @@ import pytest
 
 from bipanto.diagnosis import diagnose
 from bipanto.diagnosis.cyclic import MONOTONE_NOTE, signatures
-from bipanto.diagnosis.pipeline import DiagnosisError
+from bipanto.diagnosis.pipeline import DiagnosisError, DiagnosisOptions
 from bipanto.experiments.recordings import load_dataset
 from bipanto.physics.plasticity import PLASTIC_PARAMETERS
 
@@ -69,7 +69,8 @@ def blind(request, tmp_path_factory):
     ds = load_dataset(ROOT / "data" / f"cyclic-{name}")
     ds = ds.subset(list(SUBSETS[name])) if CI else ds
     out = tmp_path_factory.mktemp(name)
-    d = diagnose(ds, out=out, steps=STEPS, workers=2)  # the records unload: the cyclic diagnosis
+    # the records unload: the cyclic diagnosis
+    d = diagnose(ds, DiagnosisOptions(steps=STEPS), out=out, workers=2)
     truth = json.loads((TRUTH / f"cyclic-{name}.json").read_text("utf-8"))
     return d, truth, out
 
