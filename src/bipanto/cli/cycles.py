@@ -10,7 +10,7 @@ import numpy as np
 
 from ..experiments import Experiment
 from ..solver.history import CYCLE_STEP_MM, check_levels
-from .args import CLIError
+from .args import CLIError, number
 
 
 def _levels(text: str) -> np.ndarray:
@@ -51,7 +51,7 @@ def add_arguments(s: argparse.ArgumentParser) -> None:
     )
     s.add_argument(
         "--cycle-step",
-        type=float,
+        type=number("--cycle-step"),
         default=CYCLE_STEP_MM,
         help=f"displacement step of --cycles, mm (default {CYCLE_STEP_MM})",
     )
@@ -87,8 +87,6 @@ def solve(args: argparse.Namespace, exp: Experiment, params: dict[str, float]) -
     if args.plastic_bars:
         plastic.append("bar")
         params = {**params, "N_y": args.plastic_bars[0], "H_e": args.plastic_bars[1]}
-    if not (math.isfinite(args.cycle_step) and args.cycle_step > 0):
-        raise CLIError(f"bipanto simulate: --cycle-step must be > 0 mm, got {args.cycle_step}")
     try:
         if args.cycles is not None:
             res = simulate_cycles(exp, params, args.cycles, plastic=plastic, step=args.cycle_step)

@@ -70,11 +70,12 @@ def run(args: argparse.Namespace) -> int:
     from ..experiments.recordings import RecordingError, load_dataset
 
     names = None if args.candidates is None else split_names(args.candidates)
-    unknown = [n for n in names or () if n not in known_candidates()]
+    known = known_candidates()
+    unknown = [n for n in names or () if n not in known]
     if unknown or names == []:
         raise CLIError(
             f"bipanto diagnose: unknown candidate(s) {', '.join(unknown) or '(none)'};"
-            f" choose from {', '.join(known_candidates())}"
+            f" choose from {', '.join(known)}"
         )
     if args.out.exists() and not args.out.is_dir():
         raise CLIError(f"bipanto diagnose: --out {args.out} exists and is not a directory")
