@@ -21,6 +21,7 @@ from bipanto.experiments.recordings import load_dataset
 from bipanto.identification.cost import DenseSettings
 from bipanto.identification.optimize import fit
 from bipanto.identification.stats import estimate_noise
+from bipanto.physics import PhysicsSpec
 
 ROOT = Path(__file__).resolve().parents[2]
 SETS = ["fused", "forceonly", "none"]
@@ -151,3 +152,52 @@ def test_field_residual_jacobian_matches_finite_differences():
         a, b = ev.evaluate({**p, name: p[name] + h}), ev.evaluate({**p, name: p[name] - h})
         fd = (a.vector() - b.vector()) / (2 * h)
         np.testing.assert_allclose(J[:, c], fd, atol=1e-4 * np.abs(fd).max())
+
+
+def test_instrument_spec_composed_with_defect_spec():
+    """Instrument (slack, offset) behind per-cell factors on forces and DIC positions.
+
+    The offset shifts the whitened force residuals by ``f_offset/σ`` and leaves the
+    positions alone; a slack with its DIC frames shifted by the same slack
+    (``FieldSettings.shift``) reproduces the positions of the record without it;
+    every Jacobian column matches central finite differences.
+    """
+    from dataclasses import replace
+
+    import numpy as np
+
+    from bipanto.diagnosis.defects import FieldSettings, with_factors
+    from bipanto.identification.evaluator import Evaluator
+    from bipanto.physics.defects import DefectSpec
+    from bipanto.physics.instrument import InstrumentSpec
+
+    ds = load_dataset(ROOT / "data" / "defect-fused").subset(["A1"])
+    n, sig = "f_pin@A1[5,3]", {"A1": 0.025}
+    inst = InstrumentSpec(PhysicsSpec(), ("A1",), ("u_slack", "f_offset"))
+    spec = with_factors(inst, [n])
+    assert isinstance(spec, InstrumentSpec) and spec.physics.factors == (n,)
+    settings = FieldSettings(sig, {"A1": 0.02}, 12)
+    p = {**PAPER_PARAMS, n: 3.0, "u_slack[A1]": 0.0, "f_offset[A1]": 0.0}
+    plain = Evaluator(ds, DefectSpec(factors=(n,)), settings).evaluate(p).vector()
+    ev = Evaluator(ds, spec, settings)
+    np.testing.assert_allclose(ev.evaluate(p).vector(), plain, rtol=1e-12, atol=1e-12)
+    off = ev.evaluate({**p, "f_offset[A1]": 0.05}).vector()
+    nx = 600  # 100 vertices × 2 coordinates × 3 frames, first
+    np.testing.assert_allclose(off[:nx], plain[:nx], atol=1e-12)
+    np.testing.assert_allclose(off[nx:] - plain[nx:], 0.05 / 0.025, rtol=1e-9)
+    # slack: the same DIC frames recorded 0.7 mm later are the same specimen states
+    rec = ds["A1"]
+    sh = rec.shapes
+    late = replace(sh, displacement=np.where(sh.displacement > 0, sh.displacement + 0.7, 0.0))
+    moved = type(ds)((replace(rec, shapes=late),))
+    pos = Evaluator(moved, spec, replace(settings, shift={"A1": 0.7}))
+    got = pos.evaluate({**p, "u_slack[A1]": 0.7}).vector()
+    np.testing.assert_allclose(got[:nx], plain[:nx], atol=1e-6)
+    q = {**p, "u_slack[A1]": 0.4, "f_offset[A1]": 0.02}
+    names = ["k_e", n, "u_slack[A1]", "f_offset[A1]"]
+    J = ev.evaluate(q, jacobian=names).matrix(names)
+    for c, name in enumerate(names):
+        h = 1e-4 * max(abs(q[name]), 1.0)
+        a, b = ev.evaluate({**q, name: q[name] + h}), ev.evaluate({**q, name: q[name] - h})
+        fd = (a.vector() - b.vector()) / (2 * h)
+        np.testing.assert_allclose(J[:, c], fd, atol=2e-4 * np.abs(fd).max(), err_msg=name)

@@ -51,6 +51,12 @@ def register(subparsers) -> dict:
         help="family-wise significance level (default 0.01, Bonferroni)",
     )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--no-defects",
+        action="store_true",
+        help="skip the search for print defects located to the cell (local_defect)",
+    )
+    p.add_argument("--no-freeform", action="store_true", help="skip the free-form spring laws")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return {"diagnose": run}
 
@@ -89,7 +95,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"[diagnose] {line}", file=sys.stderr, flush=True)
 
     try:
-        opts = DiagnosisOptions(args.method, alpha=args.alpha, figures=not args.no_figures)
+        opts = DiagnosisOptions(
+            args.method, alpha=args.alpha, figures=not args.no_figures,
+            defects=not args.no_defects, freeform=not args.no_freeform,
+        )  # fmt: skip
         d = diagnose(
             ds, opts, candidates=names, workers=args.workers, dask=args.dask, out=args.out,
             progress=say,

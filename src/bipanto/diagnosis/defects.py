@@ -33,7 +33,7 @@ import math
 import time
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 import numpy as np
@@ -47,7 +47,7 @@ from ..identification.optimize import LMOptions, fit
 from ..identification.parameters import Parameter, Parameters
 from ..identification.result import FitResult
 from ..identification.stats import MAD_TO_SD
-from ..modelspec import BASE_PARAMETERS
+from ..modelspec import BaseSpec, ModelSpec
 from ..physics.defects import (
     FAMILIES,
     DefectSpec,
@@ -55,6 +55,7 @@ from ..physics.defects import (
     factor_name,
     parse_factor_name,
 )
+from ..physics.instrument import InstrumentSpec, instrument_name
 from ..physics.spec_base import PhysicsSpec
 from ..solver.options import NewtonOptions
 from .selection import Comparison, compare
@@ -96,14 +97,23 @@ class Defect:
         """The factor's parameter name, e.g. ``f_pin@B1[3,4]`` (``[*]``: cell ``(-1, -1)``)."""
         return factor_name(self.family, self.experiment, *self.cell)
 
-    def describe(self) -> str:
-        """One report line naming the cell in the specimen's row/column terms."""
+    def where(self, rows: int, cols: int) -> str:
+        """The cell in the specimen's own terms, counted from 1 (``[*]``: the whole specimen)."""
+        if self.cell == (-1, -1):
+            return "the whole specimen (no cell: no DIC positions)"
+        i, j = self.cell
+        return (
+            f"row {i + 1} of {rows} counted from the bottom edge, column {j + 1} of {cols} "
+            "counted from the fixed (left) clamp"
+        )
+
+    def describe(self, rows: int, cols: int) -> str:
+        """One report line: specimen, cell (:meth:`where`), family, factor and direction."""
         what = {"bar": "bars", "pin": "pins", "bend": "fibre-bending springs"}[self.family]
         kind = "stiffer (fused?)" if self.factor > 1 else "softer (weak or broken?)"
         return (
-            f"{self.experiment}: cell row {self.cell[0]}, column {self.cell[1]} (rows from the "
-            f"bottom edge, columns from the left clamp, from 0): {what} ×{self.factor:.3g} "
-            f"± {self.stderr:.2g}, {kind}"
+            f"{self.experiment}, cell {list(self.cell)} = {self.where(rows, cols)}: {what} "
+            f"×{self.factor:.3g} ± {self.stderr:.2g}, {kind}"
         )
 
     def to_dict(self) -> dict:
@@ -213,12 +223,16 @@ class FieldSettings:
         Equal path increments (plus the DIC displacements); forces are splined.
     options
         Newton options.
+    shift
+        Grip slack per experiment, mm: its DIC frames are at the specimen
+        displacement ``u − u_slack`` (:mod:`~bipanto.physics.instrument`).
     """
 
     sigma: Mapping[str, float]
     shape_sigma: Mapping[str, float] = field(default_factory=dict)
     steps: int = STEPS
     options: NewtonOptions | None = None
+    shift: Mapping[str, float] = field(default_factory=dict)
     fd_step: float = 1e-5
     fd_scheme: str = "forward"
     kind: ClassVar[str] = "dense"
@@ -226,6 +240,11 @@ class FieldSettings:
 
     def target(self, rec: Recording) -> FieldTarget:
         """The target of a recording: its dense force target plus the DIC samples."""
+        slack = self.shift.get(rec.name, 0.0)
+        if rec.shapes is not None and slack > 0:
+            d = rec.shapes.displacement
+            d = np.where(d > 0, np.maximum(d - slack, 1e-3 * rec.u_max), d)
+            rec = replace(rec, shapes=replace(rec.shapes, displacement=d))
         dense = DenseSettings(self.sigma, self.steps, self.options).target(rec)
         nodes, idx, xy, su = np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2)), np.zeros(0)
         origin = np.zeros(2)
@@ -288,14 +307,31 @@ class FieldTarget:
         """No retry on a finer path."""
         return None
 
-    def compare(self, force, shape_xy, dforce, dshape, names) -> tuple:
-        """``(F_sim at the samples, residuals, ∂r/∂p or None)`` of one simulation."""
-        sim, rf, jf = self.dense.compare(force, None, dforce, None, names)
+    def compare(self, force, shape_xy, dforce, dshape, names, forces=None) -> tuple:
+        """``(F_sim at the samples, residuals, ∂r/∂p or None)`` of one simulation;
+        ``forces`` compares the forces instead of the dense target (an instrument's map)."""
+        sim, rf, jf = (forces or self.dense.compare)(force, None, dforce, None, names)
         rx = ((shape_xy - self.shape_origin - self.shape_xy) / self.shape_sigma).ravel()
         if not names:
             return sim, np.r_[rx, rf], None
         Jx = np.stack([np.asarray(dshape[n]).ravel() for n in names], axis=1) / self.shape_sigma
         return sim, np.r_[rx, rf], np.vstack([Jx.reshape(rx.size, len(names)), jf])
+
+
+def with_factors(spec, factors: Sequence[str]):
+    """``spec`` with per-cell factors (:class:`~bipanto.physics.defects.DefectSpec` on
+    its physics, behind its instrument when it has one; the paper's model for a
+    :class:`~bipanto.modelspec.BaseSpec`)."""
+    if isinstance(spec, InstrumentSpec):
+        return replace(spec, physics=with_factors(spec.physics, factors))
+    return DefectSpec(
+        factors=tuple(factors), base=spec if isinstance(spec, PhysicsSpec) else PhysicsSpec()
+    )
+
+
+def _slack(params: Mapping[str, float], names: Sequence[str]) -> dict[str, float]:
+    """Fitted grip slack per experiment (clipped at 0 as the instrument does), mm."""
+    return {n: max(float(params.get(instrument_name("u_slack", n), 0.0)), 0.0) for n in names}
 
 
 def shape_warnings(rec: Recording) -> list[str]:
@@ -428,6 +464,9 @@ def find_defects(
     base = spec or PhysicsSpec()
     values = dict(fit_params.values if isinstance(fit_params, FitResult) else fit_params)
     start = {k: float(values[k]) for k in base.parameters}
+    fixed = list(start)  # always in the linearised fit: a cell explains only what they cannot
+    scale = np.array([max(abs(start[k]), 1e-3) for k in fixed])
+    fs = FieldSettings(sigma, {}, steps, shift=_slack(start, dataset.names))
     bad = [f for f in families if f not in FAMILIES]
     if bad:
         raise ValueError(f"unknown defect families {bad}; known: {', '.join(FAMILIES)}")
@@ -437,24 +476,26 @@ def find_defects(
     gains_of: dict[str, list[float]] = {}
     sx_of: dict[str, float] = {}
     maps: dict[str, np.ndarray] = {}
+    tests = len(families) * sum(r.shapes is None for r in dataset)  # columns searched
     for rec in dataset:
         notes += shape_warnings(rec)
         if rec.shapes is None or not np.any(rec.shapes.displacement > 0):
-            found = _force_only(rec, base, start, sigma, steps, alpha, executor)
+            found = _force_only(rec, base, start, fs, alpha, executor)
             findings += [found] if found is not None else []
             continue
         names = all_factor_names(rec.name, rec.rows, rec.columns, families)
-        dspec = DefectSpec(factors=tuple(names), base=base)
-        settings = FieldSettings(sigma, {rec.name: 1.0}, steps)
+        tests += len(names)
+        dspec = with_factors(base, names)
+        settings = replace(fs, shape_sigma={rec.name: 1.0})
         ev = Evaluator(dataset.subset([rec.name]), dspec, settings, executor).evaluate(
-            {**start, **dict.fromkeys(names, 1.0)}, jacobian=[*BASE_PARAMETERS, *names]
+            {**start, **dict.fromkeys(names, 1.0)}, jacobian=[*fixed, *names]
         )
         if not ev.ok:
             notes.append(f"{rec.name}: the model fails at the fitted parameters; not searched")
             continue
         r = ev.vector()
-        J = ev.matrix([*BASE_PARAMETERS, *names])
-        J[:, :3] *= np.array([start[k] for k in BASE_PARAMETERS])  # log coordinates
+        J = ev.matrix([*fixed, *names])
+        J[:, : len(fixed)] *= scale  # relative coordinates
         nx = 2 * int(np.sum(rec.shapes.displacement > 0))
         maps[rec.name] = _vertex_map(rec, r[:nx])
         sx = (shape_sigma or {}).get(rec.name)
@@ -463,27 +504,29 @@ def find_defects(
             # flagged cells leave too (a few defective vertices do not inflate a MAD)
             chosen: list[int] = []
             for _ in range(2):
-                left = _residual_after(r, J, chosen)[:nx]
+                left = _residual_after(r, J, len(fixed), chosen)[:nx]
                 sx = MAD_TO_SD * float(np.median(np.abs(left)))
-                w = np.r_[np.full(nx, 1.0 / sx), np.ones(r.size - nx)]
-                chosen, _, _ = _omp(r * w, J[:, :3] * w[:, None], J[:, 3:] * w[:, None], max_cells)
+                w = np.r_[np.full(nx, 1.0 / sx), np.ones(r.size - nx)][:, None]
+                chosen, _, _ = _omp(r * w[:, 0], *np.hsplit(J * w, [len(fixed)]), max_cells)
         sx_of[rec.name] = float(sx)
         r[:nx] /= sx
         J[:nx] /= sx
-        chosen, step, gains = _omp(r, J[:, :3], J[:, 3:], max_cells)
+        chosen, step, gains = _omp(r, *np.hsplit(J, [len(fixed)]), max_cells)
         gains_of[rec.name] = gains
         for j, d in zip(chosen, step):
             fam, exp, i, c = parse_factor_name(names[j])
             flagged.append(Defect(exp, (i, c), fam, float(np.exp(np.clip(d, -4.6, 6.9)))))
     for f in findings:  # after the DIC specimens: their σ_x whiten their positions
         flagged += _specimen_factors(
-            dataset, f.experiment, base, start, sigma, sx_of, steps, families, executor
+            dataset, f.experiment, base, start, replace(fs, shape_sigma=sx_of), families, executor
         )
     out = DefectSearch([], flagged, findings, notes, sx_of, gains=gains_of, residual_map=maps)
     for n in notes:
         warnings.warn(n, RuntimeWarning, stacklevel=2)
     if refit and flagged:
-        refit_defects(dataset, out, start, sigma, base, alpha, m, steps, iterations, executor)
+        # Bonferroni over the cells × families searched too: the refit tests the best of them
+        m_all = max(m, 1) * tests
+        refit_defects(dataset, out, start, sigma, base, alpha, m_all, steps, iterations, executor)
         whole = {d.experiment: d for d in out.defects if d.cell == (-1, -1)}
         out.defects = [d for d in out.defects if d.cell != (-1, -1)]
         for k, f in enumerate(out.findings):
@@ -513,16 +556,16 @@ def _vertex_map(rec: Recording, rx: np.ndarray) -> np.ndarray:
         return np.sqrt(sq / cnt).reshape(shape)
 
 
-def _residual_after(r: np.ndarray, J: np.ndarray, chosen: list[int]) -> np.ndarray:
-    """Residual of the linearised least-squares fit of the base and chosen columns."""
-    A = J[:, [0, 1, 2, *(3 + np.asarray(chosen, int))]]
+def _residual_after(r: np.ndarray, J: np.ndarray, k: int, chosen: list[int]) -> np.ndarray:
+    """Residual of the linearised least-squares fit of the first ``k`` and the chosen columns."""
+    A = J[:, [*range(k), *(k + np.asarray(chosen, int))]]
     step, *_ = np.linalg.lstsq(A, -r, rcond=None)
     return r + A @ step
 
 
-def _force_only(rec, base, start, sigma, steps, alpha, executor) -> Finding | None:
+def _force_only(rec, base, start, settings, alpha, executor) -> Finding | None:
     """A specimen-level finding when a specimen without DIC misfits beyond noise."""
-    ev = Evaluator(DataSet((rec,)), base, FieldSettings(sigma, {}, steps), executor).evaluate(start)
+    ev = Evaluator(DataSet((rec,)), base, settings, executor).evaluate(start)
     r = ev.vector()
     chi2, n = float(r @ r), r.size
     p = float(stats.chi2.sf(chi2, n)) if math.isfinite(chi2) else 0.0
@@ -536,7 +579,7 @@ def _force_only(rec, base, start, sigma, steps, alpha, executor) -> Finding | No
     return Finding(rec.name, msg, math.sqrt(chi2 / n), p)
 
 
-def _specimen_factors(dataset, experiment, base, start, sigma, sx, steps, families, executor):
+def _specimen_factors(dataset, experiment, base, start, settings, families, executor):
     """The family whose specimen-wide factor ``[*]`` best explains ``experiment``'s force.
 
     Linearised on the whole data set, with the shared base stiffnesses (alone, a
@@ -545,15 +588,13 @@ def _specimen_factors(dataset, experiment, base, start, sigma, sx, steps, famili
     with cell ``(-1, -1)``.
     """
     names = [factor_name(f, experiment, -1, -1) for f in families]
-    dspec = DefectSpec(factors=tuple(names), base=base)
-    ev = Evaluator(dataset, dspec, FieldSettings(sigma, sx, steps), executor).evaluate(
-        {**start, **dict.fromkeys(names, 1.0)}, jacobian=[*BASE_PARAMETERS, *names]
+    ev = Evaluator(dataset, with_factors(base, names), settings, executor).evaluate(
+        {**start, **dict.fromkeys(names, 1.0)}, jacobian=[*start, *names]
     )
     if not ev.ok:
         return []
-    J = ev.matrix([*BASE_PARAMETERS, *names])
-    J[:, :3] *= np.array([start[k] for k in BASE_PARAMETERS])
-    chosen, step, _ = _omp(ev.vector(), J[:, :3], J[:, 3:], 1)
+    J = ev.matrix([*start, *names])
+    chosen, step, _ = _omp(ev.vector(), *np.hsplit(J, [len(start)]), 1)
     return [
         Defect(experiment, (-1, -1), families[j], float(np.exp(np.clip(d, -2.3, 2.3))))
         for j, d in zip(chosen, step)
@@ -584,7 +625,7 @@ def refit_defects(
     ``comparison``, ``accepted``.
     """
     base = spec or PhysicsSpec()
-    settings = FieldSettings(sigma, search.shape_sigma, steps)
+    settings = FieldSettings(sigma, search.shape_sigma, steps, shift=_slack(start, dataset.names))
     lm = LMOptions(max_iterations=iterations, extra_step=1.5)
     kw = {"settings": settings, "lm": lm, "executor": executor}
     s0 = {k: float(start[k]) for k in base.parameters}
@@ -595,7 +636,7 @@ def refit_defects(
     while names:
         # backward elimination: refit, drop the least significant factor unless it is
         # beyond noise at α/(m·q), refit without it (factors of one cell are correlated)
-        dspec = DefectSpec(factors=tuple(names), base=base)
+        dspec = with_factors(base, names)
         params = Parameters.for_spec(dspec, {k: values[k] for k in dspec.parameters})
         dfit = fit(dataset, "levenberg-marquardt", params, spec=dspec, **kw)
         values, se = dfit.values, dfit.stderr
@@ -651,6 +692,7 @@ def fit_freeform(
     sigma: Mapping[str, float],
     start: Mapping[str, float] | FitResult,
     *,
+    spec: ModelSpec | None = None,
     intervals: Sequence[int] = (1, 2, 3),
     sign: float | None = None,
     quantile: float = 0.95,
@@ -666,13 +708,24 @@ def fit_freeform(
     parametric form reaches the noise, and beside an accepted one as a check
     (:func:`~bipanto.plotting.defects.freeform_plot`). The spline spans ``[0, x]``
     with ``x`` the ``quantile`` of the family's strains at the largest displacement
-    of the fitted model.
+    of the fitted model. ``spec`` is the model the law sits on, with no law on
+    ``springs`` (a :class:`~bipanto.physics.spec_base.PhysicsSpec`, or an
+    :class:`~bipanto.physics.instrument.InstrumentSpec` around one; default the
+    paper's model); ``start`` holds its fitted parameters.
     """
     from ..physics.freeform import FreeFormSpec
     from ..physics.spring_laws import SPRING_SETS
 
-    p0 = dict(start.values if isinstance(start, FitResult) else start)
-    p0 = {k: float(p0[k]) for k in BASE_PARAMETERS}
+    values = dict(start.values if isinstance(start, FitResult) else start)
+    base = spec if spec is not None and not isinstance(spec, BaseSpec) else PhysicsSpec()
+    p0 = {k: float(values[k]) for k in base.parameters if k in values}
+
+    def free(**kw) -> tuple[ModelSpec, FreeFormSpec]:
+        """The free form on ``base`` (behind its instrument) and the free form itself."""
+        inner = base.physics if isinstance(base, InstrumentSpec) else base
+        ff = FreeFormSpec(springs=springs, base=inner, **kw)
+        return (replace(base, physics=ff) if isinstance(base, InstrumentSpec) else ff), ff
+
     families = SPRING_SETS[springs][0]
     strains = []
     for rec in dataset:  # the strains the specimens reach at the largest displacement
@@ -690,42 +743,46 @@ def fit_freeform(
     settings = DenseSettings(sigma, steps=steps)
     lm = LMOptions(max_iterations=iterations, extra_step=1.0)
     if sign is None:
-        probe = FreeFormSpec(springs=springs, x_max=reach, intervals=1)
+        probe, ff = free(x_max=reach, intervals=1)
         ev = Evaluator(dataset, probe, settings, executor).evaluate(
-            {**p0, **dict.fromkeys(probe.coefficients, 1e-3)}, probe.coefficients
+            {**p0, **dict.fromkeys(ff.coefficients, 1e-3)}, ff.coefficients
         )
-        sign = -1.0 if float(np.sum(ev.matrix(probe.coefficients).T @ ev.vector())) > 0 else 1.0
+        sign = -1.0 if float(np.sum(ev.matrix(ff.coefficients).T @ ev.vector())) > 0 else 1.0
     fits, cv = {}, {}
     for n in intervals:
-        spec = FreeFormSpec(springs=springs, x_max=reach, intervals=int(n), sign=float(sign))
+        model_spec, ff = free(x_max=reach, intervals=int(n), sign=float(sign))
         # coefficients in linear space from a moderate start: from ~0 in log space a
         # bounded step cannot reach a law that doubles the stiffness
         c0 = 0.3 if sign > 0 else 0.5 / (n + 1)
-        rows = [Parameter(k, p0[k]) for k in BASE_PARAMETERS] + [
-            Parameter(c, c0, lo, hi, log=False) for c, (_, lo, hi) in spec.extra_defaults.items()
+        own = Parameters.for_spec(base, p0)
+        rows = [own[k] for k in own] + [
+            Parameter(c, c0, *ff.extra_defaults[c][1:], log=False) for c in ff.coefficients
         ]
         fits[n] = fit(
-            dataset, "levenberg-marquardt", Parameters(rows), spec=spec,
+            dataset, "levenberg-marquardt", Parameters(rows), spec=model_spec,
             settings=settings, lm=lm, executor=executor,
         )  # fmt: skip
         cv[n] = fits[n].statistics.holdout_loeo
     best = min(cv, key=lambda n: cv[n] if math.isfinite(cv[n]) else math.inf)
     f = fits[best]
-    spec = FreeFormSpec(springs=springs, x_max=reach, intervals=int(best), sign=float(sign))
-    law, v = spec.law(f.values), f.values
+    _, ff = free(x_max=reach, intervals=int(best), sign=float(sign))
+    law, v = ff.law(f.values), f.values
     kname = FAMILIES[{"bars": "bar", "pins": "pin", "bending": "bend"}[springs]][1]
     s = np.linspace(0.0, reach, 41)
     I0 = law.basis(s)[0]
     phi = law.stiffness(s)
-    names = list(f.varied)
-    G = np.zeros((s.size, len(names)))
-    for j, nm in enumerate(names):
-        if nm == kname:
-            G[:, j] = phi
-        elif nm in spec.coefficients:
-            G[:, j] = v[kname] * sign * I0[:, spec.coefficients.index(nm)]
+    # delta method on the stiffness and the law's coefficients (the others do not enter)
+    idx = [j for j, nm in enumerate(f.varied) if nm == kname or nm in ff.coefficients]
+    names = [f.varied[j] for j in idx]
+    G = np.stack(
+        [
+            phi if nm == kname else v[kname] * sign * I0[:, ff.coefficients.index(nm)]
+            for nm in names
+        ],
+        axis=1,
+    )
     se = np.array([f.stderr.get(nm, math.nan) for nm in names])
-    C = np.asarray(f.correlation, float) * np.outer(se, se)
+    C = np.asarray(f.correlation, float)[np.ix_(idx, idx)] * np.outer(se, se)
     band = 1.96 * np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", G, C, G), 0.0))
     record = {
         "family": springs,

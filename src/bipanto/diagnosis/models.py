@@ -115,6 +115,14 @@ class DiagnosisOptions:
         Compare models only before each record's first sudden event (a force
         drop or jump beyond noise, :func:`~.residuals.events`); the event is
         reported as unexplained.
+    defects
+        Search the final joint model's residual for print defects located to
+        the cell (:func:`~.defects.find_defects`) and accept them beyond noise.
+    freeform
+        Fit a free-form law (:func:`~.defects.fit_freeform`) for the spring
+        family a parametric law was accepted for (a check), or, when no model
+        reaches the noise floor and the residual is smooth, for the family the
+        law screening points to.
     """
 
     method: str = "least-squares"
@@ -134,6 +142,8 @@ class DiagnosisOptions:
     contact: ContactSettings = field(default_factory=lambda: ContactSettings(thickness=1.0))
     figures: bool = True
     censor: bool = True
+    defects: bool = True
+    freeform: bool = True
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -150,6 +160,9 @@ class DiagnosisOptions:
             v = getattr(self, name)
             if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
                 raise ValueError(f"DiagnosisOptions.{name} must be an integer >= 1, got {v!r}")
+        for name in ("figures", "censor", "defects", "freeform", "fit_progress"):
+            if not isinstance(getattr(self, name), bool):
+                raise TypeError(f"DiagnosisOptions.{name} must be True or False")
         if not 0 <= self.tail < 1:
             raise ValueError(f"DiagnosisOptions.tail must lie in [0, 1), got {self.tail!r}")
         if not 0 < self.alpha < 1:
@@ -263,6 +276,7 @@ def fit_model(
     bounds: dict | None = None,
     short: int | None = None,
     physics: str | list[str] | None = None,
+    fixed: Sequence[str] = (),
 ) -> tuple[ModelFit, dense.DenseEval]:
     """Fit ``spec`` and summarise it on the dense records.
 
@@ -271,7 +285,8 @@ def fit_model(
     χ²; candidates are refitted on the dense χ² directly (``identification.fit``
     with ``method="levenberg-marquardt"``, iterating on a path of half the
     steps, then evaluated on the full one); ``short`` limits the iterations
-    (candidates the screening finds acting in the wrong direction).
+    (candidates the screening finds acting in the wrong direction); ``fixed``
+    parameters keep their start values.
     """
     t0 = time.perf_counter()
     summary: dict = {}
@@ -296,6 +311,7 @@ def fit_model(
     params = Parameters.for_spec(
         spec,
         {k: v for k, v in start.items() if k in names},
+        fixed=tuple(fixed),
         bounds={k: v for k, v in (bounds or {}).items() if k in names},
     )
     steps = opts.steps if baseline else max(opts.steps // 2, 20)  # candidates: coarser path

@@ -17,7 +17,15 @@ c. **forward selection** of a joint model: at the current model (first the
    the number of candidates, Wald z of its parameter, better hold-out);
    earlier members are re-tested once a later one is in and dropped when no
    longer needed; until RMS/σ reaches the noise floor or nothing more helps;
-d. **unexplained**: residual still systematic under the final model, and
+d. **local defects** on the final joint model (:mod:`~.defects`): per specimen and
+   cell a stiffness factor of bars, pins or bending, searched by their
+   sensitivities, refitted with the shared base stiffnesses and every effect of
+   the model, accepted beyond noise on forces and DIC positions
+   (``local_defect`` in the verdict);
+e. a **free-form law** (:func:`~.defects.fit_freeform`) beside every accepted
+   parametric law as a check, or for the family the law screening points to
+   when no model reaches the noise floor and the residual is smooth;
+f. **unexplained**: residual still systematic under the final model, and
    sudden force drops or jumps, located (:func:`~.residuals.find_unexplained`).
 """
 
@@ -25,8 +33,9 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -37,8 +46,10 @@ from ..identification.executors import make_executor
 from ..identification.parameters import Parameters
 from ..identification.stats import estimate_noise
 from ..modelspec import BaseSpec, ModelSpec
+from ..physics.freeform import parametric_stiffness
 from ..physics.instrument import instrument_name
 from . import dense
+from .defects import DefectSearch, find_defects, fit_freeform, shape_warnings, with_factors
 from .models import (
     BASE_RANGE,
     SHORT_REFIT,
@@ -67,6 +78,14 @@ RELATIVE_SCORE = 0.05
 #: a law's further forms are fitted when its first form's χ² is within this factor
 #: of the best refit of the step so far (otherwise it is no contender in any form)
 FORM_RANGE = 2.0
+#: law candidate -> the spring family of its free-form law
+LAW_SPRINGS = {
+    "nonlinear_extension": "bars",
+    "nonlinear_rotation": "pins",
+    "nonlinear_bending": "bending",
+}
+#: spline intervals the free-form law chooses among by cross-validation (each is a refit)
+FREEFORM_INTERVALS = (1, 2)
 
 
 class _Stages:
@@ -400,6 +419,20 @@ def diagnose(
         if not members:
             improved = replace(base, physics=[])
         verdict = [t.name for t in members]
+        notes = [w for r in ds for w in shape_warnings(r)]
+        search, specs = None, [joint_spec(members, ds.names)] if members else []
+        if opts.defects:
+            search, found = _local_defects(ctx, members, improved, stages)
+            notes += [w for w in search.warnings if w not in notes]
+            if found is not None:
+                steps.append(_step(len(members) + 1, "local_defect", found[0], improved))
+                improved, imp_dense, dspec = found
+                specs = [dspec]
+                verdict.append("local_defect")
+        smooth = not events and "local_defect" not in verdict
+        laws = []
+        if opts.freeform:
+            laws = _free_forms(ctx, members, improved, screening, smooth, stages)
         unexplained = events + find_unexplained(imp_dense, opts.alpha, positions, floor=opts.floor)
         partial = verdict if unexplained else []
         ranked = sorted(records, key=lambda c: (c.step, not c.ok, not c.accepted, c.criterion))
@@ -436,14 +469,17 @@ def diagnose(
             unexplained,
             {t.name: t.form for t in members if t.form},
             partial,
+            _defect_records(search, ds),
+            laws,
+            notes,
+            _search_record(search),
         )
         diag.conclusion = conclusion(diag)
         if out is not None:
             stages.start("report")
             from .report import write_outputs
 
-            specs = [joint_spec(members, ds.names)] if members else []
-            write_outputs(diag, Path(out), ds, specs, figures=opts.figures)
+            write_outputs(diag, Path(out), ds, specs, figures=opts.figures, search=search)
             stages.stop()
     finally:
         executor.close()
@@ -453,6 +489,112 @@ def diagnose(
     if out is not None:
         diag.save(Path(out) / "diagnosis.json")
     return diag
+
+
+def _local_defects(ctx, members, improved, stages):
+    """Print defects on the final joint model: ``(search, (model, dense, spec) or None)``.
+
+    :func:`~.defects.find_defects` searches the residual the model leaves, refits the
+    flagged cells with the shared base stiffnesses and every effect of the model, and
+    tests them on forces and DIC positions (never by BIC against the dense-χ²
+    candidates: another residual), Bonferroni over candidates × cells × families.
+    """
+    stages.start("defect search")
+    spec = ctx.spec(members)
+    with warnings.catch_warnings():  # missing DIC points go to the diagnosis' warnings
+        warnings.simplefilter("ignore", RuntimeWarning)
+        search = find_defects(
+            ctx.ds, improved.params, ctx.sigma, spec=spec, alpha=ctx.opts.alpha, m=ctx.m,
+            executor=ctx.executor,
+        )  # fmt: skip
+    stages.stop(
+        f"{len(search.flagged)} flagged, accepted: "
+        + (", ".join(d.parameter for d in search.defects) or str(search.accepted))
+    )
+    if not search.accepted:
+        return search, None
+    fit, names = search.refit, [t.name for t in members]
+    dspec = with_factors(spec, factors := [n for n in fit.varied if n not in spec.parameters])
+    summary = {
+        "method": "levenberg-marquardt (forces and DIC positions)",
+        **{k: getattr(fit, k) for k in ("evaluations", "success", "message", "wall_s")},
+        "field_rms_ratio": fit.statistics.rms_ratio,
+    }
+    try:  # polished on the dense force records as every model (factors at the refit's)
+        model, de = fit_model(
+            ctx.ds, dspec, fit.values, ctx.sigma, ctx.executor,
+            replace(ctx.opts, iterations=ctx.opts.polish), bounds=ctx.bounds,
+            physics=[*names, "local_defect"], fixed=factors,
+        )  # fmt: skip
+        model.fit["defect_refit"] = summary
+        # the factors' errors are the refit's: forces alone hardly fix a cell's factor
+        model.stats.stderr.update({n: fit.stderr.get(n, math.nan) for n in factors})
+    except Exception as err:  # reported; the model without defects stands
+        search.warnings.append(f"the defect model fails on the dense path ({err}); not accepted")
+        search.accepted = False
+        return search, None
+    return search, (model, de, dspec)
+
+
+def _free_forms(ctx, members, improved, screening, smooth, stages) -> list[dict]:
+    """Free-form laws ``{family, strain, stiffness, band, parametric, ...}``.
+
+    Beside every accepted law candidate (its family, on the joint model without it;
+    ``parametric`` its tangent stiffness on the same strains), or, when no model
+    reaches the floor and the residual is smooth (no sudden event, no defect), for
+    the family of the law candidate the last screening scores highest.
+    """
+    todo = [(t, [x for x in members if x is not t]) for t in members if t.name in LAW_SPRINGS]
+    if not todo and smooth and improved.stats.rms_ratio > ctx.opts.floor:
+        last = [s for s in screening if s.physics in LAW_SPRINGS and math.isfinite(s.statistic)]
+        last = [s for s in last if s.step == max(x.step for x in last)]
+        if last:
+            best = max(last, key=lambda s: s.statistic)
+            todo = [(Term(best.physics), list(members))]
+    out = []
+    for t, rest in todo:
+        springs = LAW_SPRINGS[t.name]
+        stages.start(f"free-form law ({springs})")
+        try:
+            ff = fit_freeform(
+                ctx.ds, springs, ctx.sigma, improved.params, spec=ctx.spec(rest),
+                intervals=FREEFORM_INTERVALS, steps=max(ctx.opts.steps // 2, 20),
+                iterations=ctx.opts.iterations, executor=ctx.executor,
+            )  # fmt: skip
+        except Exception as err:  # advisory: reported, the diagnosis stands
+            stages.stop(f"FAILED: {type(err).__name__}: {err}")
+            out.append({"family": springs, "failure": f"{type(err).__name__}: {err}"})
+            continue
+        rec, st = dict(ff.record), ff.fit.statistics
+        if t.spec is not None:  # an accepted parametric law: its curve beside
+            fam = {"bars": "bar", "pins": "pin", "bending": "bend_cell"}[springs]
+            rec["parametric"] = parametric_stiffness(
+                t.spec, ctx.ds[0].experiment(), improved.params, fam, np.asarray(rec["strain"])
+            ).tolist()
+            rec["parametric_form"] = f"{t.name} ({t.form})"
+        rec.update(intervals=ff.intervals, rms_ratio=st.rms_ratio, wall_s=ff.fit.wall_s)
+        out.append(rec)
+        stages.stop(f"{ff.intervals} intervals, RMS/σ = {st.rms_ratio:.3g}")
+    return out
+
+
+def _defect_records(search: DefectSearch | None, ds: DataSet) -> list[dict]:
+    """``[{experiment, cell, family, factor, stderr, where}]`` of the accepted defects."""
+    if search is None or not search.accepted:
+        return []
+    return [
+        {**d.to_dict(), "where": d.where(ds[d.experiment].rows, ds[d.experiment].columns)}
+        for d in search.defects
+    ]
+
+
+def _search_record(search: DefectSearch | None) -> dict:
+    """The defect search in ``diagnosis.json``: flagged cells, findings, the test."""
+    if search is None:
+        return {}
+    out = {k: v for k, v in search.to_dict().items() if k != "defects"}
+    out["comparison"] = asdict(search.comparison) if search.comparison else None
+    return out
 
 
 def _instrument(params: Mapping[str, float], names: Sequence[str]) -> dict:

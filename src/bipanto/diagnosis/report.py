@@ -114,6 +114,9 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
     ]
     if d.unexplained:
         out += ["", "## Unexplained", ""] + [f"- {where_text([u])}" for u in d.unexplained]
+    out += _defect_lines(d, figures) + _law_lines(d, figures)
+    if d.warnings:
+        out += ["", "## Warnings", ""] + [f"- {w}" for w in d.warnings]
     if i.extras:
         out += [
             "",
@@ -172,14 +175,89 @@ def markdown_report(d: Diagnosis, figures: dict[str, list[str]]) -> str:
     return "\n".join(out)
 
 
+def _defect_lines(d: Diagnosis, figures: dict[str, list[str]]) -> list[str]:
+    """``## Local defects``: each accepted cell in the specimen's own terms, the
+    specimen-level findings (no DIC: cannot locate to a cell), the maps."""
+    s = d.defect_search
+    if not s:
+        return []
+    out = ["", "## Local defects", ""]
+    out += [
+        f"- {x['experiment']}, cell {x['cell']} = {x['where']}: {x['family']} "
+        f"×{x['factor']:.3g} ± {x['stderr']:.2g} ({'stiffer' if x['factor'] > 1 else 'softer'})"
+        for x in d.defects
+    ]
+    out += [f"- {f['message']}" for f in s.get("findings", [])]
+    if not d.defects and not s.get("findings"):
+        flagged = ", ".join(f"{f['family']}@{f['experiment']}{f['cell']}" for f in s["flagged"])
+        out.append(
+            "No cell of any specimen is stiffer or softer beyond noise"
+            + (f" (flagged, then rejected by the refit: {flagged})" if flagged else "")
+            + "."
+        )
+    out += [
+        "",
+        "Cells: ``[row, col]`` from 0, row 0 at the bottom edge, column 0 at the fixed (left) "
+        "clamp; in words counted from 1. Each factor multiplies the stiffness of its family "
+        "in that cell (1 nominal), refitted with the shared base stiffnesses on the forces "
+        "and the DIC positions.",
+    ]
+    return out + [f"![defects]({f})" for f in figures.get("defects", [])]
+
+
+def _law_lines(d: Diagnosis, figures: dict[str, list[str]]) -> list[str]:
+    """``## Free-form laws``: what was fitted, beside which parametric law, the figures."""
+    if not d.laws:
+        return []
+    out = ["", "## Free-form laws", ""]
+    for law in d.laws:
+        if "failure" in law:
+            out.append(f"- {law['family']}: the free-form fit failed ({law['failure']})")
+            continue
+        k, b = law["stiffness"], law["band"]
+        out.append(
+            f"- {law['family']}: monotone spline, {law['intervals']} interval(s) by "
+            f"cross-validation, RMS/σ = {law['rms_ratio']:.3g}; tangent stiffness "
+            f"{k[0]:.4g} → {k[-1]:.4g} ± {b[-1]:.2g} at strain {law['strain'][-1]:.3g}"
+            + (f"; beside {law['parametric_form']}" if "parametric" in law else "")
+        )
+    return out + [f"![laws]({f})" for f in figures.get("laws", [])]
+
+
 def write_outputs(
-    d: Diagnosis, out: Path, ds: DataSet, specs: Sequence[ModelSpec], figures: bool = True
+    d: Diagnosis,
+    out: Path,
+    ds: DataSet,
+    specs: Sequence[ModelSpec],
+    figures: bool = True,
+    search=None,
 ) -> None:
-    """Write ``report.md`` (and PNG figures) into ``out`` (``diagnosis.json`` is saved last)."""
+    """Write ``report.md`` (and PNG figures) into ``out`` (``diagnosis.json`` is saved last).
+
+    ``search`` (a :class:`~.defects.DefectSearch`) adds a residual map per specimen
+    with accepted defects.
+    """
     out.mkdir(parents=True, exist_ok=True)
     files: dict[str, list[str]] = {}
     if figures:
+        import numpy as np
+
         from ..plotting import diagnosis as plots
+        from ..plotting.defects import defect_map, freeform_plot
+
+        maps = getattr(search, "residual_map", {})
+        hit = sorted({x["experiment"] for x in d.defects} & set(maps))
+        files["defects"] = [defect_map(search, e, out / f"defects_{e}.png").name for e in hit]
+        files["laws"] = [
+            freeform_plot(
+                law, out / f"law_{law['family']}.png",
+                (lambda s, law=law: np.interp(s, law["strain"], law["parametric"]))
+                if "parametric" in law else None,
+                law.get("parametric_form", "parametric form"),
+            ).name
+            for law in d.laws
+            if "failure" not in law
+        ]  # fmt: skip
 
         files["curves"] = [plots.force_curves(d, out / "force_curves.png").name]
         files["residuals"] = [plots.residual_plot(d, out / "residuals.png").name]

@@ -268,6 +268,19 @@ class Diagnosis:
         Law candidate of the verdict -> its form.
     partial
         Effects of the verdict that leave systematic residual (see ``unexplained``).
+    defects
+        ``[{experiment, cell: [row, col], family, factor, stderr, where}]``: the
+        accepted print defects (cell counted from 0, row 0 at the bottom edge,
+        column 0 at the fixed clamp; ``where`` says it in words, counted from 1).
+    laws
+        ``[{family, strain, stiffness, band, ...}]``: free-form laws (tangent
+        stiffness on a strain grid with the half width of its 95 % band;
+        ``parametric``: the accepted parametric law on the same grid, if any).
+    warnings
+        Input problems the diagnosis worked around (e.g. DIC vertices missing).
+    defect_search
+        The defect search: flagged cells, specimen-level findings (no DIC: the
+        force cannot locate a cell), DIC noise, the test (empty when not run).
     """
 
     dataset: str
@@ -293,6 +306,10 @@ class Diagnosis:
     unexplained: list[dict[str, Any]] = field(default_factory=list)
     forms: dict[str, str] = field(default_factory=dict)
     partial: list[str] = field(default_factory=list)
+    defects: list[dict[str, Any]] = field(default_factory=list)
+    laws: list[dict[str, Any]] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    defect_search: dict[str, Any] = field(default_factory=dict)
 
     @property
     def needs_physics(self) -> bool:

@@ -16,6 +16,7 @@ MEANING = {
     "clamp_compliance": "a compliant clamp (grip, slip, frame) in series with the specimen",
     "slack": "grip slack: the crosshead travels before each specimen engages (per test)",
     "force_offset": "a load-cell zero offset (per test)",
+    "local_defect": "a print defect of one specimen (fused pins, a weak or broken bar)",
 }
 UNITS = {
     "k_c": "N/mm",
@@ -108,10 +109,15 @@ def conclusion(d) -> str:
     )
     means = "; ".join(f"{v} ({MEANING.get(v, 'candidate')})" for v in verdict)
     kind = "a partial explanation" if unexplained else "the explanation"
+    located = "".join(
+        f" Defect: {x['experiment']}, {x['where']}: {x['family']} ×{x['factor']:.3g} "
+        f"± {x['stderr']:.2g}."
+        for x in d.defects
+    ) + "".join(f" {f['message']}." for f in d.defect_search.get("findings", []))
     return (
         f"{head}; the mismatch is systematic in {', '.join(exps) or 'the records'}. "
         f"Forward selection finds {kind}: {means}. Steps: {path}. The joint refit leaves "
         f"{m.stats.rms_ratio:.3g} σ (BIC {bs.bic:.5g} → {m.stats.bic:.5g}, paper cost K "
         f"{base.cost:.4g} → {m.cost:.4g}). Fitted extra parameters: {extras}; base "
-        f"stiffnesses {bases}.{missing}{ftxt}"
+        f"stiffnesses {bases}.{located}{missing}{ftxt}"
     )

@@ -179,6 +179,10 @@ class FreeFormSpec(PhysicsSpec):
         +1 stiffening, −1 softening.
     bound
         Upper bound of each ``a_i``.
+    base
+        The model the law sits on (default the paper's model): its other laws,
+        extra terms and clamp augmentation are kept (e.g. contact, a compliant
+        clamp, while the free form replaces a parametric law of ``springs``).
     """
 
     name: str = "free_form"
@@ -188,6 +192,7 @@ class FreeFormSpec(PhysicsSpec):
     sign: float = 1.0
     bound: float = 20.0
     coefficient_start: float = field(default=0.05)
+    base: PhysicsSpec = field(default_factory=PhysicsSpec)
 
     @property
     def coefficients(self) -> tuple[str, ...]:
@@ -197,11 +202,21 @@ class FreeFormSpec(PhysicsSpec):
     @property
     def extra_defaults(self) -> dict[str, Bounds]:
         hi = self.bound if self.sign > 0 else 1.0 / (self.intervals + 1)
-        return dict.fromkeys(self.coefficients, (self.coefficient_start, 0.0, hi))
+        own = dict.fromkeys(self.coefficients, (self.coefficient_start, 0.0, hi))
+        return {**self.base.extra_defaults, **own}
+
+    def parametric_laws(self, experiment):
+        return self.base.parametric_laws(experiment)
+
+    def extra_terms(self, experiment):
+        return self.base.extra_terms(experiment)
+
+    def augment(self, experiment):
+        return self.base.augment(experiment)
 
     def prepare(self, experiment, params):
-        sim, model, setup = super().prepare(experiment, params)
         p = self.resolve(params)
+        sim, model, setup = self.base.prepare(experiment, p)
         if type(model) is not PhysicsModel:
             raise ValueError(f"{self.name}: the free-form law sits on a PhysicsModel only")
         new = FreeFormModel.extend(model, p, SPRING_SETS[self.springs][0], self)

@@ -52,6 +52,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from types import SimpleNamespace
 
 import numpy as np
@@ -316,6 +317,10 @@ class InstrumentSpec:
         :meth:`Instrument.response`; the paper's target at its path points.
         Instrument columns of other experiments are zero; shapes are not mapped.
         """
+        if hasattr(target, "dense"):  # forces and DIC positions (diagnosis.defects.FieldTarget):
+            # the instrument maps the forces; the positions are the specimen's own
+            forces = partial(self.compare, target.dense, params)
+            return target.compare(force, shape_xy, dforce, dshape, names, forces)
         inst = self.instrument(target.name, params)
         phys = [n for n in names if n not in self.instrument_parameters]
         rec = SimpleNamespace(

@@ -62,8 +62,8 @@ def defect_map(search, experiment: str, path: str | os.PathLike) -> Path:
             ax.text(j + 0.5, i + 0.5, text, ha="center", va="center", fontsize=7)
         ax.set_xticks(range(m1))
         ax.set_yticks(range(n1))
-        ax.set_xlabel("vertex column")
-        ax.set_ylabel("vertex row")
+        ax.set_xlabel("vertex column (0 at the fixed clamp)")
+        ax.set_ylabel("vertex row (0 at the bottom edge)")
         ax.set_aspect("equal")
         state = "accepted" if search.defects else "flagged, not accepted"
         ax.set_title(f"{experiment}: residuals of the fitted model, located cells ({state})")
