@@ -329,7 +329,7 @@ def with_factors(spec, factors: Sequence[str]):
     )
 
 
-def _slack(params: Mapping[str, float], names: Sequence[str]) -> dict[str, float]:
+def fitted_slack(params: Mapping[str, float], names: Sequence[str]) -> dict[str, float]:
     """Fitted grip slack per experiment (clipped at 0 as the instrument does), mm."""
     return {n: max(float(params.get(instrument_name("u_slack", n), 0.0)), 0.0) for n in names}
 
@@ -466,7 +466,7 @@ def find_defects(
     start = {k: float(values[k]) for k in base.parameters}
     fixed = list(start)  # always in the linearised fit: a cell explains only what they cannot
     scale = np.array([max(abs(start[k]), 1e-3) for k in fixed])
-    fs = FieldSettings(sigma, {}, steps, shift=_slack(start, dataset.names))
+    fs = FieldSettings(sigma, {}, steps, shift=fitted_slack(start, dataset.names))
     bad = [f for f in families if f not in FAMILIES]
     if bad:
         raise ValueError(f"unknown defect families {bad}; known: {', '.join(FAMILIES)}")
@@ -625,7 +625,9 @@ def refit_defects(
     ``comparison``, ``accepted``.
     """
     base = spec or PhysicsSpec()
-    settings = FieldSettings(sigma, search.shape_sigma, steps, shift=_slack(start, dataset.names))
+    settings = FieldSettings(
+        sigma, search.shape_sigma, steps, shift=fitted_slack(start, dataset.names)
+    )
     lm = LMOptions(max_iterations=iterations, extra_step=1.5)
     kw = {"settings": settings, "lm": lm, "executor": executor}
     s0 = {k: float(start[k]) for k in base.parameters}

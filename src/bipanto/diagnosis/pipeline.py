@@ -43,13 +43,22 @@ import numpy as np
 from ..experiments import PAPER_START
 from ..experiments.recordings import DataSet, load_dataset
 from ..identification.executors import make_executor
+from ..identification.optimize import LMOptions, fit
 from ..identification.parameters import Parameters
 from ..identification.stats import estimate_noise
 from ..modelspec import BaseSpec, ModelSpec
 from ..physics.freeform import parametric_stiffness
 from ..physics.instrument import instrument_name
 from . import dense
-from .defects import DefectSearch, find_defects, fit_freeform, shape_warnings, with_factors
+from .defects import (
+    DefectSearch,
+    FieldSettings,
+    find_defects,
+    fit_freeform,
+    fitted_slack,
+    shape_warnings,
+    with_factors,
+)
 from .models import (
     BASE_RANGE,
     SHORT_REFIT,
@@ -422,10 +431,19 @@ def diagnose(
         notes = [w for r in ds for w in shape_warnings(r)]
         search, specs = None, [joint_spec(members, ds.names)] if members else []
         if opts.defects:
-            search, found = _local_defects(ctx, members, improved, stages)
+            search, found, dropped = _local_defects(ctx, members, improved, steps, stages)
             notes += [w for w in search.warnings if w not in notes]
+            if dropped is not None:  # a law accepted on the forces, a defect on the positions
+                law, prev, note = dropped
+                members = [t for t in members if t is not law]
+                verdict = [t.name for t in members]
+                steps.append(_step(steps[-1]["step"], f"-{law.name}", prev, improved))
+                improved = prev
+                for c in records:
+                    if c.physics == law.name:
+                        c.needed, c.note = False, note
             if found is not None:
-                steps.append(_step(len(members) + 1, "local_defect", found[0], improved))
+                steps.append(_step(steps[-1]["step"] + 1, "local_defect", found[0], improved))
                 improved, imp_dense, dspec = found
                 specs = [dspec]
                 verdict.append("local_defect")
@@ -491,7 +509,7 @@ def diagnose(
     return diag
 
 
-def _local_defects(ctx, members, improved, stages):
+def _local_defects(ctx, members, improved, steps, stages):
     """Print defects on the final joint model: ``(search, (model, dense, spec) or None)``.
 
     :func:`~.defects.find_defects` searches the residual the model leaves, refits the
@@ -499,20 +517,14 @@ def _local_defects(ctx, members, improved, stages):
     tests them on forces and DIC positions (never by BIC against the dense-χ²
     candidates: another residual), Bonferroni over candidates × cells × families.
     """
-    stages.start("defect search")
-    spec = ctx.spec(members)
-    with warnings.catch_warnings():  # missing DIC points go to the diagnosis' warnings
-        warnings.simplefilter("ignore", RuntimeWarning)
-        search = find_defects(
-            ctx.ds, improved.params, ctx.sigma, spec=spec, alpha=ctx.opts.alpha, m=ctx.m,
-            executor=ctx.executor,
-        )  # fmt: skip
-    stages.stop(
-        f"{len(search.flagged)} flagged, accepted: "
-        + (", ".join(d.parameter for d in search.defects) or str(search.accepted))
-    )
+    search, dropped = _search(ctx, members, improved.params, stages), None
     if not search.accepted:
-        return search, None
+        alt = _instead_of_law(ctx, members, improved, steps, stages)
+        if alt is not None:
+            members, search, dropped = alt
+    if not search.accepted:
+        return search, None, None
+    spec = ctx.spec(members)
     fit, names = search.refit, [t.name for t in members]
     dspec = with_factors(spec, factors := [n for n in fit.varied if n not in spec.parameters])
     summary = {
@@ -532,8 +544,63 @@ def _local_defects(ctx, members, improved, stages):
     except Exception as err:  # reported; the model without defects stands
         search.warnings.append(f"the defect model fails on the dense path ({err}); not accepted")
         search.accepted = False
-        return search, None
-    return search, (model, de, dspec)
+        return search, None, None
+    return search, (model, de, dspec), dropped
+
+
+def _search(ctx, members, params, stages, what="") -> DefectSearch:
+    """:func:`~.defects.find_defects` on the joint model of ``members`` at ``params``."""
+    stages.start(f"defect search{what}")
+    with warnings.catch_warnings():  # missing DIC points go to the diagnosis' warnings
+        warnings.simplefilter("ignore", RuntimeWarning)
+        search = find_defects(
+            ctx.ds, params, ctx.sigma, spec=ctx.spec(members), alpha=ctx.opts.alpha, m=ctx.m,
+            executor=ctx.executor,
+        )  # fmt: skip
+    stages.stop(
+        f"{len(search.flagged)} flagged, accepted: "
+        + (", ".join(d.parameter for d in search.defects) or str(search.accepted))
+    )
+    return search
+
+
+def _instead_of_law(ctx, members, improved, steps, stages):
+    """Local defects instead of the last law accepted: ``(rest, search, (law, model
+    before it, note))`` when they explain the forces and DIC positions better, else ``None``.
+
+    A law candidate is accepted on the forces alone, where a defect of one specimen
+    (above all one without DIC) can pass for a global law; on the forces and DIC
+    positions together the law model and the defect model of the model before it
+    are fitted on the same residuals and compared by BIC.
+    """
+    if not members or members[-1].name not in LAW_SPRINGS:
+        return None
+    law, rest = members[-1], members[:-1]
+    key = [t.name for t in rest] if rest else "baseline"
+    prev = next((s["model"] for s in reversed(steps) if s["physics"] == key), None)
+    if prev is None:
+        return None
+    search = _search(ctx, rest, prev.params, stages, f" instead of {law.name}")
+    if not search.accepted:
+        return None
+    stages.start(f"{law.name} on forces and DIC positions")
+    spec = ctx.spec(members)
+    settings = FieldSettings(
+        ctx.sigma, search.shape_sigma, shift=fitted_slack(improved.params, ctx.ds.names)
+    )
+    params = Parameters.for_spec(spec, improved.params, bounds=ctx.bounds)
+    lm = LMOptions(max_iterations=ctx.opts.iterations, extra_step=1.5)
+    kw = {"settings": settings, "lm": lm, "executor": ctx.executor}
+    lfit = fit(ctx.ds, "levenberg-marquardt", params, spec=spec, **kw)
+    a, b = lfit.statistics.bic, search.refit.statistics.bic
+    stages.stop(f"BIC {law.name} {a:.6g}, local defects {b:.6g}")
+    if not b < a:
+        return None
+    note = (
+        f"replaced by local_defect: on the forces and DIC positions its BIC is {b:.6g}, "
+        f"the law's {a:.6g}"
+    )
+    return rest, search, (law, prev, note)
 
 
 def _free_forms(ctx, members, improved, screening, smooth, stages) -> list[dict]:
@@ -568,9 +635,8 @@ def _free_forms(ctx, members, improved, screening, smooth, stages) -> list[dict]
         rec, st = dict(ff.record), ff.fit.statistics
         if t.spec is not None:  # an accepted parametric law: its curve beside
             fam = {"bars": "bar", "pins": "pin", "bending": "bend_cell"}[springs]
-            rec["parametric"] = parametric_stiffness(
-                t.spec, ctx.ds[0].experiment(), improved.params, fam, np.asarray(rec["strain"])
-            ).tolist()
+            exp, s = ctx.ds[ctx.ds.names[0]].experiment(), np.asarray(rec["strain"])
+            rec["parametric"] = parametric_stiffness(t.spec, exp, improved.params, fam, s).tolist()
             rec["parametric_form"] = f"{t.name} ({t.form})"
         rec.update(intervals=ff.intervals, rms_ratio=st.rms_ratio, wall_s=ff.fit.wall_s)
         out.append(rec)
