@@ -9,12 +9,17 @@ base-stiffness errors, the RMS/σ after the refit, the wall times of the baselin
 fit, the search and the refits, and whether baseline + search meets the target
 (≤ 180 s on 2 cores). ``--freeform`` also fits the free-form pin law on
 ``data/freeform-saturating`` and reports the fraction of the strain grid where
-the generating law lies inside the 95 % band.
+the generating law lies inside the 95 % band. ``--diagnose fused`` runs the
+whole :func:`bipanto.diagnosis.diagnose` (baseline, forward selection, defect
+search, free-form laws, report and figures) on ``data/defect-<set>`` and reports
+its wall time, the CPU time of the process and its workers, the stage times,
+the verdict, the located cells and the base-stiffness errors (target: ≤ 180 s
+on 2 cores for a 9×9 specimen).
 
 Usage::
 
     python benchmarks/bench_defects.py [--sets fused,broken] [--workers 2] [--freeform]
-                                       [--out f.json]
+                                       [--diagnose fused] [--out f.json]
 """
 
 from __future__ import annotations
@@ -98,6 +103,40 @@ def freeform(executor) -> dict:
     }
 
 
+def full_diagnosis(name: str, workers: int) -> dict:
+    """A whole diagnosis with defects on ``data/defect-<name>`` (wall and CPU time)."""
+    import resource
+    import tempfile
+
+    from bipanto.diagnosis import diagnose
+
+    truth = json.loads((ROOT / "tests/diagnosis/truth" / f"defect-{name}.json").read_text())
+
+    def cpu() -> float:
+        a, b = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+        return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+    c0, t0 = cpu(), time.perf_counter()
+    with tempfile.TemporaryDirectory() as out:
+        d = diagnose(ROOT / "data" / f"defect-{name}", workers=workers, out=out)
+    wall, used = time.perf_counter() - t0, cpu() - c0
+    return {
+        "set": name,
+        "workers": workers,
+        "wall_s": wall,
+        "cpu_s": used,
+        "stages_s": d.stages,
+        "verdict": d.verdict,
+        "truth": truth["defects"],
+        "defects": d.defects,
+        "rms_ratio": d.improved.stats.rms_ratio,
+        "base_error_pct": {
+            k: 100 * (d.improved.params[k] / v - 1) for k, v in truth["base"].items()
+        },
+        "meets_target": wall <= TARGET_S,
+    }
+
+
 def sensitivity_cost() -> dict:
     """Wall time of one A1 evaluation with all 246 Jacobian columns against 3 columns."""
     from bipanto.diagnosis.defects import STEPS, FieldSettings
@@ -124,8 +163,16 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--freeform", action="store_true")
     p.add_argument("--sensitivity", action="store_true", help="time the 246-column Jacobian")
+    p.add_argument("--diagnose", metavar="SET", help="a whole diagnosis of data/defect-SET")
     p.add_argument("--out", type=Path)
     a = p.parse_args()
+    if a.diagnose:  # its own process pool: nothing else runs
+        print(f"load average at start: {os.getloadavg()[0]:.2f}")
+        r = full_diagnosis(a.diagnose, a.workers)
+        print(json.dumps(r, indent=1, default=float), flush=True)
+        if a.out:
+            write_text(a.out, json.dumps(r, indent=1, default=float) + "\n")
+        return
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
     executor = make_executor(a.workers)
     out = []

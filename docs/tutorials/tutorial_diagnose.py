@@ -142,3 +142,43 @@ if shape is not None:
 # In words
 # --------
 print(d.conclusion)
+
+# %%
+# A defect in one cell
+# --------------------
+# A printed sheet can also be wrong in one place: powder sintered into the pin
+# clearances of one cell fuses those pins shut. ``data/defect-fused`` is such a
+# case (synthetic records, see its README; what is concealed and where is kept
+# out of the data). No global candidate can say *where*; the DIC positions can.
+# First the baseline on the dense records, then the map of vertex position
+# residuals it leaves: RMS over the DIC frames of ``|x_sim − x|`` per vertex.
+import numpy as np  # noqa: E402
+
+from bipanto.diagnosis.defects import find_defects  # noqa: E402
+from bipanto.identification.cost import DenseSettings  # noqa: E402
+from bipanto.plotting.defects import defect_map  # noqa: E402
+
+fused = load_dataset(DATA.parent / "defect-fused")
+fsigma = {r.name: estimate_noise(r.displacement, r.force) for r in fused}
+fbase = fit(
+    fused, "levenberg-marquardt", dict(bipanto.PAPER_PARAMS), settings=DenseSettings(fsigma, STEPS)
+)
+print(f"baseline on the dense records: RMS/σ = {fbase.statistics.rms_ratio:.3g}")
+search = find_defects(fused, fbase, fsigma)
+rmap = search.residual_map["A1"]
+worst = np.unravel_index(np.nanargmax(rmap), rmap.shape)
+print(f"A1: largest vertex residual {rmap[worst]:.3g} mm at vertex row {worst[0]}, col {worst[1]}")
+
+# %%
+# The residual peaks at a corner of one cell. The search turns that into a
+# located, modelled defect: the sensitivities of every force sample and DIC
+# coordinate to a stiffness factor per cell and spring family (243 on this 9 × 9
+# sheet) from one solve, a sparse selection of the cells the data demand, a refit
+# of those factors with the shared base stiffnesses, and the test beyond noise
+# (the ``docs`` page *Print defects and free-form laws*). :func:`diagnose` runs
+# the same search on its final joint model and adds ``local_defect`` to the
+# verdict.
+for x in search.defects:
+    print(x.describe(fused[x.experiment].rows, fused[x.experiment].columns))
+located = search.defects[0].cell
+show(defect_map(search, "A1", OUT / "defects_A1.png"))

@@ -175,8 +175,8 @@ def test_free_form_law_within_its_band_of_the_generating_law(saturating):
     assert np.all(band[inner] <= 0.35 * k[inner])  # not vacuous
     assert np.all(np.diff(k) >= 0)
     assert law["rms_ratio"] <= 1.2
-    for kname, v in truth["base"].items():
-        assert abs(d.improved.params[kname] / v - 1) < 0.05, (kname, d.improved.params[kname])
+    for kname, v in truth["base"].items():  # the free form's own fit
+        assert abs(law["params"][kname] / v - 1) < 0.05, (kname, law["params"][kname])
     report = (out / "report.md").read_text("utf-8")
     assert "## Free-form laws" in report and "](law_pins.png)" in report
     assert (out / "law_pins.png").stat().st_size > 0
