@@ -625,7 +625,8 @@ def refit_defects(
     Levenberg–Marquardt on the forces and DIC positions of every experiment. A
     flagged factor whose Wald z against 1 is not beyond noise (two-sided, at
     ``α/(m·q)`` for ``q`` factors) or that changes its cell by less than
-    :data:`RELEVANT` (a specimen-wide factor dilutes a defect: any) is dropped, least significant first, and the rest
+    :data:`RELEVANT` (a specimen-wide factor, which dilutes a defect, by any amount)
+    is dropped, least significant first, and the rest
     refitted; :func:`~.selection.compare` then tests what is left against the
     baseline (each factor passed to it as ``f − 1`` with null 0). Sets
     ``search.defects`` (most significant first), ``refit``, ``baseline``,

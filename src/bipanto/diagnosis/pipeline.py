@@ -639,7 +639,8 @@ def _free_forms(ctx, members, improved, screening, smooth, stages) -> list[dict]
             rec["parametric"] = parametric_stiffness(t.spec, exp, improved.params, fam, s).tolist()
             rec["parametric_form"] = f"{t.name} ({t.form})"
         base = {k: ff.fit.values[k] for k in ("k_e", "k_r1", "k_r2")}
-        rec.update(intervals=ff.intervals, rms_ratio=st.rms_ratio, params=base, wall_s=ff.fit.wall_s)
+        rec.update(intervals=ff.intervals, rms_ratio=st.rms_ratio, params=base)
+        rec["wall_s"] = ff.fit.wall_s
         out.append(rec)
         stages.stop(f"{ff.intervals} intervals, RMS/σ = {st.rms_ratio:.3g}")
     return out
