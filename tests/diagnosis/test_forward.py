@@ -68,7 +68,11 @@ def test_options_are_validated_with_the_field_named():
     ):
         with pytest.raises(ValueError, match=match):
             DiagnosisOptions(**bad)
+    for name in ("defects", "freeform", "censor", "figures"):
+        with pytest.raises(TypeError, match=f"DiagnosisOptions.{name} must be True or False"):
+            DiagnosisOptions(**{name: "no"})
     d = DiagnosisOptions().to_dict()
+    assert d["defects"] is True and d["freeform"] is True
     assert d["contact_gap_mm"] == 1.0 and d["settings"] == DiagnosisOptions().settings.to_dict()
 
 

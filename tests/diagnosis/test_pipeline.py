@@ -100,6 +100,9 @@ def test_cli_says_the_baseline_fits_to_noise(small, tmp_path, capsys):
     assert all(s["p_value"] >= 0.01 for s in d["screening"] if s["physics"] not in refitted)
     assert d["steps"][0]["added"] == "" and len(d["steps"]) == 1
     assert d["instrument"] == {} and d["unexplained"] == [] and d["improved"]["physics"] == []
+    # the defect search ran on the final model and found nothing (the baseline's data)
+    assert d["defects"] == [] and d["defect_search"]["accepted"] is False
+    assert d["defect_search"]["findings"] == [] and d["warnings"] == [] and d["laws"] == []
     report = (out / "report.md").read_text(encoding="utf-8")
     assert NO_PHYSICS_NEEDED in report and "force_curves.png" in report
     assert (out / "force_curves.png").stat().st_size > 1000
@@ -117,3 +120,14 @@ def test_cli_user_errors_are_one_line(small, tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "does not exist" in err and err.count("\n") == 1
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_cli_switches_the_defect_search_and_free_forms_off(small, tmp_path, capsys):
+    out = tmp_path / "off"
+    args = ["diagnose", str(small), "--out", str(out), "--candidates", "force_offset"]
+    code = main([*args, "--no-defects", "--no-freeform", "--no-figures", "--quiet"])
+    assert code == 0
+    d = json.loads((out / "diagnosis.json").read_text(encoding="utf-8"))
+    assert d["settings"]["defects"] is False and d["settings"]["freeform"] is False
+    assert d["defect_search"] == {} and d["defects"] == [] and d["laws"] == []
+    assert "defect search" not in d["stages"] and "## Local defects" not in capsys.readouterr().out

@@ -6,6 +6,8 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from ..experiments.recordings import DataSet
 from ..io.atomic import write_text
 from ..modelspec import ModelSpec
@@ -197,7 +199,7 @@ def _defect_lines(d: Diagnosis, figures: dict[str, list[str]]) -> list[str]:
         )
     out += [
         "",
-        "Cells: ``[row, col]`` from 0, row 0 at the bottom edge, column 0 at the fixed (left) "
+        "Cells: `[row, col]` from 0, row 0 at the bottom edge, column 0 at the fixed (left) "
         "clamp; in words counted from 1. Each factor multiplies the stiffness of its family "
         "in that cell (1 nominal), refitted with the shared base stiffnesses on the forces "
         "and the DIC positions.",
@@ -219,9 +221,21 @@ def _law_lines(d: Diagnosis, figures: dict[str, list[str]]) -> list[str]:
             f"- {law['family']}: monotone spline, {law['intervals']} interval(s) by "
             f"cross-validation, RMS/σ = {law['rms_ratio']:.3g}; tangent stiffness "
             f"{k[0]:.4g} → {k[-1]:.4g} ± {b[-1]:.2g} at strain {law['strain'][-1]:.3g}"
-            + (f"; beside {law['parametric_form']}" if "parametric" in law else "")
+            + (f"; beside {law['parametric_form']}: {_outside(law)}" if "parametric" in law else "")
         )
     return out + [f"![laws]({f})" for f in figures.get("laws", [])]
+
+
+def _outside(law: dict) -> str:
+    """Where the accepted parametric law leaves the free form's band, in words."""
+    s, k, b, p = (np.asarray(law[f]) for f in ("strain", "stiffness", "band", "parametric"))
+    out = np.abs(p - k) > b
+    if not out.any():
+        return "within the free form's 95 % band at every strain"
+    return (
+        f"outside the free form's 95 % band on {100 * out.mean():.0f} % of the strains "
+        f"(from {s[out].min():.3g}), the data ask for another shape there"
+    )
 
 
 def write_outputs(
@@ -240,8 +254,6 @@ def write_outputs(
     out.mkdir(parents=True, exist_ok=True)
     files: dict[str, list[str]] = {}
     if figures:
-        import numpy as np
-
         from ..plotting import diagnosis as plots
         from ..plotting.defects import defect_map, freeform_plot
 

@@ -95,7 +95,8 @@ def freeform_plot(
             ax.plot(s, parametric(s), "--", label=label)
         if truth is not None:
             ax.plot(s, truth(s), ":", color="k", label="generating law")
-        ax.set_xlabel(f"{record['family']} strain measure")
-        ax.set_ylabel("tangent stiffness")
+        bars = record["family"] == "bars"
+        ax.set_xlabel(f"{record['family']} {'elongation (mm)' if bars else 'rotation (rad)'}")
+        ax.set_ylabel(f"tangent stiffness ({'N/mm' if bars else 'N·mm/rad'})")
         ax.legend()
         return save(fig, Path(path), ("png",))[0]
