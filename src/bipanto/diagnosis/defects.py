@@ -521,7 +521,9 @@ def find_defects(
         gains_of[rec.name] = gains
         for j, d in zip(chosen, step):
             fam, exp, i, c = parse_factor_name(names[j])
-            flagged.append(Defect(exp, (i, c), fam, float(np.exp(np.clip(d, -4.6, 6.9)))))
+            # a cell the linearised estimate leaves within RELEVANT is not refitted
+            if abs(d) >= math.log(RELEVANT):
+                flagged.append(Defect(exp, (i, c), fam, float(np.exp(np.clip(d, -4.6, 6.9)))))
     for f in findings:  # after the DIC specimens: their σ_x whiten their positions
         flagged += _specimen_factors(
             dataset, f.experiment, base, start, replace(fs, shape_sigma=sx_of), families, executor
@@ -660,7 +662,9 @@ def refit_defects(
         worst = min(names, key=z.get)
         if 2 * stats.norm.sf(z[worst]) < alpha / (max(m, 1) * len(names)):
             break
-        names.remove(worst)
+        # every irrelevant factor at once (each refit is a whole fit), else the worst
+        names = [n for n in names if z[n] > 0] if z[worst] == 0 else names
+        names = [n for n in names if n != worst]
     search.baseline = bfit
     if not names:
         search.defects, search.accepted = [], False
