@@ -72,6 +72,12 @@ STEPS = 20
 #: cell of A3 at ×1.013 ± 0.003; the weakest defect of the blind sets, a bar at 8 %
 #: of its section, is ×0.70 on its cell)
 RELEVANT = 1.25
+#: the positions of a specimen are searched for defects only when, with the flagged
+#: cells in, their RMS residual is at most this multiple of their robust (MAD) scale
+#: σ_x: white noise gives about 1 (0.73–1.13 on the blind defect and control sets), a
+#: model that misses the positions everywhere more (1.59–2.89 on openworld-contact-clamp,
+#: whose contact the fitted candidate only approximates)
+ADEQUATE = 1.3
 
 
 @dataclass(frozen=True)
@@ -181,6 +187,9 @@ class DefectSearch:
         where a vertex was never tracked).
     wall_s
         Wall time of the search and refits, s.
+    adequacy
+        Per experiment with DIC, the RMS position residual over σ_x once the
+        flagged cells are in (above :data:`ADEQUATE`: not searched).
     """
 
     defects: list[Defect]
@@ -195,6 +204,7 @@ class DefectSearch:
     gains: dict[str, list[float]] = field(default_factory=dict)
     residual_map: dict[str, np.ndarray] = field(default_factory=dict)
     wall_s: float = 0.0
+    adequacy: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """``{"defects": [...], "findings": [...], "warnings": [...], ...}`` for diagnosis.json."""
@@ -204,6 +214,7 @@ class DefectSearch:
             "findings": [f.__dict__ for f in self.findings],
             "warnings": list(self.warnings),
             "shape_sigma_mm": dict(self.shape_sigma),
+            "adequacy": dict(self.adequacy),
             "accepted": self.accepted,
             "rms_ratio": self.refit.statistics.rms_ratio if self.refit else math.nan,
             "wall_s": self.wall_s,
@@ -482,6 +493,7 @@ def find_defects(
     gains_of: dict[str, list[float]] = {}
     sx_of: dict[str, float] = {}
     maps: dict[str, np.ndarray] = {}
+    adequacy: dict[str, float] = {}
     tests = len(families) * sum(r.shapes is None for r in dataset)  # columns searched
     for rec in dataset:
         notes += shape_warnings(rec)
@@ -519,6 +531,17 @@ def find_defects(
         J[:nx] /= sx
         chosen, step, gains = _omp(r, *np.hsplit(J, [len(fixed)]), max_cells)
         gains_of[rec.name] = gains
+        # a defect is local: once its cells are in, the positions are noise at σ_x; a
+        # model that misses the positions everywhere would have cells absorb its misfit
+        left = _residual_after(r, J, len(fixed), chosen)[:nx]
+        adequacy[rec.name] = float(np.sqrt(np.mean(left**2)))
+        if adequacy[rec.name] > ADEQUATE:
+            notes.append(
+                f"{rec.name}: the fitted model leaves systematic DIC residual everywhere (RMS "
+                f"{adequacy[rec.name]:.3g} × the robust scale σ_x = {sx:.3g} mm after the "
+                "best cells): not a local pattern, no cell located"
+            )
+            continue
         for j, d in zip(chosen, step):
             fam, exp, i, c = parse_factor_name(names[j])
             # a cell the linearised estimate leaves within RELEVANT is not refitted
@@ -529,6 +552,7 @@ def find_defects(
             dataset, f.experiment, base, start, replace(fs, shape_sigma=sx_of), families, executor
         )
     out = DefectSearch([], flagged, findings, notes, sx_of, gains=gains_of, residual_map=maps)
+    out.adequacy = adequacy
     for n in notes:
         warnings.warn(n, RuntimeWarning, stacklevel=2)
     if refit and flagged:
