@@ -568,12 +568,14 @@ def _instead_of_law(ctx, members, improved, steps, stages):
     """Local defects instead of the last law accepted: ``(rest, search, (law, model
     before it, note))`` when they explain the forces and DIC positions better, else ``None``.
 
-    A law candidate is accepted on the forces alone, where a defect of one specimen
-    (above all one without DIC) can pass for a global law; on the forces and DIC
+    A law candidate is accepted on the forces alone, where a defect of a specimen
+    without DIC can pass for a global law (where every specimen has DIC, the search
+    on the law model sees a defect in the positions); on the forces and DIC
     positions together the law model and the defect model of the model before it
     are fitted on the same residuals and compared by BIC.
     """
-    if not members or members[-1].name not in LAW_SPRINGS:
+    blind = any(r.shapes is None for r in ctx.ds)
+    if not (blind and members and members[-1].name in LAW_SPRINGS):
         return None
     law, rest = members[-1], members[:-1]
     key = [t.name for t in rest] if rest else "baseline"
