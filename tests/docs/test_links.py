@@ -13,7 +13,8 @@ and every text file of ``docs/`` (generated build output excluded):
 * literal repository paths with a file name (``scripts/run.sh``,
   ``tests/docs/test_pages.py``) exist.
 
-Web links (``https://…``, ``mailto:``) are allowed: they are not files of a clone.
+* no web link (``http://…``, ``https://…``): the pages describe the project in
+  its own words, and a reader offline (or years later) has only the clone.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ _REPO_PATH = re.compile(
     r"(?<![\w./:-])((?:" + "|".join(TOP_LEVEL) + r")/[\w./-]*[\w-]\.[A-Za-z0-9]+)(?![\w/<*])"
 )
 _SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
+_WEB = re.compile(r"\bhttps?://[^\s)>`'\"]+")
 
 
 def doc_files() -> list[Path]:
@@ -81,6 +83,8 @@ def problems(text: str, where: Path, root: Path = ROOT) -> list[str]:
                 out.append(f"{name}: link {target!r} leads outside the repository")
             elif not resolved.exists():
                 out.append(f"{name}: link {target!r} names a file that does not exist")
+    for m in _WEB.finditer(text):
+        out.append(f"{name}: {m.group(0)!r} is a web link (outside the repository)")
     for m in _CLIMB.finditer(text):
         if not inside(base / m.group(1)):
             out.append(f"{name}: {m.group(1)!r} points outside the repository")
@@ -121,6 +125,8 @@ def test_the_readme_links_the_docs_pages():
         ('<img src="/abs/figure.png">', "absolute path"),
         ("notes in /work/shared/spec/model.md", "path on some machine"),
         ("regenerate with `scripts/no_such_script.py`", "does not exist"),
+        ("a [scikit-fem](https://github.com/kinnala/scikit-fem) extension", "web link"),
+        ("see http://example.org/spec for the format", "web link"),
     ],
 )
 def test_checker_reports_bad_links(text, found):
@@ -131,7 +137,7 @@ def test_checker_reports_bad_links(text, found):
 def test_checker_accepts_good_links():
     text = (
         "[docs](docs/index.rst), ![f](docs/readme_figure.png), "
-        "[web](https://github.com/kinnala/scikit-fem), [top](#units), "
+        "[top](#units), "
         "`bash scripts/run.sh`, placeholders `data/<set>/<experiment>/`"
     )
     assert problems(text, ROOT / "README.md") == []
