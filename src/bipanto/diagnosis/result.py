@@ -198,7 +198,28 @@ class CandidateResult:
 
 @dataclass(frozen=True)
 class StateRecord:
-    """An unphysical state of the baseline simulation (a :class:`~.states.StateFlag` summary)."""
+    """An unphysical state along a baseline path (:class:`~.states.StateFlag` without elements).
+
+    Attributes
+    ----------
+    experiment : str
+    kind : str
+        ``"crossing"`` (bars pass through each other), ``"near_contact"``
+        (centre-line gap below ``gap_tol``), ``"strain"`` (``|l/l0 − 1|``
+        above ``strain_limit``) or ``"rotation"`` (a hinge within
+        ``angle_margin`` of folding back, ``|φ|`` or ``|φ − φ0|`` near π).
+    from_mm : float
+        Displacement of the first flagged state, mm.
+    to_mm : float
+        Displacement of the last flagged state, mm.
+    signal : str
+        Description with the worst value.
+    value : float
+        Worst value along the path (count of crossing pairs, gap mm, strain,
+        rad).
+    threshold : float
+        The limit that was crossed.
+    """
 
     experiment: str
     kind: str

@@ -19,45 +19,22 @@ from ..lattice.network import SpringNetwork
 from ..physics.contact import ContactSettings
 from ..physics.crossings import crossings
 from ..solver.result import PathResult
+from .result import StateRecord
 
 KINDS = ("crossing", "near_contact", "strain", "rotation")
 
 
 @dataclass(frozen=True)
-class StateFlag:
-    """One kind of unphysical state along a path.
+class StateFlag(StateRecord):
+    """One kind of unphysical state along a path: a :class:`~.result.StateRecord` and its elements.
 
     Attributes
     ----------
-    experiment : str
-    kind : str
-        ``"crossing"`` (bars pass through each other), ``"near_contact"``
-        (centre-line gap below ``gap_tol``), ``"strain"`` (``|l/l0 − 1|``
-        above ``strain_limit``) or ``"rotation"`` (a hinge within
-        ``angle_margin`` of folding back, ``|φ|`` or ``|φ − φ0|`` near π).
-    from_mm : float
-        Displacement of the first flagged state, mm.
-    to_mm : float
-        Displacement of the last flagged state, mm.
-    signal : str
-        Description with the worst value.
-    value : float
-        Worst value along the path (count of crossing pairs, gap mm, strain,
-        rad).
-    threshold : float
-        The limit that was crossed.
     elements : numpy.ndarray
         Elements involved at the first flagged state (bar pairs ``(k, 2)``,
         bars or hinges).
     """
 
-    experiment: str
-    kind: str
-    from_mm: float
-    to_mm: float
-    signal: str
-    value: float
-    threshold: float
     elements: np.ndarray
 
 
