@@ -767,6 +767,7 @@ def fit_freeform(
     def free(**kw) -> tuple[ModelSpec, FreeFormSpec]:
         """The free form on ``base`` (behind its instrument) and the free form itself."""
         inner = base.physics if isinstance(base, InstrumentSpec) else base
+        inner = inner if isinstance(inner, PhysicsSpec) else PhysicsSpec()  # a BaseSpec
         ff = FreeFormSpec(springs=springs, base=inner, **kw)
         return (replace(base, physics=ff) if isinstance(base, InstrumentSpec) else ff), ff
 
