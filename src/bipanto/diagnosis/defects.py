@@ -676,10 +676,13 @@ def refit_defects(
         params = Parameters.for_spec(dspec, {k: values[k] for k in dspec.parameters})
         dfit = fit(dataset, "levenberg-marquardt", params, spec=dspec, **kw)
         values, se = dfit.values, dfit.stderr
+        # a factor at a bound is no estimate (its Wald z has no normal law there)
+        lo, hi = (math.log(b) for b in dspec.extra_defaults[names[0]][1:])
         z = {
             n: abs(values[n] - 1.0) / se[n]
             if se.get(n, 0) > 0
             and (n.endswith("[*]") or abs(math.log(values[n])) >= math.log(RELEVANT))
+            and lo + 0.05 < math.log(values[n]) < hi - 0.05
             else 0.0
             for n in names
         }
