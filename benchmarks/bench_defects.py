@@ -12,7 +12,8 @@ fit, the search and the refits, and whether baseline + search meets the target
 the generating law lies inside the 95 % band. ``--diagnose fused`` runs the
 whole :func:`bipanto.diagnosis.diagnose` (baseline, forward selection, defect
 search, free-form laws, report and figures) on ``data/defect-<set>`` and reports
-its wall time, the CPU time of the process and its workers, the stage times,
+its wall time, the CPU time of this process (the pool's workers are the
+forkserver's children, not counted), the stage times,
 the verdict, the located cells and the base-stiffness errors (target: ≤ 180 s
 on 2 cores for a 9×9 specimen).
 
@@ -124,7 +125,7 @@ def full_diagnosis(name: str, workers: int) -> dict:
         "set": name,
         "workers": workers,
         "wall_s": wall,
-        "cpu_s": used,
+        "cpu_main_s": used,
         "stages_s": d.stages,
         "verdict": d.verdict,
         "truth": truth["defects"],
