@@ -30,7 +30,7 @@ def simulate(
     options: NewtonOptions | None = None,
     *,
     model: SpringModel | None = None,
-    sensitivities: bool = False,
+    sensitivities: bool | str = False,
     progress: bool = False,
     control: str = "displacement",
     arc_length: ArcLengthOptions | None = None,
@@ -53,7 +53,8 @@ def simulate(
         A prepared model for ``experiment.network`` (extensions such as contact
         or nonlinear laws); its parameters are replaced by ``params``.
     sensitivities
-        Also compute ``dF/dp`` and ``dx/dp`` by implicit differentiation.
+        Also compute ``dF/dp`` and ``dx/dp`` by implicit differentiation
+        (``"force"``: ``dF/dp`` only, cheaper).
     progress
         Show a progress bar (tqdm) over the recorded states.
     control

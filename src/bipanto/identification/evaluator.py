@@ -216,6 +216,8 @@ class Evaluator:
         return {n: float(params[n]) for n in self.names}
 
     def _task(self, t, params: dict[str, float], sens: bool) -> Task:
+        if sens and not (t.weight > 0 and t.shape_nodes.size):
+            sens = "force"  # no position derivatives: one adjoint column per state
         return Task(
             self.spec,
             t.build_args,

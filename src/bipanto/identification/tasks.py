@@ -49,7 +49,7 @@ class Task:
     path : (p,) mm
         Displacements.
     sensitivities
-        Ask the spec for analytic derivatives.
+        Ask the spec for analytic derivatives (``"force"``: of the force only).
     options
         Newton options.
     shape_nodes, shape_index : (s,) int
@@ -65,7 +65,7 @@ class Task:
     build_args: tuple
     params: dict[str, float]
     path: np.ndarray
-    sensitivities: bool = False
+    sensitivities: bool | str = False
     options: NewtonOptions | None = None
     shape_nodes: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     shape_index: np.ndarray = field(default_factory=lambda: np.zeros(0, int))

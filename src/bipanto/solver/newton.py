@@ -380,7 +380,7 @@ class PathSolver:
     def solve_path(
         self,
         displacements: Sequence[float] | np.ndarray,
-        sensitivities: bool = False,
+        sensitivities: bool | str = False,
         progress: Callable[[int], None] | None = None,
         name: str = "",
     ) -> PathResult:
@@ -392,8 +392,10 @@ class PathSolver:
             Strictly monotone load parameters, mm (the path starts at the
             stress-free reference state, u = 0).
         sensitivities
-            Also return ``dF/dp`` and ``dx/dp`` for every stiffness parameter
-            (one extra factorisation and solve per recorded state).
+            Also return ``dF/dp`` and ``dx/dp`` for every stiffness parameter;
+            ``"force"``: ``dF/dp`` only (``position_sensitivity`` is ``None``), by the
+            adjoint of the slope solve, which the predictor needs anyway (see
+            :meth:`_sensitivities`).
         progress
             Called with 1 after each recorded state (e.g. ``tqdm.update``).
         name
@@ -423,6 +425,8 @@ class PathSolver:
         }
         sens_F: dict[str, list] = {}
         sens_x: dict[str, list] = {}
+        # a model with memory carries d(history)/dp on, which needs dx/dp
+        positions = sensitivities != "force" or hasattr(self.model, "commit")
         message = ""
         complete = True
         last_ok: _State | None = None
@@ -508,7 +512,7 @@ class PathSolver:
                     slope = None
                     if sensitivities and final:
                         # one refined solve for dF/dp, dx/dp and the exact slope
-                        sens, slope = self._sensitivities(s, solve, slope=True)
+                        sens, slope = self._sensitivities(s, solve, True, positions)
                     if o.predictor in ("tangent", "quadratic", "cubic"):
                         if dz_du is not None and u_now != prev[0]:
                             prev_slope = (prev[0], dz_du)
@@ -553,7 +557,8 @@ class PathSolver:
             if sensitivities:
                 for p, (dF, dx) in sens.items():
                     sens_F.setdefault(p, []).append(dF)
-                    sens_x.setdefault(p, []).append(dx)
+                    if positions:
+                        sens_x.setdefault(p, []).append(dx)
             if progress is not None:
                 progress(1)
         n_nodes = red.n_dof // 2
@@ -573,7 +578,7 @@ class PathSolver:
             if sensitivities
             else None,
             position_sensitivity={p: np.asarray(v) for p, v in sens_x.items()}
-            if sensitivities
+            if sensitivities and positions
             else None,
             complete=complete,
             message=message,
@@ -690,44 +695,57 @@ class PathSolver:
         self.n_solves += 1
         return -solve(rhs)[: self.red.nz]
 
-    def _sensitivities(self, s: _State, solve, slope: bool = False):
+    def _sensitivities(self, s: _State, solve, slope: bool = False, positions: bool = True):
         """``dF/dp`` and ``dx/dp`` by implicit differentiation of the equilibrium.
 
-        ``[[K_r, G^T], [G, 0]] [dz; dλ] = -[J^T ∂f/∂p; 0]``, then
+        ``A [dz; dλ] = -[J^T ∂f/∂p; 0]`` with ``A = [[K_r, G^T], [G, 0]]``, then
         ``dF/dp = ∂f/∂p·q_u + ((K + Σλ g_qq) q_u)·(J dz) + dλ·(G_q q_u)``.
+
+        Without ``positions`` only the load column ``A [dz/du; dλ/du] = -[J^T (K +
+        Σλ g_qq) q_u; G_q q_u]`` (the predictor's slope) is solved: ``A`` is
+        symmetric, so the last two terms of ``dF/dp`` are ``(dz/du)·(J^T ∂f/∂p)``
+        (adjoint) — one column instead of one per parameter plus the slope.
 
         ``solve`` may hold the tangent of an earlier Newton iterate
         (:attr:`factored_state`): the solve is then refined against this state's
         own tangent (:meth:`refined_solve`) instead of refactorising.
 
-        Returns ``{p: (dF/dp, dx/dp (n_nodes, 2))}``; with ``slope``, also ``dz/du``
-        ``(nz,)``, solved in the same refined solve.
+        Returns ``{p: (dF/dp, dx/dp (n_nodes, 2) or None)}``; with ``slope``, also
+        ``dz/du`` ``(nz,)``, solved in the same refined solve.
         """
         red = self.red
         f_p = self.model.force_parameter_derivatives(s.q)
         names = sorted(f_p)
         B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
-        if s.c.size:
-            B = np.vstack([B, np.zeros((s.c.size, len(names)))])
         Kqu, gu = self._load_tangent(s)
-        if slope:  # d/du of the equilibrium: the load column
-            b_u = red.JT(Kqu, s.w)
-            B = np.column_stack([B, np.concatenate([b_u, gu]) if s.c.size else b_u])
+        b_u = red.JT(Kqu, s.w)
+        if s.c.size:
+            b_u = np.concatenate([b_u, gu])
+        # columns: the parameters' (with positions), then the load's (slope or adjoint)
+        cols = []
+        if positions:
+            cols.append(np.vstack([B, np.zeros((s.c.size, len(names)))]) if s.c.size else B)
+        if slope or not positions:
+            cols.append(b_u[:, None])
+        rhs = np.column_stack(cols)
         if self.factored_state is s:
-            sol = -solve(B)
+            sol = -solve(rhs)
             self.n_solves += 1
         else:
-            sol = -self.refined_solve(s, solve, B)
-        dz, dlam = sol[: red.nz], sol[red.nz :]
+            sol = -self.refined_solve(s, solve, rhs)
+        dz_du = sol[: red.nz, -1]
         out = {}
         for k, p in enumerate(names):
-            dq = red.Jv(dz[:, k], s.w)
+            if not positions:
+                out[p] = (float(f_p[p] @ red.q_u + dz_du @ B[:, k]), None)
+                continue
+            dq = red.Jv(sol[: red.nz, k], s.w)
             dF = float(f_p[p] @ red.q_u + Kqu @ dq)
             if gu.size:
-                dF += float(dlam[:, k] @ gu)
+                dF += float(sol[red.nz :, k] @ gu)
             out[p] = (dF, dq.reshape(-1, 2))
         if slope:
-            return out, dz[:, len(names)]
+            return out, dz_du
         return out
 
     def refined_solve(

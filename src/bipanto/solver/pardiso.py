@@ -47,7 +47,10 @@ def _library():
             threads = lib.MKL_Set_Num_Threads_Local
             threads.argtypes = [ctypes.c_int]
             threads.restype = ctypes.c_int
-            _LIB = (lib.pardiso, threads)
+            # our own prototype of pardiso(): 16 raw addresses, no per-call pointer
+            # objects (their construction was ~25 µs of a 80-µs solve of the A1 tangent)
+            proto = ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * 16))
+            _LIB = (proto(ctypes.cast(lib.pardiso, ctypes.c_void_p).value), threads)
     return _LIB
 
 
@@ -76,9 +79,6 @@ def _threads_for(n: int) -> int:
 
 #: systems below this many unknowns solve several right-hand sides one by one
 SMALL = 10_000
-
-_INT = ctypes.POINTER(ctypes.c_int32)
-_DBL = ctypes.POINTER(ctypes.c_double)
 
 
 class PardisoError(RuntimeError):
@@ -152,6 +152,14 @@ class PardisoLDL:
         ip[23] = 0
         ip[34] = 1  # zero-based indices
         self.mtype = mtype
+        # scalar arguments in one array, passed by address: maxfct, mnum, mtype, phase,
+        # n, nrhs, msglvl, error
+        self._scalars = np.array([1, 1, mtype, 0, n, 1, 0, 0], dtype=np.int32)
+        a = self._scalars.ctypes.data
+        self._addr = [a + 4 * i for i in range(8)]
+        self._static = (self.pt.ctypes.data, self.indptr.ctypes.data, self.indices.ctypes.data)
+        self._iparm_addr = self.iparm.ctypes.data
+        self._nthreads = _threads_for(n)
         self.n_negative = self.n_positive = self.n_perturbed = 0
         self._analysed = False
         self._data: np.ndarray | None = None
@@ -191,36 +199,27 @@ class PardisoLDL:
         return self._upper(A).data
 
     def _call(self, phase: int, data: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
-        err = ctypes.c_int32(0)
-        # 0 restores MKL's default thread count
-        previous = self._threads(_threads_for(self.n))
-        nrhs = 1
+        sc, a = self._scalars, self._addr
+        sc[3] = phase
         if b is None:
             b = x = np.zeros(1)
+            sc[5] = 1
         else:
-            nrhs = 1 if b.ndim == 1 else b.shape[1]
-            x = np.zeros_like(b)
-        self._fn(
-            self.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
-            ctypes.byref(ctypes.c_int32(1)),
-            ctypes.byref(ctypes.c_int32(1)),
-            ctypes.byref(ctypes.c_int32(self.mtype)),
-            ctypes.byref(ctypes.c_int32(phase)),
-            ctypes.byref(ctypes.c_int32(self.n)),
-            data.ctypes.data_as(_DBL),
-            self.indptr.ctypes.data_as(_INT),
-            self.indices.ctypes.data_as(_INT),
-            None,
-            ctypes.byref(ctypes.c_int32(nrhs)),
-            self.iparm.ctypes.data_as(_INT),
-            ctypes.byref(ctypes.c_int32(0)),
-            b.ctypes.data_as(_DBL),
-            x.ctypes.data_as(_DBL),
-            ctypes.byref(err),
-        )
-        self._threads(previous)
-        if err.value != 0:
-            raise PardisoError(f"PARDISO phase {phase} failed with error {err.value}", err.value)
+            sc[5] = 1 if b.ndim == 1 else b.shape[1]
+            x = np.zeros_like(b)  # PARDISO may read x (refinement after perturbed pivots)
+        sc[7] = 0
+        pt, indptr, indices = self._static
+        # 0 restores MKL's default thread count
+        previous = self._threads(self._nthreads)
+        try:
+            self._fn(
+                pt, a[0], a[1], a[2], a[3], a[4], data.ctypes.data, indptr, indices, None,
+                a[5], self._iparm_addr, a[6], b.ctypes.data, x.ctypes.data, a[7],
+            )  # fmt: skip
+        finally:
+            self._threads(previous)
+        if sc[7] != 0:
+            raise PardisoError(f"PARDISO phase {phase} failed with error {sc[7]}", int(sc[7]))
         return x
 
     def factor(self, A: sp.spmatrix) -> None:

@@ -100,7 +100,10 @@ def smallest_eigenpair(A: sp.spmatrix, solve=None) -> tuple[float, np.ndarray]:
     op = None
     if solve is not None:
         op = spla.LinearOperator(A.shape, matvec=solve, dtype=float)
-    w, V = spla.eigsh(sp.csc_matrix(A), k=1, sigma=0.0, which="LM", OPinv=op)
+    # a fixed start: ARPACK's default is random, and the mode's last digits with it
+    # (the mirror-antisymmetry test of a 566-unknown sheet failed ~1 run in 14 at 1e-6)
+    v0 = np.random.default_rng(0).standard_normal(n)
+    w, V = spla.eigsh(sp.csc_matrix(A), k=1, sigma=0.0, which="LM", OPinv=op, v0=v0)
     return float(w[0]), V[:, 0]
 
 
