@@ -30,7 +30,7 @@ from bipanto.solver.linear import METHODS
 
 CHILD = textwrap.dedent(
     """
-    import json, logging, resource, sys, time
+    import json, logging, os, resource, sys, time
     import numpy as np
     import bipanto
     from bipanto.experiments import build
@@ -39,11 +39,11 @@ CHILD = textwrap.dedent(
     n, solver = int(sys.argv[1]), sys.argv[2]
     # step cuts and indefinite-tangent fallbacks on stderr
     logging.basicConfig(level=logging.INFO, format="  %(name)s: %(message)s")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     exp = build("sheet", "extension", n, n)
     model = bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS)
     S = PathSolver(model, exp.reduction(), NewtonOptions(linear_solver=solver))
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     done = [0]
 
     def step(k):  # progress on stderr, so that long sizes show signs of life
@@ -52,10 +52,11 @@ CHILD = textwrap.dedent(
               f"{time.perf_counter() - t1:.0f} s", file=sys.stderr, flush=True)
 
     r = S.solve_path(np.linspace(0.1, 1.0, 10) * 1.7 * n, progress=step)
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     print(json.dumps({
         "cells": n, "n_dof": exp.network.n_dof, "steps": 10, "setup_s": t1 - t0,
-        "solve_s": t2 - t1, "wall_s": t2 - t0, "newton_iterations": int(r.iterations.sum()),
+        "solve_s": t2 - t1, "wall_s": t2 - t0, "solve_cpu_s": c2 - c1, "cpu_s": c2 - c0,
+        "load_average": os.getloadavg(), "newton_iterations": int(r.iterations.sum()),
         "factorizations": S.n_factorizations, "indefinite_fallbacks": S.factorizer.fallbacks,
         "shifted_minres": S.factorizer.shifted,
         "phases_s": S.timings,
@@ -83,7 +84,7 @@ def main() -> None:
     earlier = [r for f in args.include for r in json.loads(open(f).read())]
     rows = []
     head = (
-        f"{'cells':>7s} {'DOF':>9s} {'steps':>5s} {'wall s':>8s} {'iters':>5s} "
+        f"{'cells':>7s} {'DOF':>9s} {'steps':>5s} {'wall s':>8s} {'CPU s':>8s} {'iters':>5s} "
         f"{'peak MB':>8s} {'µs/DOF':>7s}  elements/assembly/factor/solve s"
     )
     print(head)
@@ -102,6 +103,7 @@ def main() -> None:
         ph = r["phases_s"]
         print(
             f"{n:>3d}x{n:<3d} {r['n_dof']:>9d} {r['steps']:>5d} {r['wall_s']:>8.2f} "
+            f"{r.get('cpu_s', float('nan')):>8.2f} "
             f"{r['newton_iterations']:>5d} {r['peak_rss_MB']:>8.0f} "
             f"{1e6 * r['wall_s'] / r['n_dof']:>7.1f}  {ph['elements']:.2f}/"
             f"{ph['assembly']:.2f}/{ph['factorization']:.2f}/{ph['solve']:.2f}"

@@ -265,7 +265,8 @@ class PathSolver:
         factorised (element tangents of a 300×300-cell sheet take ~1 GB per state).
         """
         o = self.opt
-        s = self._state(z, lam, u)
+        # forces only when a chord try comes first (it mostly succeeds: A1 17 of 20 steps)
+        s = self._state(z, lam, u, order=1 if solve is not None and o.chord > 0 else 2)
         hist = [s.res]
         # residual contraction of the last correction with `solve`; a factorisation
         # handed over from the last equilibrium gets one chord try from the guess
@@ -372,8 +373,9 @@ class PathSolver:
     def ensure_tangent(self, s: _State) -> _State:
         """Give ``s`` its element tangents (in place, if it carries forces only); ``s``."""
         if any(v.tangent is None for v in s.vals + s.extra):
-            t = self._state(s.z, s.lam, s.u, order=2)
-            s.vals, s.extra = t.vals, t.extra
+            t0 = time.perf_counter()
+            s.vals, s.extra = self.model.element_values(s.q, 2)  # forces as before
+            self.timings["elements"] += time.perf_counter() - t0
         return s
 
     # -- path -----------------------------------------------------------------
@@ -410,12 +412,16 @@ class PathSolver:
         dz_du: np.ndarray | None = None
         prev: tuple[float, np.ndarray] | None = None
         prev_slope: tuple[float, np.ndarray] | None = None  # (u, dz/du) one state back
+        kept: list = []  # the factorisation handed to the next step's newton()
+        self.factored_state = None
         if o.predictor in ("tangent", "quadratic", "cubic"):
             # slope at the reference state: saves Newton iterations on the first step
             s0 = self._state(z, lam, 0.0)
             try:
                 solve0, _ = self._factor(s0)
                 dz_du = self._tangent_direction(s0, solve0)
+                if o.chord > 0:  # the first step's chord try (A1, B1: one factorisation less)
+                    kept, self.factored_state = [solve0], s0
                 del solve0, s0
             except SingularTangentError:
                 dz_du = None
@@ -430,7 +436,6 @@ class PathSolver:
         message = ""
         complete = True
         last_ok: _State | None = None
-        kept: list = []  # the factorisation handed to the next step's newton()
         for ut in path:
             h_full = ut - u_now
             h = h_full
