@@ -122,3 +122,21 @@ def test_ldlt_backends_report_the_inertia(method):
         x = fac(M)(np.ones(40))
         assert fac.n_negative == int(np.count_nonzero(w < shift))
         np.testing.assert_allclose(M @ x, np.ones(40), rtol=1e-8, atol=1e-9)
+
+
+def test_pardiso_threads_by_size_and_load(monkeypatch):
+    """One MKL thread on small systems; all cores on large ones only while they are idle."""
+    from bipanto.solver import pardiso
+
+    monkeypatch.delenv("BIPANTO_PARDISO_THREADS", raising=False)
+    monkeypatch.setattr(pardiso.os, "cpu_count", lambda: 2)
+    big = pardiso.PARALLEL_UNKNOWNS
+    monkeypatch.setattr(pardiso.os, "getloadavg", lambda: (0.4, 0.4, 0.4))
+    assert pardiso._threads_for(1618) == 1 and pardiso._threads_for(big) == 0
+    monkeypatch.setattr(pardiso.os, "getloadavg", lambda: (5.0, 5.0, 5.0))
+    assert pardiso._threads_for(big) == 1
+    monkeypatch.setenv("BIPANTO_PARDISO_THREADS", "2")
+    assert pardiso._threads_for(1618) == 2
+    monkeypatch.setenv("BIPANTO_PARDISO_THREADS", "two")
+    with pytest.raises(ValueError, match="BIPANTO_PARDISO_THREADS must be an integer"):
+        pardiso._threads_for(big)

@@ -50,7 +50,7 @@ class _CheckedSolve:
 
     def __init__(self, solve: Solve, A: sp.spmatrix, fallback) -> None:
         self._solve, self._A, self._fallback, self._backup = solve, A, fallback, None
-        self._amax = float(abs(A).max()) if A.nnz else 0.0
+        self._amax = float(np.abs(A.data).max()) if A.nnz else 0.0  # abs(A): a copy, 0.3 ms
 
     def __call__(self, b: np.ndarray) -> np.ndarray:
         if self._backup is not None:

@@ -771,7 +771,7 @@ class PathSolver:
         A = self.reduced_tangent(s)
         X = solve(B)
         self.n_solves += 1
-        amax = float(abs(A).max()) if A.nnz else 0.0
+        amax = float(np.abs(A.data).max()) if A.nnz else 0.0  # abs(A) copies: 0.3 ms on A1
         last = math.inf
         for _ in range(REFINE_STEPS):
             R = B - A @ X

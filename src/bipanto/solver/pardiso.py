@@ -54,18 +54,20 @@ def _library():
     return _LIB
 
 
-#: MKL threads per factorisation unless ``BIPANTO_PARDISO_THREADS`` says otherwise. One:
-#: on the shared 2-core machine of docs/benchmarks.md two threads were slower at every size
-#: (A1 tangent, 1.6k unknowns: 1.0-300 ms against a steady 1.4 ms; 50×50 sheet, 50k: 1.2 s
-#: against 0.6 s for the Cholesky) — a thread waiting for a busy core stalls the others
-DEFAULT_THREADS = 1
+#: systems below this many unknowns factorise on one MKL thread: threads only cost there
+#: (A1 tangent, 1.6k unknowns: 1.0-300 ms with two against a steady 1.4 ms with one)
+PARALLEL_UNKNOWNS = 50_000
 
 
 def _threads_for(n: int) -> int:
     """MKL threads for an ``n``-unknown system (0: MKL's default, all cores).
 
-    ``BIPANTO_PARDISO_THREADS`` overrides :data:`DEFAULT_THREADS` (e.g. 0 or 2 on an
-    idle multi-core machine, where large sheets factorise faster in parallel).
+    One below :data:`PARALLEL_UNKNOWNS`; from there on all cores, unless the 1-minute
+    load average says they are busy (``≥`` the number of cores), read when a pattern
+    is analysed. On the shared 2-core machine of ``docs/benchmarks.md`` two threads
+    took a 100×100-cell sheet from 20.4 to 13.6 s at load 2, but made a 50×50 one
+    1.8× slower at load 5 (a thread waiting for a busy core stalls the others).
+    ``BIPANTO_PARDISO_THREADS`` overrides the rule (e.g. 1, 2, or 0 for MKL's default).
     """
     env = os.environ.get("BIPANTO_PARDISO_THREADS", "")
     if env.strip():
@@ -73,8 +75,14 @@ def _threads_for(n: int) -> int:
             return max(int(env), 0)
         except ValueError:
             raise ValueError(f"BIPANTO_PARDISO_THREADS must be an integer, got {env!r}") from None
-    del n  # one rule for every size (see DEFAULT_THREADS)
-    return DEFAULT_THREADS
+    cores = os.cpu_count() or 1
+    if n < PARALLEL_UNKNOWNS or cores < 2:
+        return 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # not on every platform
+        return 1
+    return 0 if load < cores else 1
 
 
 #: systems below this many unknowns solve several right-hand sides one by one
