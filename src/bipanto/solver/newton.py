@@ -102,6 +102,8 @@ class PathSolver:
         self.n_slope_refinements = 0
         #: the state whose tangent the last factorisation of :meth:`newton` holds
         self.factored_state: _State | None = None
+        #: the factorisation :meth:`refined_solve` made when its refinement stalled
+        self.refactored = None
         #: element indices of each fixed-connectivity term that touch a driven dof
         self._loaded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._rpattern = None  # assembly.ReducedPattern of the tangent, on first need
@@ -265,6 +267,7 @@ class PathSolver:
         factorised (element tangents of a 300×300-cell sheet take ~1 GB per state).
         """
         o = self.opt
+        self.refactored = None  # belongs to the last step
         # forces only when a chord try comes first (it mostly succeeds: A1 17 of 20 steps)
         s = self._state(z, lam, u, order=1 if solve is not None and o.chord > 0 else 2)
         hist = [s.res]
@@ -525,6 +528,10 @@ class PathSolver:
                             secant = (z - prev[1]) / (u_now - prev[0]) if u_now != prev[0] else None
                             slope = self._slope(s, solve, secant)
                         dz_du = slope
+                    if self.refactored is not None:
+                        # a stalled refinement factorised s: hand that on, not the stale
+                        # solve (which would redo its own analysis: ~4 ms on A1)
+                        solve, self.refactored = self.refactored, None
                     if o.chord > 0:
                         kept = [solve]
                     if final:
@@ -787,7 +794,7 @@ class PathSolver:
         log.debug("refinement stalled at relative residual %.2g: refactorising", last)
         self.factored_state = None
         fresh, _ = self._factor(s)
-        self.factored_state = s
+        self.factored_state, self.refactored = s, fresh
         self.n_solves += 1
         return fresh(B)
 
