@@ -728,7 +728,6 @@ class PathSolver:
         red = self.red
         f_p = self.model.force_parameter_derivatives(s.q)
         names = sorted(f_p)
-        B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
         Kqu, gu = self._load_tangent(s)
         b_u = red.JT(Kqu, s.w)
         if s.c.size:
@@ -736,6 +735,7 @@ class PathSolver:
         # columns: the parameters' (with positions), then the load's (slope or adjoint)
         cols = []
         if positions:
+            B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
             cols.append(np.vstack([B, np.zeros((s.c.size, len(names)))]) if s.c.size else B)
         if slope or not positions:
             cols.append(b_u[:, None])
@@ -746,11 +746,12 @@ class PathSolver:
         else:
             sol = -self.refined_solve(s, solve, rhs)
         dz_du = sol[: red.nz, -1]
+        if not positions:  # (dz/du)·(J^T ∂f/∂p) = ∂f/∂p · (J dz/du): dF/dp = ∂f/∂p · dq/du
+            dq_du = red.q_u + red.Jv(dz_du, s.w)
+            out = {p: (float(f_p[p] @ dq_du), None) for p in names}
+            return (out, dz_du) if slope else out
         out = {}
         for k, p in enumerate(names):
-            if not positions:
-                out[p] = (float(f_p[p] @ red.q_u + dz_du @ B[:, k]), None)
-                continue
             dq = red.Jv(sol[: red.nz, k], s.w)
             dF = float(f_p[p] @ red.q_u + Kqu @ dq)
             if gu.size:
