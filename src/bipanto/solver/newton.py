@@ -102,8 +102,6 @@ class PathSolver:
         self.n_slope_refinements = 0
         #: the state whose tangent the last factorisation of :meth:`newton` holds
         self.factored_state: _State | None = None
-        #: the factorisation :meth:`refined_solve` made when its refinement stalled
-        self.refactored = None
         #: element indices of each fixed-connectivity term that touch a driven dof
         self._loaded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._rpattern = None  # assembly.ReducedPattern of the tangent, on first need
@@ -267,7 +265,6 @@ class PathSolver:
         factorised (element tangents of a 300×300-cell sheet take ~1 GB per state).
         """
         o = self.opt
-        self.refactored = None  # belongs to the last step
         # forces only when a chord try comes first (it mostly succeeds: A1 17 of 20 steps)
         s = self._state(z, lam, u, order=1 if solve is not None and o.chord > 0 else 2)
         hist = [s.res]
@@ -416,15 +413,12 @@ class PathSolver:
         prev: tuple[float, np.ndarray] | None = None
         prev_slope: tuple[float, np.ndarray] | None = None  # (u, dz/du) one state back
         kept: list = []  # the factorisation handed to the next step's newton()
-        self.factored_state = None
         if o.predictor in ("tangent", "quadratic", "cubic"):
             # slope at the reference state: saves Newton iterations on the first step
             s0 = self._state(z, lam, 0.0)
             try:
                 solve0, _ = self._factor(s0)
                 dz_du = self._tangent_direction(s0, solve0)
-                if o.chord > 0:  # the first step's chord try (A1, B1: one factorisation less)
-                    kept, self.factored_state = [solve0], s0
                 del solve0, s0
             except SingularTangentError:
                 dz_du = None
@@ -528,10 +522,6 @@ class PathSolver:
                             secant = (z - prev[1]) / (u_now - prev[0]) if u_now != prev[0] else None
                             slope = self._slope(s, solve, secant)
                         dz_du = slope
-                    if self.refactored is not None:
-                        # a stalled refinement factorised s: hand that on, not the stale
-                        # solve (which would redo its own analysis: ~4 ms on A1)
-                        solve, self.refactored = self.refactored, None
                     if o.chord > 0:
                         kept = [solve]
                     if final:
@@ -795,7 +785,7 @@ class PathSolver:
         log.debug("refinement stalled at relative residual %.2g: refactorising", last)
         self.factored_state = None
         fresh, _ = self._factor(s)
-        self.factored_state, self.refactored = s, fresh
+        self.factored_state = s
         self.n_solves += 1
         return fresh(B)
 
