@@ -45,6 +45,10 @@ SLOPE_TOL = 1e-10
 SLOPE_CHECK = 0.5
 #: refinement solves before :meth:`PathSolver.refined_solve` factorises after all
 REFINE_STEPS = 4
+#: the same for the sensitivities (``patient``): a refactorisation also makes the next
+#: step's chord try rebuild the old factor (a new PARDISO analysis, ~4 ms on A1), so slow
+#: refinements (A1, B1: ×0.03 per solve, 6-7 solves of 0.1 ms) are let run
+PATIENT_STEPS = 8
 
 
 @dataclass
@@ -734,7 +738,7 @@ class PathSolver:
             sol = -solve(rhs)
             self.n_solves += 1
         else:
-            sol = -self.refined_solve(s, solve, rhs)
+            sol = -self.refined_solve(s, solve, rhs, patient=not positions)
         dz_du = sol[: red.nz, -1]
         if not positions:  # (dz/du)·(J^T ∂f/∂p) = ∂f/∂p · (J dz/du): dF/dp = ∂f/∂p · dq/du
             dq_du = red.q_u + red.Jv(dz_du, s.w)
@@ -752,7 +756,7 @@ class PathSolver:
         return out
 
     def refined_solve(
-        self, s: _State, solve, B: np.ndarray, tol: float | None = None
+        self, s: _State, solve, B: np.ndarray, tol: float | None = None, patient: bool = False
     ) -> np.ndarray:
         """``A⁻¹ B`` for the reduced (augmented) tangent ``A`` of ``s``, by iterative
         refinement on ``solve``, a factorisation of a nearby tangent.
@@ -762,7 +766,9 @@ class PathSolver:
         correction (1e-4 on A1) — so two or three solves give a residual at round-off,
         for the price of one refill and no factorisation. Accepted when
         ``‖A X - B‖∞ ≤`` :data:`REFINE_TOL` ``(‖B‖∞ + max|A| ‖X‖∞)``; if the
-        refinement stalls, ``A`` is factorised after all. ``tol`` replaces
+        refinement stalls (a solve that does not gain 10×, or :data:`REFINE_STEPS` of
+        them), ``A`` is factorised after all; ``patient``: while each solve gains 2× and
+        the rate projects convergence within :data:`PATIENT_STEPS`. ``tol`` replaces
         :data:`REFINE_TOL`.
         """
         tol = REFINE_TOL if tol is None else tol
@@ -771,13 +777,17 @@ class PathSolver:
         self.n_solves += 1
         amax = float(np.abs(A.data).max()) if A.nnz else 0.0  # abs(A) copies: 0.3 ms on A1
         last = math.inf
-        for _ in range(REFINE_STEPS):
+        steps = PATIENT_STEPS if patient else REFINE_STEPS
+        for k in range(steps):
             R = B - A @ X
             rel = np.abs(R).max() / max(np.abs(B).max() + amax * np.abs(X).max(), 1e-300)
             if rel <= tol:
                 return X
-            if not (rel < 0.1 * last):  # not contracting: factorise A itself
-                break
+            c = rel / last  # contraction of the last refinement (0 before the first)
+            if not patient and not c < 0.1:
+                break  # not contracting: factorise A itself
+            if patient and (c >= 0.5 or (c > 0 and math.log(tol / rel) / math.log(c) > steps - k)):
+                break  # not contracting, or too slowly to finish in time
             last = rel
             X = X + solve(R)
             self.n_solves += 1
