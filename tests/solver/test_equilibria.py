@@ -281,3 +281,10 @@ def test_bilateral_tied_clamp_sensitivities_match_eliminated(a1_model):
     )
     for p in ("k_e", "k_r1", "k_r2"):
         np.testing.assert_allclose(res.force_sensitivity[p], ref.force_sensitivity[p], rtol=1e-6)
+    # the adjoint through the multiplier system (test_adjoint.py) gives the same
+    adj = PathSolver(model, Reduction(net, _tied_right_clamp(net)), TIGHT).solve_path(
+        u, sensitivities="force"
+    )
+    assert adj.position_sensitivity is None
+    for p in ("k_e", "k_r1", "k_r2"):
+        np.testing.assert_allclose(adj.force_sensitivity[p], res.force_sensitivity[p], rtol=1e-9)

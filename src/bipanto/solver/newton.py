@@ -720,8 +720,7 @@ class PathSolver:
         ``dz/du`` ``(nz,)``, solved in the same refined solve.
         """
         red = self.red
-        f_p = self.model.force_parameter_derivatives(s.q)
-        names = sorted(f_p)
+        f_p = self.model.force_parameter_derivatives(s.q) if positions else None
         Kqu, gu = self._load_tangent(s)
         b_u = red.JT(Kqu, s.w)
         if s.c.size:
@@ -729,6 +728,7 @@ class PathSolver:
         # columns: the parameters' (with positions), then the load's (slope or adjoint)
         cols = []
         if positions:
+            names = sorted(f_p)
             B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
             cols.append(np.vstack([B, np.zeros((s.c.size, len(names)))]) if s.c.size else B)
         if slope or not positions:
@@ -741,8 +741,7 @@ class PathSolver:
             sol = -self.refined_solve(s, solve, rhs, patient=not positions)
         dz_du = sol[: red.nz, -1]
         if not positions:  # (dz/du)·(J^T ∂f/∂p) = ∂f/∂p · (J dz/du): dF/dp = ∂f/∂p · dq/du
-            dq_du = red.q_u + red.Jv(dz_du, s.w)
-            out = {p: (float(f_p[p] @ dq_du), None) for p in names}
+            out = {p: (v, None) for p, v in self._parameter_work(s, red.q_u + red.Jv(dz_du, s.w))}
             return (out, dz_du) if slope else out
         out = {}
         for k, p in enumerate(names):
@@ -754,6 +753,26 @@ class PathSolver:
         if slope:
             return out, dz_du
         return out
+
+    def _parameter_work(self, s: _State, dq: np.ndarray) -> list[tuple[str, float]]:
+        """``(p, ∂f/∂p · dq)`` for every parameter, sorted by name, at state ``s``.
+
+        A :class:`~bipanto.model.SpringModel` without extra terms has ``∂f/∂k = f / k``
+        per spring: the products come from the element forces ``s`` carries (0.02 against
+        0.07 ms for A1's assembled ``∂f/∂p``); other models assemble their ``∂f/∂p``.
+        """
+        m = self.model
+        if m.extra_terms or type(m).force_parameter_derivatives is not (
+            SpringModel.force_parameter_derivatives
+        ):
+            f_p = m.force_parameter_derivatives(s.q)
+            return [(p, float(f_p[p] @ dq)) for p in sorted(f_p)]
+        out: dict[str, float] = {}
+        for t, v in zip(m.terms, s.vals):
+            w = np.einsum("ej,ej->e", v.force, dq[v.dofs]) / t.k
+            for p, idx in t.parameter_groups():
+                out[p] = out.get(p, 0.0) + float(w[idx].sum())
+        return sorted(out.items())
 
     def refined_solve(
         self, s: _State, solve, B: np.ndarray, tol: float | None = None, patient: bool = False
