@@ -45,6 +45,10 @@ SLOPE_TOL = 1e-10
 SLOPE_CHECK = 0.5
 #: refinement solves before :meth:`PathSolver.refined_solve` factorises after all
 REFINE_STEPS = 4
+#: the same for the sensitivities (``patient``): a refactorisation also makes the next
+#: step's chord try rebuild the old factor (a new PARDISO analysis, ~4 ms on A1), so slow
+#: refinements (A1, B1: ×0.03 per solve, 6-7 solves of 0.1 ms) are let run
+PATIENT_STEPS = 8
 
 
 @dataclass
@@ -265,7 +269,8 @@ class PathSolver:
         factorised (element tangents of a 300×300-cell sheet take ~1 GB per state).
         """
         o = self.opt
-        s = self._state(z, lam, u)
+        # forces only when a chord try comes first (it mostly succeeds: A1 17 of 20 steps)
+        s = self._state(z, lam, u, order=1 if solve is not None and o.chord > 0 else 2)
         hist = [s.res]
         # residual contraction of the last correction with `solve`; a factorisation
         # handed over from the last equilibrium gets one chord try from the guess
@@ -372,15 +377,16 @@ class PathSolver:
     def ensure_tangent(self, s: _State) -> _State:
         """Give ``s`` its element tangents (in place, if it carries forces only); ``s``."""
         if any(v.tangent is None for v in s.vals + s.extra):
-            t = self._state(s.z, s.lam, s.u, order=2)
-            s.vals, s.extra = t.vals, t.extra
+            t0 = time.perf_counter()
+            s.vals, s.extra = self.model.element_values(s.q, 2)  # forces as before
+            self.timings["elements"] += time.perf_counter() - t0
         return s
 
     # -- path -----------------------------------------------------------------
     def solve_path(
         self,
         displacements: Sequence[float] | np.ndarray,
-        sensitivities: bool = False,
+        sensitivities: bool | str = False,
         progress: Callable[[int], None] | None = None,
         name: str = "",
     ) -> PathResult:
@@ -392,8 +398,10 @@ class PathSolver:
             Strictly monotone load parameters, mm (the path starts at the
             stress-free reference state, u = 0).
         sensitivities
-            Also return ``dF/dp`` and ``dx/dp`` for every stiffness parameter
-            (one extra factorisation and solve per recorded state).
+            Also return ``dF/dp`` and ``dx/dp`` for every stiffness parameter;
+            ``"force"``: ``dF/dp`` only (``position_sensitivity`` is ``None``), by the
+            adjoint of the slope solve, which the predictor needs anyway (see
+            :meth:`_sensitivities`).
         progress
             Called with 1 after each recorded state (e.g. ``tqdm.update``).
         name
@@ -408,6 +416,7 @@ class PathSolver:
         dz_du: np.ndarray | None = None
         prev: tuple[float, np.ndarray] | None = None
         prev_slope: tuple[float, np.ndarray] | None = None  # (u, dz/du) one state back
+        kept: list = []  # the factorisation handed to the next step's newton()
         if o.predictor in ("tangent", "quadratic", "cubic"):
             # slope at the reference state: saves Newton iterations on the first step
             s0 = self._state(z, lam, 0.0)
@@ -423,10 +432,11 @@ class PathSolver:
         }
         sens_F: dict[str, list] = {}
         sens_x: dict[str, list] = {}
+        # a model with memory carries d(history)/dp on, which needs dx/dp
+        positions = sensitivities != "force" or hasattr(self.model, "commit")
         message = ""
         complete = True
         last_ok: _State | None = None
-        kept: list = []  # the factorisation handed to the next step's newton()
         for ut in path:
             h_full = ut - u_now
             h = h_full
@@ -508,7 +518,7 @@ class PathSolver:
                     slope = None
                     if sensitivities and final:
                         # one refined solve for dF/dp, dx/dp and the exact slope
-                        sens, slope = self._sensitivities(s, solve, slope=True)
+                        sens, slope = self._sensitivities(s, solve, True, positions)
                     if o.predictor in ("tangent", "quadratic", "cubic"):
                         if dz_du is not None and u_now != prev[0]:
                             prev_slope = (prev[0], dz_du)
@@ -553,7 +563,8 @@ class PathSolver:
             if sensitivities:
                 for p, (dF, dx) in sens.items():
                     sens_F.setdefault(p, []).append(dF)
-                    sens_x.setdefault(p, []).append(dx)
+                    if positions:
+                        sens_x.setdefault(p, []).append(dx)
             if progress is not None:
                 progress(1)
         n_nodes = red.n_dof // 2
@@ -573,7 +584,7 @@ class PathSolver:
             if sensitivities
             else None,
             position_sensitivity={p: np.asarray(v) for p, v in sens_x.items()}
-            if sensitivities
+            if sensitivities and positions
             else None,
             complete=complete,
             message=message,
@@ -690,48 +701,81 @@ class PathSolver:
         self.n_solves += 1
         return -solve(rhs)[: self.red.nz]
 
-    def _sensitivities(self, s: _State, solve, slope: bool = False):
+    def _sensitivities(self, s: _State, solve, slope: bool = False, positions: bool = True):
         """``dF/dp`` and ``dx/dp`` by implicit differentiation of the equilibrium.
 
-        ``[[K_r, G^T], [G, 0]] [dz; dλ] = -[J^T ∂f/∂p; 0]``, then
+        ``A [dz; dλ] = -[J^T ∂f/∂p; 0]`` with ``A = [[K_r, G^T], [G, 0]]``, then
         ``dF/dp = ∂f/∂p·q_u + ((K + Σλ g_qq) q_u)·(J dz) + dλ·(G_q q_u)``.
+
+        Without ``positions`` only the load column ``A [dz/du; dλ/du] = -[J^T (K +
+        Σλ g_qq) q_u; G_q q_u]`` (the predictor's slope) is solved: ``A`` is
+        symmetric, so the last two terms of ``dF/dp`` are ``(dz/du)·(J^T ∂f/∂p)``
+        (adjoint) — one column instead of one per parameter plus the slope.
 
         ``solve`` may hold the tangent of an earlier Newton iterate
         (:attr:`factored_state`): the solve is then refined against this state's
         own tangent (:meth:`refined_solve`) instead of refactorising.
 
-        Returns ``{p: (dF/dp, dx/dp (n_nodes, 2))}``; with ``slope``, also ``dz/du``
-        ``(nz,)``, solved in the same refined solve.
+        Returns ``{p: (dF/dp, dx/dp (n_nodes, 2) or None)}``; with ``slope``, also
+        ``dz/du`` ``(nz,)``, solved in the same refined solve.
         """
         red = self.red
-        f_p = self.model.force_parameter_derivatives(s.q)
-        names = sorted(f_p)
-        B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
-        if s.c.size:
-            B = np.vstack([B, np.zeros((s.c.size, len(names)))])
+        f_p = self.model.force_parameter_derivatives(s.q) if positions else None
         Kqu, gu = self._load_tangent(s)
-        if slope:  # d/du of the equilibrium: the load column
-            b_u = red.JT(Kqu, s.w)
-            B = np.column_stack([B, np.concatenate([b_u, gu]) if s.c.size else b_u])
+        b_u = red.JT(Kqu, s.w)
+        if s.c.size:
+            b_u = np.concatenate([b_u, gu])
+        # columns: the parameters' (with positions), then the load's (slope or adjoint)
+        cols = []
+        if positions:
+            names = sorted(f_p)
+            B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
+            cols.append(np.vstack([B, np.zeros((s.c.size, len(names)))]) if s.c.size else B)
+        if slope or not positions:
+            cols.append(b_u[:, None])
+        rhs = np.column_stack(cols)
         if self.factored_state is s:
-            sol = -solve(B)
+            sol = -solve(rhs)
             self.n_solves += 1
         else:
-            sol = -self.refined_solve(s, solve, B)
-        dz, dlam = sol[: red.nz], sol[red.nz :]
+            sol = -self.refined_solve(s, solve, rhs, patient=not positions)
+        dz_du = sol[: red.nz, -1]
+        if not positions:  # (dz/du)·(J^T ∂f/∂p) = ∂f/∂p · (J dz/du): dF/dp = ∂f/∂p · dq/du
+            out = {p: (v, None) for p, v in self._parameter_work(s, red.q_u + red.Jv(dz_du, s.w))}
+            return (out, dz_du) if slope else out
         out = {}
         for k, p in enumerate(names):
-            dq = red.Jv(dz[:, k], s.w)
+            dq = red.Jv(sol[: red.nz, k], s.w)
             dF = float(f_p[p] @ red.q_u + Kqu @ dq)
             if gu.size:
-                dF += float(dlam[:, k] @ gu)
+                dF += float(sol[red.nz :, k] @ gu)
             out[p] = (dF, dq.reshape(-1, 2))
         if slope:
-            return out, dz[:, len(names)]
+            return out, dz_du
         return out
 
+    def _parameter_work(self, s: _State, dq: np.ndarray) -> list[tuple[str, float]]:
+        """``(p, ∂f/∂p · dq)`` for every parameter, sorted by name, at state ``s``.
+
+        A :class:`~bipanto.model.SpringModel` without extra terms has ``∂f/∂k = f / k``
+        per spring: the products come from the element forces ``s`` carries (0.02 against
+        0.07 ms for A1's assembled ``∂f/∂p``); other models assemble their ``∂f/∂p``.
+        """
+        m = self.model
+        if m.extra_terms or type(m).force_parameter_derivatives is not (
+            SpringModel.force_parameter_derivatives
+        ):
+            f_p = m.force_parameter_derivatives(s.q)
+            return [(p, float(f_p[p] @ dq)) for p in sorted(f_p)]
+        out: dict[str, float] = {}
+        for t, v in zip(m.terms, s.vals):
+            w = np.einsum("ej,ej->e", v.force, dq[v.dofs]) / t.k
+            for p, idx in t.parameter_groups():
+                out[p] = out.get(p, 0.0) + float(w[idx].sum())
+        return sorted(out.items())
+
     def refined_solve(
-        self, s: _State, solve, B: np.ndarray, tol: float | None = None
+        self, s: _State, solve, B: np.ndarray, tol: float | None = None, patient: bool = False
     ) -> np.ndarray:
         """``A⁻¹ B`` for the reduced (augmented) tangent ``A`` of ``s``, by iterative
         refinement on ``solve``, a factorisation of a nearby tangent.
@@ -741,22 +785,28 @@ class PathSolver:
         correction (1e-4 on A1) — so two or three solves give a residual at round-off,
         for the price of one refill and no factorisation. Accepted when
         ``‖A X - B‖∞ ≤`` :data:`REFINE_TOL` ``(‖B‖∞ + max|A| ‖X‖∞)``; if the
-        refinement stalls, ``A`` is factorised after all. ``tol`` replaces
+        refinement stalls (a solve that does not gain 10×, or :data:`REFINE_STEPS` of
+        them), ``A`` is factorised after all; ``patient``: while each solve gains 2× and
+        the rate projects convergence within :data:`PATIENT_STEPS`. ``tol`` replaces
         :data:`REFINE_TOL`.
         """
         tol = REFINE_TOL if tol is None else tol
         A = self.reduced_tangent(s)
         X = solve(B)
         self.n_solves += 1
-        amax = float(abs(A).max()) if A.nnz else 0.0
+        amax = float(np.abs(A.data).max()) if A.nnz else 0.0  # abs(A) copies: 0.3 ms on A1
         last = math.inf
-        for _ in range(REFINE_STEPS):
+        steps = PATIENT_STEPS if patient else REFINE_STEPS
+        for k in range(steps):
             R = B - A @ X
             rel = np.abs(R).max() / max(np.abs(B).max() + amax * np.abs(X).max(), 1e-300)
             if rel <= tol:
                 return X
-            if not (rel < 0.1 * last):  # not contracting: factorise A itself
-                break
+            c = rel / last  # contraction of the last refinement (0 before the first)
+            if not patient and not c < 0.1:
+                break  # not contracting: factorise A itself
+            if patient and (c >= 0.5 or (c > 0 and math.log(tol / rel) / math.log(c) > steps - k)):
+                break  # not contracting, or too slowly to finish in time
             last = rel
             X = X + solve(R)
             self.n_solves += 1

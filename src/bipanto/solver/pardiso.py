@@ -47,22 +47,27 @@ def _library():
             threads = lib.MKL_Set_Num_Threads_Local
             threads.argtypes = [ctypes.c_int]
             threads.restype = ctypes.c_int
-            _LIB = (lib.pardiso, threads)
+            # our own prototype of pardiso(): 16 raw addresses, no per-call pointer
+            # objects (their construction was ~25 µs of a 80-µs solve of the A1 tangent)
+            proto = ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * 16))
+            _LIB = (proto(ctypes.cast(lib.pardiso, ctypes.c_void_p).value), threads)
     return _LIB
 
 
-#: MKL threads per factorisation unless ``BIPANTO_PARDISO_THREADS`` says otherwise. One:
-#: on the shared 2-core machine of docs/benchmarks.md two threads were slower at every size
-#: (A1 tangent, 1.6k unknowns: 1.0-300 ms against a steady 1.4 ms; 50×50 sheet, 50k: 1.2 s
-#: against 0.6 s for the Cholesky) — a thread waiting for a busy core stalls the others
-DEFAULT_THREADS = 1
+#: systems below this many unknowns factorise on one MKL thread: threads only cost there
+#: (A1 tangent, 1.6k unknowns: 1.0-300 ms with two against a steady 1.4 ms with one)
+PARALLEL_UNKNOWNS = 50_000
 
 
 def _threads_for(n: int) -> int:
     """MKL threads for an ``n``-unknown system (0: MKL's default, all cores).
 
-    ``BIPANTO_PARDISO_THREADS`` overrides :data:`DEFAULT_THREADS` (e.g. 0 or 2 on an
-    idle multi-core machine, where large sheets factorise faster in parallel).
+    One below :data:`PARALLEL_UNKNOWNS`; from there on all cores, unless the 1-minute
+    load average says they are busy (``≥`` the number of cores), read when a pattern
+    is analysed. On the shared 2-core machine of ``docs/benchmarks.md`` two threads
+    took a 100×100-cell sheet from 20.4 to 13.6 s at load 2, but made a 50×50 one
+    1.8× slower at load 5 (a thread waiting for a busy core stalls the others).
+    ``BIPANTO_PARDISO_THREADS`` overrides the rule (e.g. 1, 2, or 0 for MKL's default).
     """
     env = os.environ.get("BIPANTO_PARDISO_THREADS", "")
     if env.strip():
@@ -70,15 +75,18 @@ def _threads_for(n: int) -> int:
             return max(int(env), 0)
         except ValueError:
             raise ValueError(f"BIPANTO_PARDISO_THREADS must be an integer, got {env!r}") from None
-    del n  # one rule for every size (see DEFAULT_THREADS)
-    return DEFAULT_THREADS
+    cores = os.cpu_count() or 1
+    if n < PARALLEL_UNKNOWNS or cores < 2:
+        return 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # not on every platform
+        return 1
+    return 0 if load < cores else 1
 
 
 #: systems below this many unknowns solve several right-hand sides one by one
 SMALL = 10_000
-
-_INT = ctypes.POINTER(ctypes.c_int32)
-_DBL = ctypes.POINTER(ctypes.c_double)
 
 
 class PardisoError(RuntimeError):
@@ -152,6 +160,14 @@ class PardisoLDL:
         ip[23] = 0
         ip[34] = 1  # zero-based indices
         self.mtype = mtype
+        # scalar arguments in one array, passed by address: maxfct, mnum, mtype, phase,
+        # n, nrhs, msglvl, error
+        self._scalars = np.array([1, 1, mtype, 0, n, 1, 0, 0], dtype=np.int32)
+        a = self._scalars.ctypes.data
+        self._addr = [a + 4 * i for i in range(8)]
+        self._static = (self.pt.ctypes.data, self.indptr.ctypes.data, self.indices.ctypes.data)
+        self._iparm_addr = self.iparm.ctypes.data
+        self._nthreads = _threads_for(n)
         self.n_negative = self.n_positive = self.n_perturbed = 0
         self._analysed = False
         self._data: np.ndarray | None = None
@@ -191,36 +207,27 @@ class PardisoLDL:
         return self._upper(A).data
 
     def _call(self, phase: int, data: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
-        err = ctypes.c_int32(0)
-        # 0 restores MKL's default thread count
-        previous = self._threads(_threads_for(self.n))
-        nrhs = 1
+        sc, a = self._scalars, self._addr
+        sc[3] = phase
         if b is None:
             b = x = np.zeros(1)
+            sc[5] = 1
         else:
-            nrhs = 1 if b.ndim == 1 else b.shape[1]
-            x = np.zeros_like(b)
-        self._fn(
-            self.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
-            ctypes.byref(ctypes.c_int32(1)),
-            ctypes.byref(ctypes.c_int32(1)),
-            ctypes.byref(ctypes.c_int32(self.mtype)),
-            ctypes.byref(ctypes.c_int32(phase)),
-            ctypes.byref(ctypes.c_int32(self.n)),
-            data.ctypes.data_as(_DBL),
-            self.indptr.ctypes.data_as(_INT),
-            self.indices.ctypes.data_as(_INT),
-            None,
-            ctypes.byref(ctypes.c_int32(nrhs)),
-            self.iparm.ctypes.data_as(_INT),
-            ctypes.byref(ctypes.c_int32(0)),
-            b.ctypes.data_as(_DBL),
-            x.ctypes.data_as(_DBL),
-            ctypes.byref(err),
-        )
-        self._threads(previous)
-        if err.value != 0:
-            raise PardisoError(f"PARDISO phase {phase} failed with error {err.value}", err.value)
+            sc[5] = 1 if b.ndim == 1 else b.shape[1]
+            x = np.zeros_like(b)  # PARDISO may read x (refinement after perturbed pivots)
+        sc[7] = 0
+        pt, indptr, indices = self._static
+        # 0 restores MKL's default thread count
+        previous = self._threads(self._nthreads)
+        try:
+            self._fn(
+                pt, a[0], a[1], a[2], a[3], a[4], data.ctypes.data, indptr, indices, None,
+                a[5], self._iparm_addr, a[6], b.ctypes.data, x.ctypes.data, a[7],
+            )  # fmt: skip
+        finally:
+            self._threads(previous)
+        if sc[7] != 0:
+            raise PardisoError(f"PARDISO phase {phase} failed with error {sc[7]}", int(sc[7]))
         return x
 
     def factor(self, A: sp.spmatrix) -> None:
