@@ -72,6 +72,8 @@ def test_defect_located_to_the_cell_with_its_direction(blind):
         assert "local_defect" not in d.verdict and d.defects == [], (name, d.defects)
         return
     assert "local_defect" in d.verdict, (name, d.conclusion)
+    # the generator has no global effect: a defect must not pass for a law as well
+    assert d.verdict == ["local_defect"], (name, d.verdict)
     assert d.improved.physics == d.verdict
     for t in located:
         near = [

@@ -518,10 +518,11 @@ def _local_defects(ctx, members, improved, steps, stages):
     candidates: another residual), Bonferroni over candidates × cells × families.
     """
     search, dropped = _search(ctx, members, improved.params, stages), None
-    if not search.accepted:
-        alt = _instead_of_law(ctx, members, improved, steps, stages)
-        if alt is not None:
-            members, search, dropped = alt
+    alt = (_law_given_defects if search.accepted else _instead_of_law)(
+        ctx, members, improved, steps, stages, search
+    )
+    if alt is not None:
+        members, search, dropped = alt
     if not search.accepted:
         return search, None, None
     spec = ctx.spec(members)
@@ -548,14 +549,14 @@ def _local_defects(ctx, members, improved, steps, stages):
     return search, (model, de, dspec), dropped
 
 
-def _search(ctx, members, params, stages, what="") -> DefectSearch:
+def _search(ctx, members, params, stages, what="", shape_sigma=None) -> DefectSearch:
     """:func:`~.defects.find_defects` on the joint model of ``members`` at ``params``."""
     stages.start(f"defect search{what}")
     with warnings.catch_warnings():  # missing DIC points go to the diagnosis' warnings
         warnings.simplefilter("ignore", RuntimeWarning)
         search = find_defects(
             ctx.ds, params, ctx.sigma, spec=ctx.spec(members), alpha=ctx.opts.alpha, m=ctx.m,
-            executor=ctx.executor,
+            executor=ctx.executor, shape_sigma=shape_sigma,
         )  # fmt: skip
     stages.stop(
         f"{len(search.flagged)} flagged, accepted: "
@@ -564,7 +565,45 @@ def _search(ctx, members, params, stages, what="") -> DefectSearch:
     return search
 
 
-def _instead_of_law(ctx, members, improved, steps, stages):
+def _before_law(members, steps):
+    """``(law, rest, model before it)`` when the last member is a law, else ``None``."""
+    if not (members and members[-1].name in LAW_SPRINGS):
+        return None
+    law, rest = members[-1], members[:-1]
+    key = [t.name for t in rest] if rest else "baseline"
+    prev = next((s["model"] for s in reversed(steps) if s["physics"] == key), None)
+    return None if prev is None else (law, rest, prev)
+
+
+def _law_given_defects(ctx, members, improved, steps, stages, search):
+    """The last law accepted, re-tested once local defects are in: ``(rest, search
+    without it, (law, model before it, note))`` when the defects explain it, else ``None``.
+
+    A fused pin or a weak bar changes the force curve too, and the forward selection
+    (on the forces, before the defect search) can take it for a global law. With the
+    defects in, the defect model without the law is refitted on the same forces and DIC
+    positions (same σ_x) and the law goes when it does not lower the BIC.
+    """
+    found = _before_law(members, steps)
+    if found is None:
+        return None
+    law, rest, prev = found
+    alt = _search(
+        ctx, rest, prev.params, stages, f" without {law.name}", shape_sigma=search.shape_sigma
+    )
+    if not alt.accepted:
+        return None
+    a, b = search.refit.statistics.bic, alt.refit.statistics.bic
+    if not b <= a:
+        return None
+    note = (
+        f"not needed once the local defects are in: on the forces and DIC positions the "
+        f"defect model without it has BIC {b:.6g}, with it {a:.6g}"
+    )
+    return rest, alt, (law, prev, note)
+
+
+def _instead_of_law(ctx, members, improved, steps, stages, search=None):
     """Local defects instead of the last law accepted: ``(rest, search, (law, model
     before it, note))`` when they explain the forces and DIC positions better, else ``None``.
 
@@ -574,14 +613,10 @@ def _instead_of_law(ctx, members, improved, steps, stages):
     positions together the law model and the defect model of the model before it
     are fitted on the same residuals and compared by BIC.
     """
-    blind = any(r.shapes is None for r in ctx.ds)
-    if not (blind and members and members[-1].name in LAW_SPRINGS):
+    found = _before_law(members, steps)
+    if found is None or not any(r.shapes is None for r in ctx.ds):
         return None
-    law, rest = members[-1], members[:-1]
-    key = [t.name for t in rest] if rest else "baseline"
-    prev = next((s["model"] for s in reversed(steps) if s["physics"] == key), None)
-    if prev is None:
-        return None
+    law, rest, prev = found
     search = _search(ctx, rest, prev.params, stages, f" instead of {law.name}")
     if not search.accepted:
         return None
