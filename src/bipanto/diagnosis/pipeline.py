@@ -46,9 +46,10 @@ from ..identification.executors import make_executor
 from ..identification.optimize import LMOptions, fit
 from ..identification.parameters import Parameters
 from ..identification.stats import estimate_noise
-from ..modelspec import BaseSpec, ModelSpec
+from ..modelspec import BASE_PARAMETERS, BaseSpec, ModelSpec
 from ..physics.freeform import parametric_stiffness
 from ..physics.instrument import instrument_name
+from ..physics.spring_laws import SPRING_SETS
 from . import dense
 from .defects import (
     DefectSearch,
@@ -518,9 +519,10 @@ def _local_defects(ctx, members, improved, steps, stages):
     candidates: another residual), Bonferroni over candidates × cells × families.
     """
     search, dropped = _search(ctx, members, improved.params, stages), None
-    alt = (_law_given_defects if search.accepted else _instead_of_law)(
-        ctx, members, improved, steps, stages, search
-    )
+    if search.accepted:
+        alt = _law_given_defects(ctx, members, steps, stages, search)
+    else:
+        alt = _instead_of_law(ctx, members, improved, steps, stages)
     if alt is not None:
         members, search, dropped = alt
     if not search.accepted:
@@ -575,7 +577,7 @@ def _before_law(members, steps):
     return None if prev is None else (law, rest, prev)
 
 
-def _law_given_defects(ctx, members, improved, steps, stages, search):
+def _law_given_defects(ctx, members, steps, stages, search):
     """The last law accepted, re-tested once local defects are in: ``(rest, search
     without it, (law, model before it, note))`` when the defects explain it, else ``None``.
 
@@ -603,7 +605,7 @@ def _law_given_defects(ctx, members, improved, steps, stages, search):
     return rest, alt, (law, prev, note)
 
 
-def _instead_of_law(ctx, members, improved, steps, stages, search=None):
+def _instead_of_law(ctx, members, improved, steps, stages):
     """Local defects instead of the last law accepted: ``(rest, search, (law, model
     before it, note))`` when they explain the forces and DIC positions better, else ``None``.
 
@@ -671,11 +673,11 @@ def _free_forms(ctx, members, improved, screening, smooth, stages) -> list[dict]
             continue
         rec, st = dict(ff.record), ff.fit.statistics
         if t.spec is not None:  # an accepted parametric law: its curve beside
-            fam = {"bars": "bar", "pins": "pin", "bending": "bend_cell"}[springs]
+            fam = SPRING_SETS[springs][0][0]  # the springs' first family: bar, pin, bend_cell
             exp, s = ctx.ds[ctx.ds.names[0]].experiment(), np.asarray(rec["strain"])
             rec["parametric"] = parametric_stiffness(t.spec, exp, improved.params, fam, s).tolist()
             rec["parametric_form"] = f"{t.name} ({t.form})"
-        base = {k: ff.fit.values[k] for k in ("k_e", "k_r1", "k_r2")}
+        base = {k: ff.fit.values[k] for k in BASE_PARAMETERS}
         rec.update(intervals=ff.intervals, rms_ratio=st.rms_ratio, params=base)
         rec["wall_s"] = ff.fit.wall_s
         out.append(rec)
