@@ -65,6 +65,26 @@ def assemble_vector(
     return out
 
 
+@compiled.njit(cache=True)
+def add_term(out: np.ndarray, dofs: np.ndarray, vectors: np.ndarray) -> None:
+    """``out += bincount(dofs, vectors)`` for one term, bit for bit, in one pass.
+
+    The term's sum is accumulated apart, element by element in row-major order, and
+    then added to ``out``, as :func:`assemble_vector` does term by term: the same
+    additions in the same order, so the same rounding. ``dofs`` ``(m, nd)`` must be
+    valid indices of ``out`` (not checked: for spring terms built from a network).
+    """
+    m, nd = dofs.shape
+    if m == 0:
+        return  # assemble_vector skips empty terms (0.0 + -0.0 would change a sign)
+    acc = np.zeros(out.size)
+    for e in range(m):
+        for i in range(nd):
+            acc[dofs[e, i]] += vectors[e, i]
+    for j in range(out.size):
+        out[j] += acc[j]
+
+
 class Pattern:
     """CSR sparsity pattern of a fixed set of element connectivities, refilled in place.
 

@@ -119,11 +119,16 @@ class PathSolver:
         red = self.red
         t0 = time.perf_counter()
         q = red.q(z, u)
-        vals, extra = self.model.element_values(q, order)
+        if isinstance(self.model, SpringModel):  # evaluated and assembled in one pass
+            vals, extra, f = self.model.values_and_force(q, order)
+        else:
+            vals, extra = self.model.element_values(q, order)
+            f = None
         self.timings["elements"] += time.perf_counter() - t0
         allv = vals + extra
         E = float(sum(v.energy.sum() for v in allv))
-        f = assemble_vector([v.dofs for v in allv], [v.force for v in allv], red.n_dof)
+        if f is None:
+            f = assemble_vector([v.dofs for v in allv], [v.force for v in allv], red.n_dof)
         w = red.weights(z)
         r = red.JT(f, w)
         c = np.zeros(0)
