@@ -90,15 +90,16 @@ class SpringModel:
 
     def __post_init__(self) -> None:
         net = self.network
-        missing = [f for f in net.families() if f not in self.family_parameters]
+        families = net.families()  # 0.13 ms a call on A1: asked once
+        missing = [f for f in families if f not in self.family_parameters]
         if missing:
             raise ValueError(f"no parameter assigned to spring families {missing}")
-        needed = sorted({self.family_parameters[f] for f in net.families()})
+        needed = sorted({self.family_parameters[f] for f in families})
         self.params = validate_params(self.params, needed)
         # one block per (kind, law): families sharing a law are evaluated in one
         # vectorised call with per-spring stiffness (fewer, larger numpy calls)
         groups: dict[tuple, list[str]] = {}
-        for fam in net.families():
+        for fam in families:
             law = self.laws.get(fam, Linear())
             groups.setdefault((law,), []).append(fam)
         terms: list[SpringTerm] = []

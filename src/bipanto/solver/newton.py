@@ -57,7 +57,9 @@ class _State:
     lam: np.ndarray
     u: float
     q: np.ndarray
-    energy: float
+    #: total energy, N·mm; ``None`` until :attr:`energy` is first read (most iterates
+    #: are never recorded: 5 µs each of A1's 80-µs iterate)
+    energy_: float | None
     f: np.ndarray
     vals: list[ElementValues]
     extra: list[ElementValues]
@@ -68,6 +70,13 @@ class _State:
     Gq: sp.csr_matrix | None
     res: float
     level: float
+
+    @property
+    def energy(self) -> float:
+        """Total energy of the element values, N·mm (summed on first use)."""
+        if self.energy_ is None:
+            self.energy_ = float(sum(v.energy.sum() for v in self.vals + self.extra))
+        return self.energy_
 
 
 #: an equilibrium iterate (reduced coordinates, multipliers, load, forces, element values);
@@ -125,9 +134,8 @@ class PathSolver:
             vals, extra = self.model.element_values(q, order)
             f = None
         self.timings["elements"] += time.perf_counter() - t0
-        allv = vals + extra
-        E = float(sum(v.energy.sum() for v in allv))
         if f is None:
+            allv = vals + extra
             f = assemble_vector([v.dofs for v in allv], [v.force for v in allv], red.n_dof)
         w = red.weights(z)
         r = red.JT(f, w)
@@ -147,7 +155,7 @@ class PathSolver:
         if lam.size:
             level = max(level, float(np.abs(lam).max()))
         res = float(np.abs(r).max()) if r.size else 0.0
-        return _State(z, lam, u, q, E, f, vals, extra, w, r, c, G, Gq, res, level)
+        return _State(z, lam, u, q, None, f, vals, extra, w, r, c, G, Gq, res, level)
 
     def tangent_times(self, s: _State, v: np.ndarray) -> np.ndarray:
         """``K v`` for a global vector ``v`` ``(n_dof,)`` from the element blocks of ``s``."""
