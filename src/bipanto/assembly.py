@@ -166,10 +166,22 @@ class ReducedPattern:
         Reduced coordinate of every global dof, ``(n_dof,)``, ``-1`` if none.
     nz
         Number of reduced coordinates.
+    weighted
+        Whether :meth:`fill` takes weights.
+    unit
+        Optional ``(n_dof,)`` mask of the dofs whose weight is always exactly 1 (free
+        dofs): entries between two of them skip the weight gathers (A3's refill, a rigid
+        body on 2 % of the dofs: about half the time); the product ``v · 1 · 1`` they
+        skip is ``v`` exactly, so the matrix is the same bit for bit.
     """
 
     def __init__(
-        self, dofs: Sequence[np.ndarray], index: np.ndarray, nz: int, weighted: bool = True
+        self,
+        dofs: Sequence[np.ndarray],
+        index: np.ndarray,
+        nz: int,
+        weighted: bool = True,
+        unit: np.ndarray | None = None,
     ) -> None:
         self.nz = int(nz)
         self.shapes = [tuple(d.shape) for d in dofs]
@@ -195,14 +207,16 @@ class ReducedPattern:
             slot = slots[starts[i] : starts[i + 1]]
             if len(ukeys) < 2**31:  # half the memory (73M entries at 300×300 cells)
                 slot = slot.astype(np.int32)
-            rc = None
+            rc = needw = None
             if weighted:
                 nd = d.shape[1]
                 r = np.broadcast_to(d[:, :, None], (d.shape[0], nd, nd)).ravel()
                 c = np.broadcast_to(d[:, None, :], (d.shape[0], nd, nd)).ravel()
                 rc = (r, c) if m is None else (r[m], c[m])
                 rc = tuple(x.astype(np.int32 if index.size < 2**31 else np.int64) for x in rc)
-            self._terms.append((m, slot, rc))
+                if unit is not None:
+                    needw = ~(unit[rc[0]] & unit[rc[1]])
+            self._terms.append((m, slot, rc, needw))
         self.indices = (ukeys % self.nz).astype(np.int32)
         self.indptr = np.searchsorted(ukeys // self.nz, np.arange(self.nz + 1)).astype(np.int32)
         self.nnz = len(ukeys)
@@ -231,17 +245,19 @@ class ReducedPattern:
         data = np.zeros(self.nnz)
         if compiled.AVAILABLE:
             # one fused pass per term (numba) instead of mask copy + weight gathers + bincount
-            for b, (m, slot, rc) in zip(blocks, self._terms):
+            for b, (m, slot, rc, needw) in zip(blocks, self._terms):
                 if w is not None and rc is None:
                     raise ValueError("this pattern was built without weights (weighted=False)")
                 vals = np.ascontiguousarray(b).reshape(-1)
                 mask = _NONE_B if m is None else m
                 if w is None:
                     compiled.scatter_block(data, slot, vals, mask, _NONE_F, _NONE_I, _NONE_I)
+                elif needw is not None:
+                    _scatter_some_weighted(data, slot, vals, mask, w, rc[0], rc[1], needw)
                 else:
                     compiled.scatter_block(data, slot, vals, mask, w, rc[0], rc[1])
         else:
-            for b, (m, slot, rc) in zip(blocks, self._terms):
+            for b, (m, slot, rc, _) in zip(blocks, self._terms):
                 vals = b.ravel() if m is None else b.ravel()[m]
                 if w is not None:
                     if rc is None:
@@ -257,6 +273,22 @@ class ReducedPattern:
         return M
 
 
+@compiled.njit(cache=True)
+def _scatter_some_weighted(out, slot, vals, mask, w, r, c, needw):
+    """``compiled.scatter_block`` with weights, gathered only for the entries ``needw``
+    marks (the others have weights 1: their product with ``vals`` is ``vals`` exactly)."""
+    masked = mask.size > 0
+    k = 0
+    for j in range(vals.size):
+        if masked and not mask[j]:
+            continue
+        v = vals[j]
+        if needw[k]:
+            v *= w[r[k]] * w[c[k]]
+        out[slot[k]] += v
+        k += 1
+
+
 #: patterns with at most this many block entries are kept by :func:`reduced_pattern`
 CACHE_ENTRIES = 2_000_000
 #: patterns kept (least recently used dropped first)
@@ -266,7 +298,11 @@ _CACHE_LOCK = threading.Lock()
 
 
 def reduced_pattern(
-    dofs: Sequence[np.ndarray], index: np.ndarray, nz: int, weighted: bool = True
+    dofs: Sequence[np.ndarray],
+    index: np.ndarray,
+    nz: int,
+    weighted: bool = True,
+    unit: np.ndarray | None = None,
 ) -> ReducedPattern:
     """:class:`ReducedPattern` of these arguments, shared between solvers of one problem.
 
@@ -278,19 +314,20 @@ def reduced_pattern(
     """
     entries = sum(d.shape[0] * d.shape[1] ** 2 for d in dofs)
     if entries > CACHE_ENTRIES:
-        return ReducedPattern(dofs, index, nz, weighted)
+        return ReducedPattern(dofs, index, nz, weighted)  # no unit mask: 1 byte an entry
     key = (
         int(nz),
         bool(weighted),
         np.ascontiguousarray(index, np.int64).tobytes(),
         tuple((d.shape, np.ascontiguousarray(d, np.int64).tobytes()) for d in dofs),
+        None if unit is None else np.ascontiguousarray(unit, bool).tobytes(),
     )
     with _CACHE_LOCK:
         hit = _CACHE.get(key)
         if hit is not None:
             _CACHE.move_to_end(key)
             return hit
-    pattern = ReducedPattern(dofs, index, nz, weighted)
+    pattern = ReducedPattern(dofs, index, nz, weighted, unit)
     with _CACHE_LOCK:
         _CACHE[key] = pattern
         while len(_CACHE) > CACHE_SIZE:

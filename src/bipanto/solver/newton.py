@@ -187,11 +187,14 @@ class PathSolver:
         red = self.red
         self.ensure_tangent(s)
         if self._rpattern is None:
+            weighted = red.weights(red.z0()) is not None
             self._rpattern = reduced_pattern(
                 [t.dofs for t in self.model.terms],
                 red.index,
                 red.nz,
-                weighted=red.weights(red.z0()) is not None,
+                weighted=weighted,
+                # the free dofs' weights are 1 (constraints.Reduction.weights)
+                unit=(red.index >= 0) & (red.index < red.nf) if weighted else None,
             )
         Kr = self._rpattern.fill([v.tangent for v in s.vals], s.w)
         if red.rigid:
