@@ -11,7 +11,15 @@ import pytest
 import scipy.sparse as sp
 
 from bipanto import PAPER_PARAMS, SpringModel, bipantographic
-from bipanto.assembly import Pattern, assemble_coo, assemble_vector, to_coo
+from bipanto.assembly import (
+    Pattern,
+    ReducedPattern,
+    add_term,
+    assemble_coo,
+    assemble_vector,
+    to_coo,
+)
+from bipanto.elements import compiled
 from tests._helpers import perturbed
 
 
@@ -116,3 +124,43 @@ def test_model_tangent_both_paths():
     np.testing.assert_allclose(
         f, dense_vector(dofs, [v.force for v in vals], net.n_dof), rtol=1e-12, atol=1e-12
     )
+
+
+@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba not installed")
+def test_add_term_is_bincount_bit_for_bit():
+    """The compiled one-pass scatter makes the additions of ``bincount`` in its order: the
+    same rounding (compared as bytes), and an empty term leaves ``out`` alone."""
+    n = 25
+    dofs, _, vecs = random_terms(n, 5)
+    vecs = [v * 10.0 ** np.arange(-6, 6, 12 / v.shape[1])[None, :] for v in vecs]  # rounding
+    out = np.zeros(n)
+    for d, v in zip(dofs, vecs):
+        add_term(out, d, v)
+    assert out.tobytes() == assemble_vector(dofs, vecs, n).tobytes()
+    signed = np.full(n, -0.0)
+    add_term(signed, np.zeros((0, 4), dtype=np.int64), np.zeros((0, 4)))
+    assert np.all(np.signbit(signed))
+
+
+def test_reduced_pattern_unit_weights_same_bits():
+    """Entries between dofs of weight 1 skip the weight product; the refill is the same
+    matrix byte for byte as with every weight gathered, and both match the dense
+    ``Σ w_i K_ij w_j`` of the definition."""
+    n, nz = 25, 19
+    dofs, blocks, _ = random_terms(n, 6)
+    rng = np.random.default_rng(7)
+    index = np.full(n, -1)
+    index[rng.permutation(n)[:22]] = rng.permutation(np.r_[np.arange(nz), [15, 16, 17]])
+    unit = (index >= 0) & (index < 12)  # "free" dofs: weight exactly 1
+    w = np.where(unit, 1.0, rng.uniform(-2.0, 2.0, n))
+    plain = ReducedPattern(dofs, index, nz).fill(blocks, w)
+    masked = ReducedPattern(dofs, index, nz, unit=unit).fill(blocks, w)
+    assert masked.data.tobytes() == plain.data.tobytes()
+    np.testing.assert_array_equal(masked.indices, plain.indices)
+    K = dense_matrix(dofs, blocks, n)
+    ref = np.zeros((nz, nz))
+    kept = np.flatnonzero(index >= 0)
+    for i in kept:
+        for j in kept:
+            ref[index[i], index[j]] += w[i] * K[i, j] * w[j]
+    np.testing.assert_allclose(masked.toarray(), ref, rtol=1e-12, atol=1e-12)

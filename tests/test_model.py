@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from bipanto import PAPER_PARAMS, SpringModel, bipantographic
+from bipanto.assembly import assemble_vector
 from bipanto.elements import ElementValues, Exponential, Polynomial
 from tests._helpers import assert_close, fd_gradient, fd_jacobian, perturbed
 
@@ -160,3 +161,32 @@ def test_family_without_parameter(sheet):
         )
     with pytest.raises(TypeError, match="params must be a mapping"):
         SpringModel(sheet, [15.0, 14.0, 22.0])
+
+
+@pytest.mark.parametrize("laws", ["hookean", "mixed"])
+@pytest.mark.parametrize("order", [1, 2])
+def test_values_and_force_match_the_terms_bit_for_bit(sheet, laws, order):
+    """:meth:`SpringModel.values_and_force` (Hookean terms evaluated and assembled in one
+    compiled call each) gives the numbers of the terms' own ``evaluate`` and of
+    :func:`~bipanto.assembly.assemble_vector`, compared as bytes: the path solver's
+    iterates, and the bundled data sets made from them, do not move."""
+    law_map = {} if laws == "hookean" else {"pin": Exponential(s_c=0.05)}
+    model = SpringModel(sheet, PAPER_PARAMS, laws=law_map, extra_terms=[_Tether(5.0, [1.0, -2.0])])
+    q = perturbed(sheet.q0, 0.4, seed=101)
+    ref = [t.evaluate(q, order) for t in model.terms]
+    ref_x = [t.evaluate(q, order) for t in model.extra_terms]
+    allv = ref + ref_x
+    f_ref = assemble_vector([v.dofs for v in allv], [v.force for v in allv], model.n_dof)
+    vals, extra, f = model.values_and_force(q, order)
+    assert f.tobytes() == f_ref.tobytes()
+    for a, b in zip(vals + extra, allv):
+        assert a.energy.tobytes() == b.energy.tobytes()
+        assert a.force.tobytes() == b.force.tobytes()
+        np.testing.assert_array_equal(a.dofs, b.dofs)
+        if order >= 2:
+            assert a.tangent.tobytes() == b.tangent.tobytes()
+        else:
+            assert a.tangent is None
+    vals2, extra2 = model.element_values(q, order)
+    assert [v.force.tobytes() for v in vals2 + extra2] == [v.force.tobytes() for v in allv]
+    assert model.values_and_force(q, order, force=False)[2] is None

@@ -167,3 +167,16 @@ def test_compression_path():
         warnings.simplefilter("error")
         res = simulate(exp, PAPER_PARAMS, [-0.5, -1.0])
     assert res.complete and np.all(res.force < 0)
+
+
+def test_recorded_energy_is_the_models_energy():
+    """Iterates sum their element energies only when read (most are never recorded); the
+    recorded ``energy`` is the model's total energy at the recorded positions, exactly."""
+    exp = preset("A1")
+    solver = PathSolver(SpringModel(exp.network, PAPER_PARAMS), exp.reduction())
+    s = solver._state(solver.red.z0(), np.zeros(0), 1.0, order=1)
+    assert s.energy_ is None
+    assert s.energy == solver.model.energy(s.q) and s.energy_ == s.energy
+    res = solver.solve_path([5.0, 10.0])
+    for E, x in zip(res.energy, res.positions):
+        assert E == solver.model.energy(x.ravel())

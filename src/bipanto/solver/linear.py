@@ -246,9 +246,10 @@ def _recycle(R: _Refactor | None) -> None:
 
 
 def _pattern_key(A: sp.spmatrix) -> tuple:
+    token = getattr(A, "pattern_token", None)  # read before csr_matrix() makes a new object
     A = sp.csr_matrix(A)
     # copies to compare with, and the token of a refilled assembly.ReducedPattern
-    return (A.shape, A.nnz, A.indptr.copy(), A.indices.copy(), getattr(A, "pattern_token", None))
+    return (A.shape, A.nnz, A.indptr.copy(), A.indices.copy(), token)
 
 
 def _same_pattern(key: tuple | None, A: sp.csr_matrix) -> bool:
