@@ -164,3 +164,24 @@ def test_reduced_pattern_unit_weights_same_bits():
         for j in kept:
             ref[index[i], index[j]] += w[i] * K[i, j] * w[j]
     np.testing.assert_allclose(masked.toarray(), ref, rtol=1e-12, atol=1e-12)
+
+
+def test_reduced_pattern_refills_are_independent_matrices():
+    """Refills are copies of one checked scipy matrix with their own values: equal to the
+    matrix scipy's constructor builds from the same arrays, sorted, carrying the
+    pattern's token, and a change to one refill's values leaves the others alone."""
+    n = 25
+    dofs, blocks, _ = random_terms(n, 8)
+    pat = ReducedPattern(dofs, np.arange(n), n, weighted=False)
+    a = pat.fill(blocks)
+    b = pat.fill([2.0 * x for x in blocks])
+    ref = sp.csr_matrix((a.data.copy(), pat.indices, pat.indptr), shape=(n, n))
+    assert isinstance(a, sp.csr_matrix) and a.shape == (n, n) and a.has_sorted_indices
+    assert a.pattern_token is pat.token and b.pattern_token is pat.token
+    np.testing.assert_array_equal(a.toarray(), ref.toarray())
+    np.testing.assert_array_equal(a.toarray(), dense_matrix(dofs, blocks, n))
+    np.testing.assert_array_equal(b.toarray(), 2.0 * a.toarray())
+    x = np.arange(n, dtype=float)
+    np.testing.assert_array_equal(a @ x, ref @ x)
+    a.data[:] = 0.0
+    np.testing.assert_array_equal(b.toarray(), 2.0 * ref.toarray())

@@ -18,6 +18,7 @@ Two paths:
 
 from __future__ import annotations
 
+import copy
 import threading
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -223,6 +224,7 @@ class ReducedPattern:
         self._diag: dict[tuple[int, int], np.ndarray] = {}
         #: identifies the matrices :meth:`fill` returns as having this pattern
         self.token = object()
+        self._template: sp.csr_matrix | None = None
 
     def diagonal_slots(self, start: int, count: int) -> np.ndarray:
         """Positions in :meth:`fill`'s ``data`` of the diagonal entries ``start … start +
@@ -264,12 +266,26 @@ class ReducedPattern:
                         raise ValueError("this pattern was built without weights (weighted=False)")
                     vals = vals * (w[rc[0]] * w[rc[1]])
                 data += np.bincount(slot, weights=vals, minlength=self.nnz)
-        M = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nz, self.nz))
-        # sorted by construction: spares every consumer scipy's O(nnz) check
-        M.has_sorted_indices = True
-        # the same pattern as every other refill: lets a factorisation skip comparing
-        # index arrays (solver.linear); scipy copies them, so identity cannot tell
-        M.pattern_token = self.token
+        return self._matrix(data)
+
+    def _matrix(self, data: np.ndarray) -> sp.csr_matrix:
+        """A CSR matrix of this pattern holding ``data``.
+
+        A shallow copy of one matrix built and checked by scipy, with ``data`` swapped
+        in: scipy's constructor re-checks the index arrays every time (55 µs of a
+        110-µs A1 refill, 8 ms of a cost evaluation). Every refill shares the pattern's
+        index arrays, as scipy's constructor did (it does not copy them).
+        """
+        if self._template is None:
+            T = sp.csr_matrix((np.zeros(self.nnz), self.indices, self.indptr), shape=(self.nz,) * 2)
+            # sorted by construction: spares every consumer scipy's O(nnz) check
+            T.has_sorted_indices = True
+            # the same pattern as every other refill: lets a factorisation skip comparing
+            # index arrays (solver.linear)
+            T.pattern_token = self.token
+            self._template = T
+        M = copy.copy(self._template)
+        M.data = data
         return M
 
 
