@@ -6,6 +6,10 @@ script with two environments (e.g. a fresh ``pip install bipanto`` and one with 
 in the same minutes and compare. Usage::
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_plain.py [--solver auto] [--json f.json]
+
+``--phases N`` also splits N cost evaluations into PARDISO factorisations and solves, the
+compiled element and refill kernels and the rest (Python, numpy, scipy), by timing those
+calls (they get a few µs of timer overhead each).
 """
 
 from __future__ import annotations
@@ -41,12 +45,76 @@ def median_wall_cpu(f, repeats: int) -> tuple[float, float]:
     return float(np.median(w)), float(np.median(c))
 
 
+def phases(ev, params, n: int) -> dict[str, tuple[float, int]]:
+    """Wall time (s) and calls per cost evaluation of PARDISO, the kernels and the rest."""
+    from bipanto.elements import compiled
+    from bipanto.solver import pardiso
+
+    acc: dict[str, list] = {}
+
+    def timed(f, key):
+        def g(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                d = acc.setdefault(key, [0.0, 0])
+                d[0] += time.perf_counter() - t0
+                d[1] += 1
+
+        return g
+
+    call = pardiso.PardisoLDL._call
+
+    def pardiso_call(self, phase, data, b=None):
+        key = {22: "PARDISO factorisation", 33: "PARDISO solve"}.get(phase, "PARDISO other")
+        return timed(call, key)(self, phase, data, b)
+
+    import bipanto.assembly as assembly
+    import bipanto.model as model
+
+    saved = []
+
+    def patch(obj, name, key):
+        if hasattr(obj, name):
+            saved.append((obj, name, getattr(obj, name)))
+            setattr(obj, name, timed(getattr(obj, name), key))
+
+    saved.append((pardiso.PardisoLDL, "_call", call))
+    pardiso.PardisoLDL._call = pardiso_call
+    if hasattr(model, "_hookean_term"):  # one call per term evaluates and assembles
+        patch(model, "_hookean_term", "element kernels (+ force assembly)")
+    else:
+        kernels = "element kernels"
+        import bipanto.solver.newton as newton
+
+        for name in ("truss_strain", "truss_force_tangent", "rotation_strain"):
+            patch(compiled, name, kernels)
+        patch(compiled, "rotation_force_tangent", kernels)
+        patch(newton, "assemble_vector", "force assembly (bincount)")
+    patch(compiled, "scatter_block", "refill kernel")
+    patch(assembly, "_scatter_some_weighted", "refill kernel")
+    try:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            ev.evaluate(params)
+        total = (time.perf_counter() - t0) / n
+    finally:
+        for obj, name, f in reversed(saved):
+            setattr(obj, name, f)
+    out = {k: (v[0] / n, v[1] // n) for k, v in sorted(acc.items(), key=lambda x: -x[1][0])}
+    out["rest (Python, numpy, scipy)"] = (total - sum(v[0] for v in out.values()), 0)
+    out["total"] = (total, 0)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--solver", default="auto", choices=list(METHODS))
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--no-cost", action="store_true", help="skip the cost evaluation")
     ap.add_argument("--json", help="write the rows to this file")
+    ap.add_argument("--phases", type=int, default=0, help="split this many cost evaluations")
     args = ap.parse_args()
     o = NewtonOptions(linear_solver=args.solver)
     u = np.linspace(2.5, 50.0, 20)
@@ -80,12 +148,17 @@ def main() -> None:
             rows["cost"] = median_wall_cpu(lambda: ev.evaluate(P), reps)
             names = ("k_e", "k_r1", "k_r2")
             rows["cost_jacobian"] = median_wall_cpu(lambda: ev.evaluate(P, names), reps)
+            if args.phases:
+                rows["phases"] = phases(ev, P, args.phases)
         finally:
             ex.close()
     for k, v in rows.items():
         if isinstance(v, tuple):
             print(f"{k:14s} wall {v[0]:8.4f} s   CPU {v[1]:8.4f} s")
     print(f"linear solver: {rows['linear_solver']}")
+    for k, (t, calls) in rows.get("phases", {}).items():
+        per = f"{calls:6d} calls  {t / calls * 1e6:7.1f} µs each" if calls else ""
+        print(f"  {k:36s} {t * 1e3:7.1f} ms  {per}")
     if args.json:
         write_text(args.json, json.dumps(rows, indent=2) + "\n")
 
