@@ -70,7 +70,6 @@ def phases(ev, params, n: int) -> dict[str, tuple[float, int]]:
         key = {22: "PARDISO factorisation", 33: "PARDISO solve"}.get(phase, "PARDISO other")
         return timed(call, key)(self, phase, data, b)
 
-    import bipanto.assembly as assembly
     import bipanto.model as model
 
     saved = []
@@ -93,7 +92,6 @@ def phases(ev, params, n: int) -> dict[str, tuple[float, int]]:
         patch(compiled, "rotation_force_tangent", kernels)
         patch(newton, "assemble_vector", "force assembly (bincount)")
     patch(compiled, "scatter_block", "refill kernel")
-    patch(assembly, "_scatter_some_weighted", "refill kernel")
     try:
         t0 = time.perf_counter()
         for _ in range(n):

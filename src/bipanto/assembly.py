@@ -253,11 +253,12 @@ class ReducedPattern:
                 vals = np.ascontiguousarray(b).reshape(-1)
                 mask = _NONE_B if m is None else m
                 if w is None:
-                    compiled.scatter_block(data, slot, vals, mask, _NONE_F, _NONE_I, _NONE_I)
-                elif needw is not None:
-                    _scatter_some_weighted(data, slot, vals, mask, w, rc[0], rc[1], needw)
+                    compiled.scatter_block(
+                        data, slot, vals, mask, _NONE_F, _NONE_I, _NONE_I, _NONE_B
+                    )
                 else:
-                    compiled.scatter_block(data, slot, vals, mask, w, rc[0], rc[1])
+                    some = _NONE_B if needw is None else needw
+                    compiled.scatter_block(data, slot, vals, mask, w, rc[0], rc[1], some)
         else:
             for b, (m, slot, rc, _) in zip(blocks, self._terms):
                 vals = b.ravel() if m is None else b.ravel()[m]
@@ -287,22 +288,6 @@ class ReducedPattern:
         M = copy.copy(self._template)
         M.data = data
         return M
-
-
-@compiled.njit(cache=True)
-def _scatter_some_weighted(out, slot, vals, mask, w, r, c, needw):
-    """``compiled.scatter_block`` with weights, gathered only for the entries ``needw``
-    marks (the others have weights 1: their product with ``vals`` is ``vals`` exactly)."""
-    masked = mask.size > 0
-    k = 0
-    for j in range(vals.size):
-        if masked and not mask[j]:
-            continue
-        v = vals[j]
-        if needw[k]:
-            v *= w[r[k]] * w[c[k]]
-        out[slot[k]] += v
-        k += 1
 
 
 #: patterns with at most this many block entries are kept by :func:`reduced_pattern`
