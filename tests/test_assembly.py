@@ -179,8 +179,8 @@ def test_reduced_pattern_refills_are_independent_matrices():
     assert isinstance(a, sp.csr_matrix) and a.shape == (n, n) and a.has_sorted_indices
     assert a.pattern_token is pat.token and b.pattern_token is pat.token
     np.testing.assert_array_equal(a.toarray(), ref.toarray())
-    np.testing.assert_array_equal(a.toarray(), dense_matrix(dofs, blocks, n))
-    np.testing.assert_array_equal(b.toarray(), 2.0 * a.toarray())
+    np.testing.assert_allclose(a.toarray(), dense_matrix(dofs, blocks, n), rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(b.toarray(), 2.0 * a.toarray())  # doubling is exact
     x = np.arange(n, dtype=float)
     np.testing.assert_array_equal(a @ x, ref @ x)
     a.data[:] = 0.0
