@@ -131,8 +131,10 @@ def test_pardiso_threads_by_size_and_load(monkeypatch):
     monkeypatch.delenv("BIPANTO_PARDISO_THREADS", raising=False)
     monkeypatch.setattr(pardiso.os, "cpu_count", lambda: 2)
     big = pardiso.PARALLEL_UNKNOWNS
+    monkeypatch.setattr(pardiso, "_LARGE_THREADS", None)  # a fresh process
     monkeypatch.setattr(pardiso.os, "getloadavg", lambda: (0.4, 0.4, 0.4))
     assert pardiso._threads_for(1618) == 1 and pardiso._threads_for(big) == 0
+    monkeypatch.setattr(pardiso, "_LARGE_THREADS", None)
     monkeypatch.setattr(pardiso.os, "getloadavg", lambda: (5.0, 5.0, 5.0))
     assert pardiso._threads_for(big) == 1
     monkeypatch.setenv("BIPANTO_PARDISO_THREADS", "2")
@@ -140,3 +142,36 @@ def test_pardiso_threads_by_size_and_load(monkeypatch):
     monkeypatch.setenv("BIPANTO_PARDISO_THREADS", "two")
     with pytest.raises(ValueError, match="BIPANTO_PARDISO_THREADS must be an integer"):
         pardiso._threads_for(big)
+
+
+def test_pardiso_threads_are_chosen_once_per_process(monkeypatch):
+    """The load is read at the first large analysis only: later ones keep its choice."""
+    from bipanto.solver import pardiso
+
+    monkeypatch.delenv("BIPANTO_PARDISO_THREADS", raising=False)
+    monkeypatch.setattr(pardiso.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(pardiso, "_LARGE_THREADS", None)
+    reads = []
+
+    def load(value):
+        def getloadavg():
+            reads.append(value)
+            return (value, value, value)
+
+        return getloadavg
+
+    big = pardiso.PARALLEL_UNKNOWNS
+    monkeypatch.setattr(pardiso.os, "getloadavg", load(0.5))
+    assert pardiso._threads_for(10) == 1 and reads == []  # small systems read no load
+    assert pardiso._threads_for(big) == 0
+    monkeypatch.setattr(pardiso.os, "getloadavg", load(7.0))  # the machine got busy
+    assert pardiso._threads_for(big) == 0 and pardiso._threads_for(4 * big) == 0
+    assert reads == [0.5]
+    # the other way round: chosen at a busy moment, kept when the machine is idle
+    monkeypatch.setattr(pardiso, "_LARGE_THREADS", None)
+    assert pardiso._threads_for(big) == 1
+    monkeypatch.setattr(pardiso.os, "getloadavg", load(0.1))
+    assert pardiso._threads_for(big) == 1
+    # an explicit count still overrides the kept choice
+    monkeypatch.setenv("BIPANTO_PARDISO_THREADS", "2")
+    assert pardiso._threads_for(big) == 2

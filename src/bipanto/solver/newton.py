@@ -27,6 +27,7 @@ from ..assembly import assemble_coo, assemble_vector, reduced_pattern
 from ..constraints import Reduction
 from ..elements.springs import ElementValues
 from ..model import SpringModel
+from .krylov import pcg
 from .linear import Factorizer, SingularTangentError
 from .options import NewtonOptions
 from .result import ConvergenceError, PathResult
@@ -43,12 +44,30 @@ LEVEL_JUMP = 1e3
 SLOPE_TOL = 1e-10
 #: an iterate's slope further than this fraction of the secant from it is refined
 SLOPE_CHECK = 0.5
+#: the same for large systems (:data:`LARGE_SYSTEM`), solved by CG: 1e-10 took CG 25 solves
+#: on a 100×100-cell sheet's tangent where 1e-8 takes a few, and the predictor's start
+#: residual is set by the extrapolation (≈ 1e-3 of the load level), not by the slope
+LARGE_SLOPE_TOL = 1e-8
 #: refinement solves before :meth:`PathSolver.refined_solve` factorises after all
 REFINE_STEPS = 4
 #: the same for the sensitivities (``patient``): a refactorisation also makes the next
 #: step's chord try rebuild the old factor (a new PARDISO analysis, ~4 ms on A1), so slow
 #: refinements (A1, B1: ×0.03 per solve, 6-7 solves of 0.1 ms) are let run
 PATIENT_STEPS = 8
+#: systems of at least this many reduced unknowns without multipliers (large sheets) take
+#: the large-system strategy: predictor chosen by energy, energy line search, slopes by
+#: CG on the converged tangent (see :meth:`PathSolver._large_guess`); a factorisation
+#: costs ≈ 10 s there (300×300 cells, docs/benchmarks.md) and small systems stay as they were
+LARGE_SYSTEM = 100_000
+#: preconditioned CG solves (:mod:`.krylov`) before a refined solve of a large system
+#: factorises after all
+KRYLOV_MAXITER = 25
+#: a large system's Newton correction by CG on its own tangent, preconditioned by the last
+#: factorisation, is accepted when its linear residual is below this fraction of the
+#: nonlinear one (inexact Newton); else, or after :data:`NEWTON_KRYLOV_MAXITER` solves,
+#: the tangent is factorised
+KRYLOV_FORCING = 1e-3
+NEWTON_KRYLOV_MAXITER = 12
 
 
 @dataclass
@@ -113,6 +132,15 @@ class PathSolver:
         self.last_ratios: list[float] = []  # Newton correction / predicted increment
         #: wall time (s) spent per phase, accumulated over all solves
         self.timings = {"elements": 0.0, "assembly": 0.0, "factorization": 0.0, "solve": 0.0}
+        #: the large-system strategy applies (see :data:`LARGE_SYSTEM`)
+        self.large = reduction.nz >= LARGE_SYSTEM and self.n_mult == 0
+        #: predictor candidates the energy preferred, by name (large systems)
+        self.predictors: dict[str, int] = {}
+        #: preconditioned CG iterations (solves) of refined solves and corrections
+        #: (large systems), and the Newton corrections CG made without a factorisation
+        self.n_krylov = 0
+        self.n_inexact = 0
+        self._guess: _State | None = None  # the chosen predictor's state, for newton()
 
     # -- one state ----------------------------------------------------------
     def _state(self, z: np.ndarray, lam: np.ndarray, u: float, order: int = 2) -> _State:
@@ -270,7 +298,11 @@ class PathSolver:
         """
         o = self.opt
         # forces only when a chord try comes first (it mostly succeeds: A1 17 of 20 steps)
-        s = self._state(z, lam, u, order=1 if solve is not None and o.chord > 0 else 2)
+        g, self._guess = self._guess, None
+        if g is not None and g.z is z and g.u == u:
+            s = g  # evaluated by _large_guess (forces only; tangents when factorised)
+        else:
+            s = self._state(z, lam, u, order=1 if solve is not None and o.chord > 0 else 2)
         hist = [s.res]
         # residual contraction of the last correction with `solve`; a factorisation
         # handed over from the last equilibrium gets one chord try from the guess
@@ -312,24 +344,30 @@ class PathSolver:
                     continue
                 t = None  # not contracting: a fresh Newton step from s instead
             chorded = False
-            self.factored_state = None  # the previous tangent goes before the next one
-            try:
-                solve = None  # free the previous factor before building the next
-                solve, _ = self._factor(s)
-            except SingularTangentError:
-                return False, s, it - 1, hist, solve
-            self.factored_state = s
-            t0 = time.perf_counter()
-            try:
-                d = -solve(rhs)
-            except SingularTangentError:  # found by a checked solve's fallback
-                return False, s, it - 1, hist, None
-            self.timings["solve"] += time.perf_counter() - t0
-            self.n_solves += 1
+            d = None
+            if self.large and solve is not None:
+                d = self._inexact_correction(s, solve, rhs, tol)
+            if d is None:
+                self.factored_state = None  # the previous tangent goes before the next one
+                try:
+                    solve = None  # free the previous factor before building the next
+                    solve, _ = self._factor(s)
+                except SingularTangentError:
+                    return False, s, it - 1, hist, solve
+                self.factored_state = s
+                t0 = time.perf_counter()
+                try:
+                    d = -solve(rhs)
+                except SingularTangentError:  # found by a checked solve's fallback
+                    return False, s, it - 1, hist, None
+                self.timings["solve"] += time.perf_counter() - t0
+                self.n_solves += 1
             if not np.all(np.isfinite(d)):
                 return False, s, it - 1, hist, solve
             m0 = self._merit(s)
             alpha, best = 1.0, None
+            descent = self._energy_descent(s, d)
+            by_energy = False
             for _ in range(o.max_backtracks + 1 if o.line_search else 1):
                 t = None  # the previous trial's element arrays go before the next's
                 t = self._trial(s, d, alpha)
@@ -338,16 +376,71 @@ class PathSolver:
                     best = (mt, t)
                 if not o.line_search or (np.isfinite(mt) and mt <= (1 - 1e-4 * alpha) * m0):
                     break
+                # large systems: Armijo on the energy too (see _energy_descent)
+                armijo = s.energy + 1e-4 * alpha * descent
+                if descent < 0 and np.isfinite(mt) and t.energy <= armijo:
+                    best, by_energy = (mt, t), True
+                    break
                 alpha *= 0.5
             if best is None:
                 return False, s, it, hist, solve
-            if o.line_search and best[0] >= m0 and not self._converged(best[1]):
+            if o.line_search and not by_energy and best[0] >= m0 and not self._converged(best[1]):
                 return False, best[1], it, hist + [best[1].res], solve
             # a full step's contraction predicts the next chord step's; a damped one none
             rho = best[0] / m0 if alpha == 1.0 and m0 > 0 else math.inf
             s = best[1]
             best = t = None
             hist.append(s.res)
+
+    def _inexact_correction(self, s: _State, solve, rhs: np.ndarray, tol: float):
+        """A large system's Newton correction ``-A⁻¹ r`` by CG on the tangent ``A`` of
+        ``s``, preconditioned by ``solve`` (an earlier iterate's factorisation), or
+        ``None`` when CG does not bring the linear residual below :data:`KRYLOV_FORCING`
+        of ``‖r‖∞`` (nor below a tenth of the tolerance ``tol``) within
+        :data:`NEWTON_KRYLOV_MAXITER` solves.
+
+        A solve costs a fraction of a factorisation on large sheets (300×300 cells: well
+        under 1 s against ≈ 10 s), and the corrections after the first of a step have
+        tangents alike (inexact Newton: the nonlinear residual contracts by about the
+        forcing ``η`` where Newton's is below it).
+        """
+        A = self.reduced_tangent(s)
+        atol = max(KRYLOV_FORCING * s.res, 0.1 * tol)
+        t0 = time.perf_counter()
+        out = pcg(A, -rhs, solve, 0.0, NEWTON_KRYLOV_MAXITER, atol=atol)
+        self.timings["solve"] += time.perf_counter() - t0
+        self.n_solves += out.iterations
+        self.n_krylov += out.iterations
+        if not out.converged:
+            log.info(
+                "CG correction on a %d-unknown tangent: %s after %d solves "
+                "(residual %.2g of %.2g N, %.2g wanted): factorising",
+                A.shape[0],
+                out.reason,
+                out.iterations,
+                out.history[-1],
+                s.res,
+                atol,
+            )
+            return None
+        self.n_inexact += 1
+        return out.x
+
+    def _energy_descent(self, s: _State, d: np.ndarray) -> float:
+        """``dE/dα = r · d`` of a large system's Newton direction, if usable, else 0.
+
+        Without multipliers ``r = ∂E/∂z``, and with a positive definite tangent the
+        Newton direction descends the energy. The residual-norm line search of a large
+        soft sheet crawls along its soft valleys (300×300 cells, step 5: eight
+        corrections with α = 1/8…1/2, each lowering the energy by 10-20 N·mm, when the
+        full step lowered it more); a step that satisfies Armijo on the energy is taken
+        too. Near convergence the decrease ``-r·d`` falls to the energy's round-off
+        (1e-9 of it, summed over millions of springs), and only the residual decides.
+        """
+        if not self.large or not self.opt.line_search:
+            return 0.0
+        rd = float(s.r @ d[: self.red.nz])
+        return rd if rd < -1e-9 * max(abs(s.energy), 1.0) else 0.0
 
     def _polish(self, s: _State, solve, hist: list) -> _State:
         """One more chord step after a chord step met the tolerance, if it lowers the merit.
@@ -458,6 +551,8 @@ class PathSolver:
                         z_guess = z_guess + 0.5 * du * du * (dz_du - prev_slope[1]) / (
                             u_now - prev_slope[0]
                         )
+                    if self.large:
+                        z_guess = self._large_guess(z, z_guess, dz_du, prev, u_now, du, lam)
                 elif o.predictor == "secant" and prev is not None and u_now != prev[0]:
                     z_guess = z + du * (z - prev[1]) / (u_now - prev[0])
                 solve = None  # the caller's factor must not outlive into the next solve
@@ -677,7 +772,7 @@ class PathSolver:
         f = self.factored_state if self.factored_state is not None else s
         if f is s:
             return self._tangent_direction(s, solve)
-        if not self.red.rigid:
+        if not self.red.rigid and not self.large:
             d = self._tangent_direction(f, solve)
             if (
                 secant is None
@@ -690,7 +785,45 @@ class PathSolver:
         b = self.red.JT(Kqu, s.w)
         if s.c.size:
             b = np.concatenate([b, gu])
-        return -self.refined_solve(s, solve, b[:, None], SLOPE_TOL)[: self.red.nz, 0]
+        tol = LARGE_SLOPE_TOL if self.large else SLOPE_TOL
+        return -self.refined_solve(s, solve, b[:, None], tol)[: self.red.nz, 0]
+
+    def _large_guess(
+        self,
+        z: np.ndarray,
+        z_guess: np.ndarray,
+        dz_du: np.ndarray,
+        prev: tuple[float, np.ndarray] | None,
+        u_now: float,
+        du: float,
+        lam: np.ndarray,
+    ) -> np.ndarray:
+        """The predictor of lowest energy among the configured one, the tangent's and the
+        secant's, for a large system (:data:`LARGE_SYSTEM`).
+
+        At fixed ``u`` the equilibrium minimises the energy, so ``E(guess) - E* ≈ ½ eᵀKe``:
+        the lowest energy is the guess nearest in the energy norm. Each candidate costs a
+        force evaluation (≈ 0.5 s at 300×300 cells) against ≈ 10 s per factorisation; the
+        cubic extrapolation to the next step weighs the last slope with ``4h`` and can be
+        far worse than the tangent (300×300 cells: twice the equilibrium's energy at
+        u = 255 mm, and 11 factorisations for that step). The chosen state is handed to
+        :meth:`newton` (no second evaluation).
+        """
+        u = u_now + du
+        cands = {self.opt.predictor: z_guess, "tangent": z + du * dz_du}
+        if prev is not None and u_now != prev[0]:
+            cands["secant"] = z + du * (z - prev[1]) / (u_now - prev[0])
+        best: tuple[str, _State] | None = None
+        for name, zc in cands.items():
+            st = self._state(zc, lam, u, order=1)
+            if np.isfinite(st.energy) and (best is None or st.energy < best[1].energy):
+                best = (name, st)
+            st = None
+        if best is None:
+            return z_guess
+        self.predictors[best[0]] = self.predictors.get(best[0], 0) + 1
+        self._guess = best[1]
+        return best[1].z
 
     def _tangent_direction(self, s: _State, solve) -> np.ndarray:
         """``dz/du`` at an equilibrium from ``d/du [r; g] = 0``."""
@@ -792,6 +925,16 @@ class PathSolver:
         """
         tol = REFINE_TOL if tol is None else tol
         A = self.reduced_tangent(s)
+        if self.large:
+            X = self._krylov_solve(A, solve, B, tol)
+            if X is not None:
+                return X
+            # not converged: factorise A itself (below)
+            self.factored_state = None
+            fresh, _ = self._factor(s)
+            self.factored_state = s
+            self.n_solves += 1
+            return fresh(B)
         X = solve(B)
         self.n_solves += 1
         amax = float(np.abs(A.data).max()) if A.nnz else 0.0  # abs(A) copies: 0.3 ms on A1
@@ -817,6 +960,32 @@ class PathSolver:
         self.factored_state = s
         self.n_solves += 1
         return fresh(B)
+
+    def _krylov_solve(self, A, solve, B: np.ndarray, tol: float) -> np.ndarray | None:
+        """``A⁻¹ B`` column by column by CG preconditioned with ``solve``, or ``None``
+        if a column misses ``tol`` within :data:`KRYLOV_MAXITER` solves (see
+        :mod:`.krylov`; accepted by the same residual test as the refinement)."""
+        X = np.empty((A.shape[0], B.shape[1]))
+        t0 = time.perf_counter()
+        try:
+            for j in range(B.shape[1]):
+                out = pcg(A, B[:, j], solve, tol, KRYLOV_MAXITER)
+                self.n_solves += out.iterations
+                self.n_krylov += out.iterations
+                if not out.converged:
+                    log.info(
+                        "CG on a %d-unknown tangent: %s after %d solves (relative residual "
+                        "%.2g): factorising",
+                        A.shape[0],
+                        out.reason,
+                        out.iterations,
+                        out.relative_residual,
+                    )
+                    return None
+                X[:, j] = out.x
+        finally:
+            self.timings["solve"] += time.perf_counter() - t0
+        return X
 
     @staticmethod
     def _min_eig(A: sp.spmatrix) -> float:

@@ -59,16 +59,25 @@ def _library():
 PARALLEL_UNKNOWNS = 50_000
 
 
+#: MKL threads of the large systems of this process, chosen once (see :func:`_threads_for`)
+_LARGE_THREADS: int | None = None
+
+
 def _threads_for(n: int) -> int:
     """MKL threads for an ``n``-unknown system (0: MKL's default, all cores).
 
     One below :data:`PARALLEL_UNKNOWNS`; from there on all cores, unless the 1-minute
-    load average says they are busy (``≥`` the number of cores), read when a pattern
-    is analysed. On the shared 2-core machine of ``docs/benchmarks.md`` two threads
-    took a 100×100-cell sheet from 20.4 to 13.6 s at load 2, but made a 50×50 one
-    1.8× slower at load 5 (a thread waiting for a busy core stalls the others).
-    ``BIPANTO_PARDISO_THREADS`` overrides the rule (e.g. 1, 2, or 0 for MKL's default).
+    load average says they are busy (``≥`` the number of cores). The load is read once
+    per process, at the first analysis of a large pattern, and that choice is kept for
+    every later one: a path of a large sheet analyses several patterns (Cholesky, then
+    LDLᵀ), and a choice per analysis made two runs of the same command use different
+    thread counts with the load of the moment (and differ in the last bits). On the
+    shared 2-core machine of ``docs/benchmarks.md`` two threads took a 100×100-cell
+    sheet from 20.4 to 13.6 s at load 2, but made a 50×50 one 1.8× slower at load 5 (a
+    thread waiting for a busy core stalls the others). ``BIPANTO_PARDISO_THREADS``
+    overrides the rule (e.g. 1, 2, or 0 for MKL's default).
     """
+    global _LARGE_THREADS
     env = os.environ.get("BIPANTO_PARDISO_THREADS", "")
     if env.strip():
         try:
@@ -78,11 +87,14 @@ def _threads_for(n: int) -> int:
     cores = os.cpu_count() or 1
     if n < PARALLEL_UNKNOWNS or cores < 2:
         return 1
-    try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):  # not on every platform
-        return 1
-    return 0 if load < cores else 1
+    with _LOCK:
+        if _LARGE_THREADS is None:
+            try:
+                load = os.getloadavg()[0]
+            except (AttributeError, OSError):  # not on every platform
+                load = float(cores)
+            _LARGE_THREADS = 0 if load < cores else 1
+        return _LARGE_THREADS
 
 
 #: systems below this many unknowns solve several right-hand sides one by one
