@@ -34,7 +34,7 @@ CHILD = textwrap.dedent(
     import numpy as np
     import bipanto
     from bipanto.experiments import build
-    from bipanto.solver import NewtonOptions, PathSolver
+    from bipanto.solver import NewtonOptions, PathSolver, pardiso
 
     n, solver = int(sys.argv[1]), sys.argv[2]
     # step cuts and indefinite-tangent fallbacks on stderr
@@ -45,9 +45,11 @@ CHILD = textwrap.dedent(
     S = PathSolver(model, exp.reduction(), NewtonOptions(linear_solver=solver))
     t1, c1 = time.perf_counter(), time.process_time()
     done = [0]
+    per_step = []  # factorisations of each step (the first includes the reference state's)
 
     def step(k):  # progress on stderr, so that long sizes show signs of life
         done[0] += k
+        per_step.append(S.n_factorizations - sum(per_step))
         print(f"  {n}x{n}: {done[0]}/10 steps, {S.n_factorizations} factorisations, "
               f"{time.perf_counter() - t1:.0f} s", file=sys.stderr, flush=True)
 
@@ -59,6 +61,11 @@ CHILD = textwrap.dedent(
         "load_average": os.getloadavg(), "newton_iterations": int(r.iterations.sum()),
         "factorizations": S.n_factorizations, "indefinite_fallbacks": S.factorizer.fallbacks,
         "shifted_minres": S.factorizer.shifted,
+        "solves": S.n_solves, "krylov_solves": S.n_krylov,
+        "inexact_corrections": S.n_inexact, "predictors": S.predictors,
+        "per_step_factorizations": per_step,
+        # MKL threads of large patterns, chosen once per process (0: all cores)
+        "pardiso_threads": os.environ.get("BIPANTO_PARDISO_THREADS") or pardiso._LARGE_THREADS,
         "phases_s": S.timings,
         "linear_solver": S.factorizer.method, "force_N": float(r.force[-1]),
         "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,

@@ -12,6 +12,7 @@ halving on failure followed by re-growth.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -263,16 +264,28 @@ class PathSolver:
             F += float(s.lam @ (s.Gq @ self.red.q_u))
         return F
 
-    def _factor(self, s: _State):
+    def _factor(self, s: _State, A: sp.spmatrix | None = None):
+        """Factorise the reduced tangent of ``s`` (``A`` if already assembled)."""
         t0 = time.perf_counter()
-        A = self.reduced_tangent(s)
+        if A is None:
+            A = self.reduced_tangent(s)
         t1 = time.perf_counter()
         self.n_factorizations += 1
         solve = self.factorizer(A, symmetric=s.G is None)
         t2 = time.perf_counter()
         self.timings["assembly"] += t1 - t0
         self.timings["factorization"] += t2 - t1
+        self._release_tangents(s)
         return solve, A
+
+    def _release_tangents(self, s: _State) -> None:
+        """Free the element tangents of a large system's state once its reduced tangent
+        is assembled (300×300 cells: ≈ 0.6 GB per state; the factorised state and the
+        iterate whose tangent CG uses held two sets). :meth:`ensure_tangent` evaluates
+        them again where needed (the load column at a converged state)."""
+        if self.large:
+            s.vals = [dataclasses.replace(v, tangent=None) for v in s.vals]
+            s.extra = [dataclasses.replace(v, tangent=None) for v in s.extra]
 
     # -- Newton -------------------------------------------------------------
     def newton(self, z: np.ndarray, lam: np.ndarray, u: float, solve=None):
@@ -344,14 +357,19 @@ class PathSolver:
                     continue
                 t = None  # not contracting: a fresh Newton step from s instead
             chorded = False
-            d = None
-            if self.large and solve is not None:
-                d = self._inexact_correction(s, solve, rhs, tol)
+            d = A = None
+            f = self.factored_state
+            if self.large and solve is not None and f is not None and f.u == s.u:
+                # CG with a factorisation of this step's iterates: the last step's one was
+                # too far (100-300² cells: 10× in 5-7 solves where 1000× was wanted, on
+                # every step), its attempt cost solves and then the factorisation anyway
+                d, A = self._inexact_correction(s, solve, rhs, tol)
             if d is None:
                 self.factored_state = None  # the previous tangent goes before the next one
                 try:
                     solve = None  # free the previous factor before building the next
-                    solve, _ = self._factor(s)
+                    solve, _ = self._factor(s, A)
+                    A = None
                 except SingularTangentError:
                     return False, s, it - 1, hist, solve
                 self.factored_state = s
@@ -394,10 +412,10 @@ class PathSolver:
 
     def _inexact_correction(self, s: _State, solve, rhs: np.ndarray, tol: float):
         """A large system's Newton correction ``-A⁻¹ r`` by CG on the tangent ``A`` of
-        ``s``, preconditioned by ``solve`` (an earlier iterate's factorisation), or
-        ``None`` when CG does not bring the linear residual below :data:`KRYLOV_FORCING`
-        of ``‖r‖∞`` (nor below a tenth of the tolerance ``tol``) within
-        :data:`NEWTON_KRYLOV_MAXITER` solves.
+        ``s``, preconditioned by ``solve`` (an earlier iterate's factorisation), and
+        ``A``; the correction is ``None`` when CG does not bring the linear residual
+        below :data:`KRYLOV_FORCING` of ``‖r‖∞`` (nor below a tenth of the tolerance
+        ``tol``) within :data:`NEWTON_KRYLOV_MAXITER` solves (``A`` is factorised then).
 
         A solve costs a fraction of a factorisation on large sheets (300×300 cells: well
         under 1 s against ≈ 10 s), and the corrections after the first of a step have
@@ -405,6 +423,7 @@ class PathSolver:
         forcing ``η`` where Newton's is below it).
         """
         A = self.reduced_tangent(s)
+        self._release_tangents(s)
         atol = max(KRYLOV_FORCING * s.res, 0.1 * tol)
         t0 = time.perf_counter()
         out = pcg(A, -rhs, solve, 0.0, NEWTON_KRYLOV_MAXITER, atol=atol)
@@ -422,9 +441,9 @@ class PathSolver:
                 s.res,
                 atol,
             )
-            return None
+            return None, A
         self.n_inexact += 1
-        return out.x
+        return out.x, None
 
     def _energy_descent(self, s: _State, d: np.ndarray) -> float:
         """``dE/dα = r · d`` of a large system's Newton direction, if usable, else 0.
@@ -786,7 +805,9 @@ class PathSolver:
         if s.c.size:
             b = np.concatenate([b, gu])
         tol = LARGE_SLOPE_TOL if self.large else SLOPE_TOL
-        return -self.refined_solve(s, solve, b[:, None], tol)[: self.red.nz, 0]
+        out = -self.refined_solve(s, solve, b[:, None], tol)[: self.red.nz, 0]
+        self._release_tangents(s)  # the last equilibrium is kept through the next step
+        return out
 
     def _large_guess(
         self,

@@ -142,6 +142,8 @@ class PardisoLDL:
         if np.count_nonzero(diag) == n:
             # upper triangle straight from A's data on every call: no sparse copies
             self._take = np.flatnonzero(upper)
+            if self._take.size < 2**31:  # int32: half the memory (≈ 20 M at 300×300 cells)
+                self._take = self._take.astype(np.int32)
             self.indptr = np.r_[0, np.cumsum(np.bincount(rows[upper], minlength=n))].astype(
                 np.int32
             )

@@ -1,0 +1,83 @@
+"""The large-system strategy of the path solver (``newton.LARGE_SYSTEM``) reaches the
+same equilibria as the default one, with fewer factorisations.
+
+The strategy (CG corrections and slopes preconditioned by the last factorisation, the
+predictor of lowest energy, an energy Armijo line search) is switched on for systems of
+at least 100 k unknowns; here its threshold is lowered so that a 30×30-cell sheet
+(18 k unknowns) takes it. Reference: the same path with the default strategy. Both
+converge to ``‖r‖∞ ≤ rtol · level + atol`` (rtol 1e-8), so forces may differ by about
+that tolerance of the load level, not more.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import bipanto
+from bipanto.experiments import build, preset
+from bipanto.solver import NewtonOptions, PathSolver, newton
+
+N = 30
+PATH = np.linspace(0.1, 1.0, 10) * 1.7 * N  # bench_scale.py's path: 10 % nominal strain
+
+
+def _sheet(monkeypatch, large: bool):
+    monkeypatch.setattr(newton, "LARGE_SYSTEM", 1000 if large else 10**9)
+    exp = build("sheet", "extension", N, N)
+    ps = PathSolver(bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS), exp.reduction())
+    assert ps.large is large
+    return ps, ps.solve_path(PATH)
+
+
+@pytest.fixture(scope="module")
+def paths():
+    mp = pytest.MonkeyPatch()
+    try:
+        ref = _sheet(mp, False)
+        big = _sheet(mp, True)
+    finally:
+        mp.undo()
+    return ref, big
+
+
+def test_large_strategy_reaches_the_same_equilibria(paths):
+    (_, ref), (_, res) = paths
+    assert res.complete and ref.complete
+    # tolerance: rtol 1e-8 of the load level (the largest reaction, ~ the force here)
+    np.testing.assert_allclose(res.force, ref.force, rtol=5e-8, atol=1e-9)
+    np.testing.assert_allclose(res.positions, ref.positions, rtol=0, atol=1e-5)
+    for r in (res.residual, ref.residual):
+        assert np.all(r <= 1e-8 * np.abs(res.force).max() * 10 + 1e-9)
+
+
+def test_large_strategy_replaces_factorisations_by_cg(paths):
+    (ref_ps, _), (ps, _) = paths
+    # measured: 12 -> 11 factorisations, 24 CG solves (slopes and one correction)
+    assert ps.n_krylov > 0 and ps.n_inexact > 0
+    assert ref_ps.n_krylov == 0 and ref_ps.n_inexact == 0
+    assert ps.n_factorizations < ref_ps.n_factorizations
+    assert sum(ps.predictors.values()) == len(PATH)  # every step chose a predictor
+
+
+@pytest.mark.parametrize("name", ["A1", "A3"])
+def test_small_systems_keep_the_default_strategy(name):
+    exp = preset(name)
+    ps = PathSolver(bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS), exp.reduction())
+    assert not ps.large
+    ps.solve_path(np.linspace(2.5, 50.0, 20))
+    assert ps.n_krylov == 0 and ps.n_inexact == 0 and not ps.predictors
+
+
+def test_large_strategy_with_sensitivities(monkeypatch):
+    """dF/dp from CG-refined solves agrees with the default strategy's."""
+    out = {}
+    for large in (False, True):
+        monkeypatch.setattr(newton, "LARGE_SYSTEM", 1000 if large else 10**9)
+        exp = build("sheet", "extension", 12, 12)
+        ps = PathSolver(
+            bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS), exp.reduction(), NewtonOptions()
+        )
+        out[large] = ps.solve_path(PATH[:4] * 12 / N, sensitivities="force")
+    for p, v in out[False].force_sensitivity.items():
+        np.testing.assert_allclose(out[True].force_sensitivity[p], v, rtol=1e-6, atol=1e-9)
