@@ -10,7 +10,7 @@ Usage::
 
     python benchmarks/bench_scale.py [--sizes 10,20,30,50,100] [--huge] [--json out.json]
 
-``--huge`` adds the 300×300-cell sheet (≈1.8M DOF; about 10 minutes, 8 GB);
+``--huge`` adds the 300×300-cell sheet (≈1.8M DOF; 6-10 minutes, 9 GB);
 ``--include earlier.json`` adds the rows of an earlier run to the table and
 the exponent fit (so the 300×300 run need not be repeated).
 """
