@@ -68,6 +68,11 @@ KRYLOV_MAXITER = 25
 #: nonlinear one (inexact Newton); else, or after :data:`NEWTON_KRYLOV_MAXITER` solves,
 #: the tangent is factorised
 KRYLOV_FORCING = 1e-3
+#: … raised to ``0.9 (r_k / r_{k-1})²`` up to this while the nonlinear residual contracts
+#: slowly (Eisenstat–Walker: far from the solution a tight linear solve buys nothing; the
+#: 300×300-cell steps with indefinite predictors factorised 3-4 times when CG had gained
+#: 10× of the 1000× asked)
+KRYLOV_FORCING_MAX = 0.1
 NEWTON_KRYLOV_MAXITER = 12
 
 
@@ -363,7 +368,8 @@ class PathSolver:
                 # CG with a factorisation of this step's iterates: the last step's one was
                 # too far (100-300² cells: 10× in 5-7 solves where 1000× was wanted, on
                 # every step), its attempt cost solves and then the factorisation anyway
-                d, A = self._inexact_correction(s, solve, rhs, tol)
+                prev = hist[-2] if len(hist) > 1 else None
+                d, A = self._inexact_correction(s, solve, rhs, tol, prev)
             if d is None:
                 self.factored_state = None  # the previous tangent goes before the next one
                 try:
@@ -410,12 +416,16 @@ class PathSolver:
             best = t = None
             hist.append(s.res)
 
-    def _inexact_correction(self, s: _State, solve, rhs: np.ndarray, tol: float):
+    def _inexact_correction(
+        self, s: _State, solve, rhs: np.ndarray, tol: float, prev: float | None = None
+    ):
         """A large system's Newton correction ``-A⁻¹ r`` by CG on the tangent ``A`` of
         ``s``, preconditioned by ``solve`` (an earlier iterate's factorisation), and
         ``A``; the correction is ``None`` when CG does not bring the linear residual
         below :data:`KRYLOV_FORCING` of ``‖r‖∞`` (nor below a tenth of the tolerance
         ``tol``) within :data:`NEWTON_KRYLOV_MAXITER` solves (``A`` is factorised then).
+        ``prev``: the last iterate's residual; a slow contraction ``r/prev`` loosens the
+        forcing up to :data:`KRYLOV_FORCING_MAX`.
 
         A solve costs a fraction of a factorisation on large sheets (300×300 cells: well
         under 1 s against ≈ 10 s), and the corrections after the first of a step have
@@ -424,7 +434,10 @@ class PathSolver:
         """
         A = self.reduced_tangent(s)
         self._release_tangents(s)
-        atol = max(KRYLOV_FORCING * s.res, 0.1 * tol)
+        eta = KRYLOV_FORCING
+        if prev is not None and prev > 0:
+            eta = min(KRYLOV_FORCING_MAX, max(eta, 0.9 * (s.res / prev) ** 2))
+        atol = max(eta * s.res, 0.1 * tol)
         t0 = time.perf_counter()
         out = pcg(A, -rhs, solve, 0.0, NEWTON_KRYLOV_MAXITER, atol=atol)
         self.timings["solve"] += time.perf_counter() - t0
