@@ -438,22 +438,8 @@ class PathSolver:
         if prev is not None and prev > 0:
             eta = min(KRYLOV_FORCING_MAX, max(eta, 0.9 * (s.res / prev) ** 2))
         atol = max(eta * s.res, 0.1 * tol)
-        t0 = time.perf_counter()
-        out = pcg(A, -rhs, solve, 0.0, NEWTON_KRYLOV_MAXITER, atol=atol)
-        self.timings["solve"] += time.perf_counter() - t0
-        self.n_solves += out.iterations
-        self.n_krylov += out.iterations
+        out = self._pcg(A, -rhs, solve, 0.0, NEWTON_KRYLOV_MAXITER, atol, "correction")
         if not out.converged:
-            log.info(
-                "CG correction on a %d-unknown tangent: %s after %d solves "
-                "(residual %.2g of %.2g N, %.2g wanted): factorising",
-                A.shape[0],
-                out.reason,
-                out.iterations,
-                out.history[-1],
-                s.res,
-                atol,
-            )
             return None, A
         self.n_inexact += 1
         return out.x, None
@@ -1000,26 +986,32 @@ class PathSolver:
         if a column misses ``tol`` within :data:`KRYLOV_MAXITER` solves (see
         :mod:`.krylov`; accepted by the same residual test as the refinement)."""
         X = np.empty((A.shape[0], B.shape[1]))
-        t0 = time.perf_counter()
-        try:
-            for j in range(B.shape[1]):
-                out = pcg(A, B[:, j], solve, tol, KRYLOV_MAXITER)
-                self.n_solves += out.iterations
-                self.n_krylov += out.iterations
-                if not out.converged:
-                    log.info(
-                        "CG on a %d-unknown tangent: %s after %d solves (relative residual "
-                        "%.2g): factorising",
-                        A.shape[0],
-                        out.reason,
-                        out.iterations,
-                        out.relative_residual,
-                    )
-                    return None
-                X[:, j] = out.x
-        finally:
-            self.timings["solve"] += time.perf_counter() - t0
+        for j in range(B.shape[1]):
+            out = self._pcg(A, B[:, j], solve, tol, KRYLOV_MAXITER, 0.0, "refined solve")
+            if not out.converged:
+                return None
+            X[:, j] = out.x
         return X
+
+    def _pcg(self, A, b, solve, tol: float, maxiter: int, atol: float, what: str):
+        """:func:`.krylov.pcg` with the solver's counters and timers; a miss is logged."""
+        t0 = time.perf_counter()
+        out = pcg(A, b, solve, tol, maxiter, atol=atol)
+        self.timings["solve"] += time.perf_counter() - t0
+        self.n_solves += out.iterations
+        self.n_krylov += out.iterations
+        if not out.converged:
+            log.info(
+                "CG (%s) on a %d-unknown tangent: %s after %d solves (residual %.2g N, "
+                "relative %.2g): factorising",
+                what,
+                A.shape[0],
+                out.reason,
+                out.iterations,
+                out.history[-1],
+                out.relative_residual,
+            )
+        return out
 
     @staticmethod
     def _min_eig(A: sp.spmatrix) -> float:
