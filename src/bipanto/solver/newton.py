@@ -963,14 +963,22 @@ class PathSolver:
         A = self.reduced_tangent(s)
         if self.large:
             X = self._krylov_solve(A, solve, B, tol)
-            if X is not None:
-                return X
-            # not converged: factorise A itself (below)
-            self.factored_state = None
-            fresh, _ = self._factor(s)
-            self.factored_state = s
-            self.n_solves += 1
-            return fresh(B)
+        else:
+            X = self._refine(A, solve, B, tol, patient)
+        if X is not None:
+            return X
+        # not converged: factorise A itself
+        self.factored_state = None
+        fresh, _ = self._factor(s, A)
+        self.factored_state = s
+        self.n_solves += 1
+        return fresh(B)
+
+    def _refine(
+        self, A: sp.spmatrix, solve, B: np.ndarray, tol: float, patient: bool
+    ) -> np.ndarray | None:
+        """Iterative refinement of ``A⁻¹ B`` on ``solve`` (see :meth:`refined_solve`), or
+        ``None`` when it stalls."""
         X = solve(B)
         self.n_solves += 1
         amax = float(np.abs(A.data).max()) if A.nnz else 0.0  # abs(A) copies: 0.3 ms on A1
@@ -991,11 +999,7 @@ class PathSolver:
             self.n_solves += 1
             self.n_refinements += 1
         log.debug("refinement stalled at relative residual %.2g: refactorising", last)
-        self.factored_state = None
-        fresh, _ = self._factor(s)
-        self.factored_state = s
-        self.n_solves += 1
-        return fresh(B)
+        return None
 
     def _krylov_solve(self, A, solve, B: np.ndarray, tol: float) -> np.ndarray | None:
         """``A⁻¹ B`` column by column by CG preconditioned with ``solve``, or ``None``
