@@ -204,15 +204,8 @@ class SpringModel:
                 )  # fmt: skip
                 vals.append(ElementValues(psi, fe, K if order >= 2 else None, t.dofs))
                 continue
-            v = t.evaluate(q, order)
-            vals.append(v)
-            if f is not None and len(v.dofs):
-                f += np.bincount(v.dofs.ravel(), weights=v.force.ravel(), minlength=self.n_dof)
-        extra = [t.evaluate(q, order) for t in self.extra_terms]
-        if f is not None:
-            for v in extra:
-                if len(v.dofs):
-                    f += np.bincount(v.dofs.ravel(), weights=v.force.ravel(), minlength=self.n_dof)
+            vals.append(_scattered(t.evaluate(q, order), f))
+        extra = [_scattered(t.evaluate(q, order), f) for t in self.extra_terms]
         return vals, extra, f
 
     def evaluate(
@@ -265,6 +258,14 @@ class SpringModel:
 
 
 _NO_FORCE = np.zeros(0)
+
+
+def _scattered(v: ElementValues, f: np.ndarray | None) -> ElementValues:
+    """``v``, its element forces added into ``f`` (``None``: no assembly) in
+    :func:`~bipanto.assembly.assemble_vector`'s order of additions."""
+    if f is not None and len(v.dofs):
+        f += np.bincount(v.dofs.ravel(), weights=v.force.ravel(), minlength=f.size)
+    return v
 
 
 @compiled.njit(cache=True, error_model="numpy")
