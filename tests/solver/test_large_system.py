@@ -81,3 +81,57 @@ def test_large_strategy_with_sensitivities(monkeypatch):
         out[large] = ps.solve_path(PATH[:4] * 12 / N, sensitivities="force")
     for p, v in out[False].force_sensitivity.items():
         np.testing.assert_allclose(out[True].force_sensitivity[p], v, rtol=1e-6, atol=1e-9)
+
+
+def test_a_refactorised_slope_hands_its_factorisation_on(monkeypatch):
+    """When the slope's CG misses (here forced: one solve allowed), ``refined_solve``
+    factorises the converged state's tangent, and the next step must start from that
+    factorisation: calling the earlier one, stale since, makes the backend analyse and
+    factorise that earlier matrix again beside the new one (on 300×300 cells a second
+    2.7 GB factor and 0.95 GB analysis, found by memray)."""
+    from bipanto.solver import linear
+
+    monkeypatch.setattr(newton, "LARGE_SYSTEM", 1000)
+    monkeypatch.setattr(newton, "KRYLOV_MAXITER", 1)
+    rebuilt = []
+    call = linear._Generation.__call__
+
+    def counting(self, b):
+        if self._own is None and self._owner.generation != self._gen:
+            rebuilt.append(b.shape)
+        return call(self, b)
+
+    monkeypatch.setattr(linear._Generation, "__call__", counting)
+    refactorised = []
+    refined = PathSolver.refined_solve
+
+    def watching(self, *args, **kwargs):
+        out = refined(self, *args, **kwargs)
+        refactorised.append(self.refactored is not None)
+        return out
+
+    monkeypatch.setattr(PathSolver, "refined_solve", watching)
+    exp = build("sheet", "extension", 20, 20)
+    ps = PathSolver(bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS), exp.reduction())
+    res = ps.solve_path(np.linspace(0.1, 1.0, 5) * 1.7 * 20)
+    assert res.complete
+    assert any(refactorised)  # the case under test happened (main: 1 stale call here)
+    assert rebuilt == []
+
+
+def test_large_strategy_factorises_in_single_precision(paths, monkeypatch):
+    """The large strategy factorises in float32 (half the factor's memory); the equilibria
+    above are those of the double-precision reference. ``factor_precision="double"``
+    and arc-length continuation (whose bordered solves are not refined) keep float64."""
+    (ref_ps, _), (ps, _) = paths
+    assert ps.single and ps.factorizer._refactor.single
+    assert not ref_ps.single and not ref_ps.factorizer._refactor.single
+    monkeypatch.setattr(newton, "LARGE_SYSTEM", 1000)
+    exp = build("sheet", "extension", 10, 10)
+    model = bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS)
+    double = PathSolver(model, exp.reduction(), NewtonOptions(factor_precision="double"))
+    assert double.large and not double.single
+    from bipanto.solver.arclength import ArcLengthSolver
+
+    arc = ArcLengthSolver(PathSolver(model, exp.reduction()))
+    assert arc.ps.large and not arc.ps.single and arc.ps.factorizer.single_from is None

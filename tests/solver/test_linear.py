@@ -175,3 +175,64 @@ def test_pardiso_threads_are_chosen_once_per_process(monkeypatch):
     # an explicit count still overrides the kept choice
     monkeypatch.setenv("BIPANTO_PARDISO_THREADS", "2")
     assert pardiso._threads_for(big) == 2
+
+
+def _laplacian(n: int) -> sp.csr_matrix:
+    """5-point Laplacian of an ``n×n`` grid (Dirichlet), SPD with cond ≈ (2n/π)²."""
+    T = sp.diags([-1.0, 2.0, -1.0], [-1, 0, 1], shape=(n, n))
+    return (sp.kron(sp.eye(n), T) + sp.kron(T, sp.eye(n))).tocsr()
+
+
+def test_single_precision_pardiso_halves_the_factor():
+    """``single``: PARDISO's float32 factor is half the double one (its own count,
+    iparm(17)), its solves are accurate to float32 round-off times the condition number,
+    not to double's, and both give the same inertia of an indefinite matrix."""
+    from bipanto.solver import pardiso
+
+    if not pardiso.available():
+        pytest.skip("pypardiso not installed")
+    A = _laplacian(60)  # 3600 unknowns, cond ≈ 1.5e3
+    b = np.sin(np.arange(A.shape[0], dtype=float))
+    out = {}
+    for single in (False, True):
+        F = pardiso.PardisoLDL(A, mtype=2, single=single)
+        F.factor(A)
+        x = F.solve(b)
+        assert x.dtype == np.float64
+        rel = np.abs(A @ x - b).max() / np.abs(b).max()
+        out[single] = (int(F.iparm[16]), rel)
+    assert out[True][0] < 0.6 * out[False][0]  # kB of the numerical factor
+    assert out[False][1] < 1e-12
+    eps32 = float(np.finfo(np.float32).eps)
+    assert 1e-12 < out[True][1] < 100 * eps32 * 1.5e3
+    # inertia: a shift between the 5th and 6th eigenvalues (sin² closed form) leaves 5
+    # (or more, with multiplicities) negative pivots in both precisions
+    n = 60
+    lam = np.sort(
+        (4 * np.sin(np.arange(1, n + 1) * np.pi / (2 * (n + 1))) ** 2)[:, None]
+        + (4 * np.sin(np.arange(1, n + 1) * np.pi / (2 * (n + 1))) ** 2)[None, :],
+        axis=None,
+    )
+    shift = 0.5 * (lam[5] + lam[6])
+    M = (A - shift * sp.eye(A.shape[0])).tocsr()
+    for single in (False, True):
+        F = pardiso.PardisoLDL(M, mtype=-2, single=single)
+        F.factor(M)
+        assert F.n_negative == int(np.count_nonzero(lam < shift))
+
+
+def test_factorizer_single_from_switches_by_size():
+    """``Factorizer(single_from=N)`` factorises matrices of ≥ N unknowns in float32 (their
+    solves no longer meet double-precision residuals) and smaller ones in float64."""
+    from bipanto.solver.linear import available_methods
+
+    if "pardiso" not in available_methods():
+        pytest.skip("pypardiso not installed")
+    fac = Factorizer("pardiso", pool=False, single_from=2000)
+    small, big = _laplacian(20), _laplacian(60)
+    for A, single in ((small, False), (big, True)):
+        b = np.cos(np.arange(A.shape[0], dtype=float))
+        x = fac(A)(b)
+        assert fac._refactor.single is single
+        rel = np.abs(A @ x - b).max() / np.abs(b).max()
+        assert bool(rel > 1e-12) is single

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .linear import Factorizer
 from .newton import PathSolver, State
 from .options import ArcLengthOptions
 from .result import ConvergenceError, PathResult
@@ -75,6 +76,10 @@ class ArcLengthSolver:
     """
 
     def __init__(self, solver: PathSolver, options: ArcLengthOptions | None = None) -> None:
+        if solver.single:
+            # the bordered corrector uses its solves unrefined: double precision
+            solver.single = False
+            solver.factorizer = Factorizer(solver.opt.linear_solver)
         self.ps = solver
         self.opt = options or ArcLengthOptions()
         self.n_steps_tried = 0

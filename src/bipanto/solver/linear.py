@@ -156,14 +156,15 @@ class _Generation:
 class _Refactor:
     """A backend that analyses a pattern once and refactorises it in place."""
 
-    def __init__(self, method: str, A: sp.spmatrix) -> None:
+    def __init__(self, method: str, A: sp.spmatrix, single: bool = False) -> None:
         self.method = method
         self.generation = 0
         self.key = _pattern_key(A)
+        self.single = single and method == "pardiso"
         if method == "pardiso":
             from .pardiso import SymmetricPardiso
 
-            self._F = SymmetricPardiso(A)
+            self._F = SymmetricPardiso(A, single=self.single)
         else:
             import qdldl
 
@@ -217,7 +218,7 @@ _POOL: list[_Refactor] = []
 _POOL_LOCK = threading.Lock()
 
 
-def _take(method: str, A: sp.csr_matrix) -> _Refactor:
+def _take(method: str, A: sp.csr_matrix, single: bool = False) -> _Refactor:
     """A backend analysed for ``A``'s pattern: from the pool, else analysed now.
 
     A fit simulates the same experiments again and again, each time with a new
@@ -229,9 +230,9 @@ def _take(method: str, A: sp.csr_matrix) -> _Refactor:
     if method == "pardiso" and A.shape[0] <= POOL_UNKNOWNS:
         with _POOL_LOCK:
             for i, R in enumerate(_POOL):
-                if R.alive and _same_pattern(R.key, A):
+                if R.alive and R.single == single and _same_pattern(R.key, A):
                     return _POOL.pop(i)
-    return _Refactor(method, A)
+    return _Refactor(method, A, single)
 
 
 def _recycle(R: _Refactor | None) -> None:
@@ -282,9 +283,17 @@ class Factorizer:
     pool
         Take PARDISO analyses of small patterns from a process-wide pool and put
         them back when done (see :func:`_take`).
+    single_from
+        PARDISO factorises matrices of at least this many unknowns in single
+        precision (half the memory of the factor; see
+        :class:`~bipanto.solver.pardiso.PardisoLDL`). Their solves are accurate to
+        about ``1e-7·cond`` and are not residual-checked here: only for callers that
+        refine every solve. ``None``: always double precision.
     """
 
-    def __init__(self, method: str = "auto", pool: bool = True) -> None:
+    def __init__(
+        self, method: str = "auto", pool: bool = True, single_from: int | None = None
+    ) -> None:
         if method not in METHODS:
             raise ValueError(f"linear solver must be one of {', '.join(METHODS)}, got {method!r}")
         have = available_methods()
@@ -301,6 +310,7 @@ class Factorizer:
             )
         self.method = method
         self._pool = pool
+        self.single_from = single_from
         self._symbolic = None
         self._key: tuple | None = None
         self._mode = "simplicial"
@@ -336,8 +346,10 @@ class Factorizer:
             if self._pool:
                 _recycle(self._refactor)
             self._refactor = None  # free the old analysis first (large sheets)
+            single = self.single_from is not None and A.shape[0] >= self.single_from
             try:
-                self._refactor = _take(self.method, A) if self._pool else _Refactor(self.method, A)
+                make = _take if self._pool else _Refactor
+                self._refactor = make(self.method, A, single)
             except Exception as exc:  # a backend error code: SuperLU decides
                 log.info("%s analysis failed (%s): SuperLU instead", self.method, exc)
                 self.fallbacks += 1
@@ -354,15 +366,15 @@ class Factorizer:
             return factorize(A, "splu", True)
         self.n_negative = R.n_negative
 
-        method = self.method
+        method, single_from = self.method, self.single_from
 
         def rebuild(M):
             # a fresh analysis of the same backend (SuperLU's fill would not fit on a
             # sheet), its own for good: a pooled one would be reset under the solve
-            return Factorizer(method, pool=False)(M)
+            return Factorizer(method, pool=False, single_from=single_from)(M)
 
         solve = _Generation(R, A, rebuild)
-        if self.method == "qdldl" or R.n_perturbed:
+        if self.method == "qdldl" or (R.n_perturbed and not R.single):
             # no pivoting (qdldl) or perturbed pivots (PARDISO): accept solves by residual
             return _CheckedSolve(solve, A, lambda: factorize(A, "splu", True))
         return solve

@@ -143,12 +143,17 @@ class PathSolver:
         #: element indices of each fixed-connectivity term that touch a driven dof
         self._loaded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._rpattern = None  # assembly.ReducedPattern of the tangent, on first need
-        self.factorizer = Factorizer(self.opt.linear_solver)
+        #: the large-system strategy applies (see :data:`LARGE_SYSTEM`)
+        self.large = reduction.nz >= LARGE_SYSTEM and self.n_mult == 0
+        #: factorisations in single precision (``NewtonOptions.factor_precision``): every
+        #: solve that must be exact is then refined by CG on the double-precision tangent
+        self.single = self.large and self.opt.factor_precision == "auto"
+        self.factorizer = Factorizer(
+            self.opt.linear_solver, single_from=LARGE_SYSTEM if self.single else None
+        )
         self.last_ratios: list[float] = []  # Newton correction / predicted increment
         #: wall time (s) spent per phase, accumulated over all solves
         self.timings = {"elements": 0.0, "assembly": 0.0, "factorization": 0.0, "solve": 0.0}
-        #: the large-system strategy applies (see :data:`LARGE_SYSTEM`)
-        self.large = reduction.nz >= LARGE_SYSTEM and self.n_mult == 0
         #: predictor candidates the energy preferred, by name (large systems)
         self.predictors: dict[str, int] = {}
         #: preconditioned CG iterations (solves) of refined solves and corrections
@@ -156,6 +161,9 @@ class PathSolver:
         self.n_krylov = 0
         self.n_inexact = 0
         self._guess: _State | None = None  # the chosen predictor's state, for newton()
+        #: the factorisation :meth:`refined_solve` made when refinement did not converge
+        #: (of :attr:`factored_state`); the caller's earlier one is stale from then on
+        self.refactored = None
 
     # -- one state ----------------------------------------------------------
     def _state(self, z: np.ndarray, lam: np.ndarray, u: float, order: int = 2) -> _State:
@@ -645,6 +653,7 @@ class PathSolver:
                         self.factored_state = s
                     final = abs(u_now - ut) <= 1e-12 * max(1.0, abs(ut))
                     slope = None
+                    self.refactored = None
                     if sensitivities and final:
                         # one refined solve for dF/dp, dx/dp and the exact slope
                         sens, slope = self._sensitivities(s, solve, True, positions)
@@ -655,6 +664,11 @@ class PathSolver:
                             secant = (z - prev[1]) / (u_now - prev[0]) if u_now != prev[0] else None
                             slope = self._slope(s, solve, secant)
                         dz_du = slope
+                    if self.refactored is not None:
+                        # the slope's refined solve factorised this state's tangent: hand
+                        # that on; a call of the earlier, stale one re-analyses and
+                        # refactorises its own matrix beside it (300×300 cells: +3.7 GB)
+                        solve, self.refactored = self.refactored, None
                     if o.chord > 0:
                         kept = [solve]
                     if final:
@@ -804,7 +818,7 @@ class PathSolver:
         48 mm: the iterate's slope made every step cut fail).
         """
         f = self.factored_state if self.factored_state is not None else s
-        if f is s:
+        if f is s and not self.single:
             return self._tangent_direction(s, solve)
         if not self.red.rigid and not self.large:
             d = self._tangent_direction(f, solve)
@@ -903,7 +917,7 @@ class PathSolver:
         if slope or not positions:
             cols.append(b_u[:, None])
         rhs = np.column_stack(cols)
-        if self.factored_state is s:
+        if self.factored_state is s and not self.single:
             sol = -solve(rhs)
             self.n_solves += 1
         else:
@@ -971,6 +985,11 @@ class PathSolver:
         self.factored_state = None
         fresh, _ = self._factor(s, A)
         self.factored_state = s
+        self.refactored = fresh
+        if self.single:  # a single-precision factor: CG on A with it (a few solves)
+            X = self._krylov_solve(A, fresh, B, tol)
+            if X is not None:
+                return X
         self.n_solves += 1
         return fresh(B)
 

@@ -54,6 +54,14 @@ class NewtonOptions:
         instead of a new factorisation) when the last correction's residual
         contraction ``ρ`` predicts that two of them finish, ``ρ² r ≤ chord ·
         tolerance``; 0 disables it (pure Newton: one factorisation per correction).
+    factor_precision
+        ``"auto"``: a large system (at least
+        :data:`~bipanto.solver.newton.LARGE_SYSTEM` reduced unknowns, no
+        multipliers) followed under displacement control is factorised by PARDISO
+        in single precision, half the memory of its factor (300×300 cells: 1.4
+        instead of 2.7 GB); its solves only precondition CG or start Newton
+        corrections, which are checked against the double-precision residual.
+        ``"double"``: always double precision.
     stability
         Also compute the eigenvalue of smallest magnitude of the reduced
         tangent at every recorded state (costs an eigen-solve per state) and
@@ -74,6 +82,7 @@ class NewtonOptions:
     linear_solver: str = "auto"
     stability: bool = False
     chord: float = 1.0
+    factor_precision: str = "auto"
 
     def __post_init__(self) -> None:
         for name in ("rtol", "atol", "ctol", "max_correction", "chord"):
@@ -90,6 +99,7 @@ class NewtonOptions:
             "predictor": ("cubic", "quadratic", "tangent", "secant", "none"),
             "on_failure": ("raise", "return"),
             "linear_solver": ("auto", "pardiso", "cholmod", "qdldl", "splu"),
+            "factor_precision": ("auto", "double"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:

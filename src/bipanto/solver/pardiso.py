@@ -118,6 +118,15 @@ class PardisoLDL:
         The first matrix (full symmetric storage, any scipy sparse format);
         its upper triangle, with every diagonal entry stored, defines the
         pattern that is analysed once.
+    mtype
+        2: Cholesky (symmetric positive definite; fails with error -4 at a
+        non-positive pivot), -2: Bunch–Kaufman LDLᵀ (symmetric indefinite).
+    single
+        Factorise in single precision (``iparm(28) = 1``): half the memory of the
+        factor (300×300 cells: 1.4 instead of 2.7 GB), solves accurate to about
+        ``1e-7·cond`` — for callers that refine every solve (CG, iterative
+        refinement). Values and right-hand sides are rounded to float32; solutions
+        come back as float64.
 
     Attributes
     ----------
@@ -128,14 +137,13 @@ class PardisoLDL:
         the solves are then refined iteratively and checked by the caller.
     """
 
-    def __init__(self, A: sp.spmatrix, mtype: int = -2) -> None:
+    def __init__(self, A: sp.spmatrix, mtype: int = -2, single: bool = False) -> None:
         if mtype not in (2, -2):
             raise ValueError(f"mtype must be 2 (SPD) or -2 (symmetric indefinite), got {mtype}")
         self._fn, self._threads = _library()
         A = self._csr(A)
         n = A.shape[0]
         self.n = n
-        self._key = (A.indptr.copy(), A.indices.copy())
         rows = np.repeat(np.arange(n), np.diff(A.indptr))
         upper = A.indices >= rows
         diag = A.indices == rows
@@ -172,8 +180,11 @@ class PardisoLDL:
         # the A1 tangent: its Cholesky accepted 5 of 200 random indefinite matrices
         # without the error -4 that sends them to the LDLᵀ (and a NaN 1×1 factor)
         ip[23] = 0
+        ip[27] = 1 if single else 0
         ip[34] = 1  # zero-based indices
         self.mtype = mtype
+        self.single = single
+        self._dtype = np.float32 if single else np.float64
         # scalar arguments in one array, passed by address: maxfct, mnum, mtype, phase,
         # n, nrhs, msglvl, error
         self._scalars = np.array([1, 1, mtype, 0, n, 1, 0, 0], dtype=np.int32)
@@ -185,7 +196,7 @@ class PardisoLDL:
         self.n_negative = self.n_positive = self.n_perturbed = 0
         self._analysed = False
         self._data: np.ndarray | None = None
-        self._call(11, self.upper_values(A))
+        self._call(11, np.ascontiguousarray(self.upper_values(A), dtype=self._dtype))
         self._analysed = True
         self.nnz_factor = int(ip[17])
 
@@ -208,11 +219,6 @@ class PardisoLDL:
         U.sort_indices()
         return U
 
-    def same_pattern(self, A: sp.spmatrix) -> bool:
-        """Whether ``A`` (full symmetric storage) has the analysed pattern."""
-        A = self._csr(A)
-        return np.array_equal(A.indptr, self._key[0]) and np.array_equal(A.indices, self._key[1])
-
     def upper_values(self, A: sp.spmatrix) -> np.ndarray:
         """The analysed upper-triangle values taken from ``A`` (same pattern assumed)."""
         A = self._csr(A)
@@ -224,7 +230,7 @@ class PardisoLDL:
         sc, a = self._scalars, self._addr
         sc[3] = phase
         if b is None:
-            b = x = np.zeros(1)
+            b = x = np.zeros(1, dtype=self._dtype)
             sc[5] = 1
         else:
             sc[5] = 1 if b.ndim == 1 else b.shape[1]
@@ -248,7 +254,7 @@ class PardisoLDL:
         """Numerical factorisation of ``A`` (the analysed pattern, new values)."""
         if not self._analysed:
             raise PardisoError("PARDISO handle already freed")
-        self._data = np.ascontiguousarray(self.upper_values(A), dtype=float)
+        self._data = np.ascontiguousarray(self.upper_values(A), dtype=self._dtype)
         self._call(22, self._data)
         if self.mtype == 2:  # a Cholesky factorisation that succeeded
             self.n_positive, self.n_negative, self.n_perturbed = self.n, 0, 0
@@ -274,10 +280,12 @@ class PardisoLDL:
             # against 34 ms for 4 columns)
             X = np.empty((self.n, b.shape[1]))
             for j in range(b.shape[1]):
-                X[:, j] = self._call(33, self._data, np.ascontiguousarray(b[:, j], dtype=float))
+                X[:, j] = self._call(
+                    33, self._data, np.ascontiguousarray(b[:, j], dtype=self._dtype)
+                )
             return X
-        B = np.asfortranarray(b, dtype=float)
-        return np.ascontiguousarray(self._call(33, self._data, B))
+        B = np.asfortranarray(b, dtype=self._dtype)
+        return np.ascontiguousarray(self._call(33, self._data, B), dtype=float)
 
     @property
     def alive(self) -> bool:
@@ -292,7 +300,7 @@ class PardisoLDL:
                 # handle on (solver.linear's pool checks ``alive``)
                 self._analysed = False
                 self._data = None
-                self._call(-1, np.zeros(1))
+                self._call(-1, np.zeros(1, dtype=self._dtype))
         except Exception:  # interpreter shutdown: nothing left to free
             pass
 
@@ -311,10 +319,13 @@ class SymmetricPardiso:
     ----------
     A
         The first matrix; its sparsity pattern is analysed once.
+    single
+        Both factorisations in single precision (see :class:`PardisoLDL`).
     """
 
-    def __init__(self, A: sp.spmatrix) -> None:
-        self._spd = PardisoLDL(A, mtype=2)
+    def __init__(self, A: sp.spmatrix, single: bool = False) -> None:
+        self.single = single
+        self._spd = PardisoLDL(A, mtype=2, single=single)
         self._ldl: PardisoLDL | None = None
         self._indefinite = False
         self._active: PardisoLDL = self._spd
@@ -337,7 +348,7 @@ class SymmetricPardiso:
                 self._active, self.n_negative, self.n_perturbed = self._spd, 0, 0
                 return
         if self._ldl is None:
-            self._ldl = PardisoLDL(A, mtype=-2)
+            self._ldl = PardisoLDL(A, mtype=-2, single=self.single)
         # the failed Cholesky's numerical factor is garbage: free it before the LDLᵀ
         # allocates its own (two factors of a 1.8M-unknown tangent are ~3 GB)
         self._spd.release()
