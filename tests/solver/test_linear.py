@@ -236,3 +236,36 @@ def test_factorizer_single_from_switches_by_size():
         assert fac._refactor.single is single
         rel = np.abs(A @ x - b).max() / np.abs(b).max()
         assert bool(rel > 1e-12) is single
+
+
+def test_large_symmetric_pardiso_keeps_one_analysis(monkeypatch):
+    """From ``LDL_ONLY_UNKNOWNS`` on, the first indefinite matrix frees the Cholesky's
+    analysis and the LDLᵀ (sharing its pattern arrays) factorises every later matrix;
+    the inertia stays exact (shifts of the grid Laplacian, eigenvalues in closed form)."""
+    from bipanto.solver import pardiso
+
+    if not pardiso.available():
+        pytest.skip("pypardiso not installed")
+    n = 30
+    A = _laplacian(n)
+    s1 = 4 * np.sin(np.arange(1, n + 1) * np.pi / (2 * (n + 1))) ** 2
+    lam = np.sort((s1[:, None] + s1[None, :]).ravel())
+    shift = 0.5 * (lam[2] + lam[3])
+    M = (A - shift * sp.eye(n * n)).tocsr()
+    b = np.ones(n * n)
+    for limit, keeps in ((10**9, True), (100, False)):
+        monkeypatch.setattr(pardiso, "LDL_ONLY_UNKNOWNS", limit)
+        F = pardiso.SymmetricPardiso(A)
+        F.factor(A)
+        assert F.n_negative == 0 and F._ldl is None
+        F.factor(M)
+        assert F.n_negative == int(np.count_nonzero(lam < shift))
+        np.testing.assert_allclose(M @ F.solve(b), b, rtol=1e-9)
+        assert (F._spd is not None) is keeps
+        assert F._ldl.indices is (F._spd.indices if keeps else F._ldl.indices)
+        F.factor(A)  # after an indefinite matrix the next goes to the LDLᵀ anyway
+        assert F.n_negative == 0 and F._active is F._ldl
+        F.factor(A)  # positive definite again: the Cholesky, or the LDLᵀ without it
+        assert F.n_negative == 0 and (F._active is F._spd) is keeps
+        np.testing.assert_allclose(A @ F.solve(b), b, rtol=1e-9)
+        assert F.alive

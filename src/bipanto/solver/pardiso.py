@@ -127,6 +127,9 @@ class PardisoLDL:
         ``1e-7·cond`` — for callers that refine every solve (CG, iterative
         refinement). Values and right-hand sides are rounded to float32; solutions
         come back as float64.
+    like
+        A handle analysed for the same pattern whose index arrays this one shares
+        (the other ``mtype`` of :class:`SymmetricPardiso`; 0.3 GB at 300×300 cells).
 
     Attributes
     ----------
@@ -137,31 +140,23 @@ class PardisoLDL:
         the solves are then refined iteratively and checked by the caller.
     """
 
-    def __init__(self, A: sp.spmatrix, mtype: int = -2, single: bool = False) -> None:
+    def __init__(
+        self,
+        A: sp.spmatrix,
+        mtype: int = -2,
+        single: bool = False,
+        like: PardisoLDL | None = None,
+    ) -> None:
         if mtype not in (2, -2):
             raise ValueError(f"mtype must be 2 (SPD) or -2 (symmetric indefinite), got {mtype}")
         self._fn, self._threads = _library()
         A = self._csr(A)
         n = A.shape[0]
         self.n = n
-        rows = np.repeat(np.arange(n), np.diff(A.indptr))
-        upper = A.indices >= rows
-        diag = A.indices == rows
-        if np.count_nonzero(diag) == n:
-            # upper triangle straight from A's data on every call: no sparse copies
-            self._take = np.flatnonzero(upper)
-            if self._take.size < 2**31:  # int32: half the memory (≈ 20 M at 300×300 cells)
-                self._take = self._take.astype(np.int32)
-            self.indptr = np.r_[0, np.cumsum(np.bincount(rows[upper], minlength=n))].astype(
-                np.int32
-            )
-            self.indices = A.indices[upper].astype(np.int32)
+        if like is not None:
+            self._take, self.indptr, self.indices = like._take, like.indptr, like.indices
         else:
-            # PARDISO's symmetric modes need every diagonal entry stored (zeros too)
-            self._take = None
-            U = self._upper(A)
-            self.indptr = U.indptr.astype(np.int32)
-            self.indices = U.indices.astype(np.int32)
+            self._upper_pattern(A)
         self.pt = np.zeros(64, dtype=np.int64)
         self.iparm = np.zeros(64, dtype=np.int32)
         ip = self.iparm
@@ -199,6 +194,28 @@ class PardisoLDL:
         self._call(11, np.ascontiguousarray(self.upper_values(A), dtype=self._dtype))
         self._analysed = True
         self.nnz_factor = int(ip[17])
+
+    def _upper_pattern(self, A: sp.csr_matrix) -> None:
+        """The upper triangle's ``indptr``, ``indices`` and where its values are in ``A``."""
+        n = A.shape[0]
+        rows = np.repeat(np.arange(n), np.diff(A.indptr))
+        upper = A.indices >= rows
+        diag = A.indices == rows
+        if np.count_nonzero(diag) == n:
+            # upper triangle straight from A's data on every call: no sparse copies
+            self._take = np.flatnonzero(upper)
+            if self._take.size < 2**31:  # int32: half the memory (≈ 20 M at 300×300 cells)
+                self._take = self._take.astype(np.int32)
+            self.indptr = np.r_[0, np.cumsum(np.bincount(rows[upper], minlength=n))].astype(
+                np.int32
+            )
+            self.indices = A.indices[upper].astype(np.int32)
+        else:
+            # PARDISO's symmetric modes need every diagonal entry stored (zeros too)
+            self._take = None
+            U = self._upper(A)
+            self.indptr = U.indptr.astype(np.int32)
+            self.indices = U.indices.astype(np.int32)
 
     @staticmethod
     def _csr(A: sp.spmatrix) -> sp.csr_matrix:
@@ -292,17 +309,29 @@ class PardisoLDL:
         """Whether PARDISO still holds this analysis (False once :meth:`__del__` freed it)."""
         return self._analysed
 
+    def free(self) -> None:
+        """Free the analysis and the factor (phase -1); the handle is unusable after."""
+        if self._analysed:
+            # unusable from here on: the garbage collector may finalise a cycle in any
+            # order, and an owner finalised after this must not hand the freed
+            # handle on (solver.linear's pool checks ``alive``)
+            self._analysed = False
+            self._data = None
+            self._call(-1, np.zeros(1, dtype=self._dtype))
+
     def __del__(self) -> None:
         try:
-            if self._analysed:
-                # unusable from here on: the garbage collector may finalise a cycle in any
-                # order, and an owner finalised after this must not hand the freed
-                # handle on (solver.linear's pool checks ``alive``)
-                self._analysed = False
-                self._data = None
-                self._call(-1, np.zeros(1, dtype=self._dtype))
+            self.free()
         except Exception:  # interpreter shutdown: nothing left to free
             pass
+
+
+#: from this many unknowns on, the first indefinite matrix of a :class:`SymmetricPardiso`
+#: frees its Cholesky analysis and the LDLᵀ factorises every later matrix: one analysis
+#: held instead of two (300×300 cells: 0.9 GB less at the peak), no Cholesky attempt
+#: that fails at a late pivot before each LDLᵀ, at ≈ 30 % more per factorisation of a
+#: positive definite matrix (200×200 cells, docs/benchmarks.md)
+LDL_ONLY_UNKNOWNS = 100_000
 
 
 class SymmetricPardiso:
@@ -313,7 +342,9 @@ class SymmetricPardiso:
     non-positive pivot (error -4) and is refactorised by the LDLᵀ, analysed on
     first need. After an indefinite matrix the next one of the pattern goes
     straight to LDLᵀ, until LDLᵀ finds a positive definite one again (along a
-    path, tangents are alike from one iteration to the next).
+    path, tangents are alike from one iteration to the next). Matrices of at
+    least :data:`LDL_ONLY_UNKNOWNS` stay with the LDLᵀ after their first
+    indefinite one (its Cholesky analysis freed).
 
     Parameters
     ----------
@@ -325,7 +356,7 @@ class SymmetricPardiso:
 
     def __init__(self, A: sp.spmatrix, single: bool = False) -> None:
         self.single = single
-        self._spd = PardisoLDL(A, mtype=2, single=single)
+        self._spd: PardisoLDL | None = PardisoLDL(A, mtype=2, single=single)
         self._ldl: PardisoLDL | None = None
         self._indefinite = False
         self._active: PardisoLDL = self._spd
@@ -348,27 +379,32 @@ class SymmetricPardiso:
                 self._active, self.n_negative, self.n_perturbed = self._spd, 0, 0
                 return
         if self._ldl is None:
-            self._ldl = PardisoLDL(A, mtype=-2, single=self.single)
-        # the failed Cholesky's numerical factor is garbage: free it before the LDLᵀ
-        # allocates its own (two factors of a 1.8M-unknown tangent are ~3 GB)
-        self._spd.release()
+            self._ldl = PardisoLDL(A, mtype=-2, single=self.single, like=self._spd)
+        if self._spd is not None:
+            # the failed Cholesky's numerical factor is garbage: free it before the LDLᵀ
+            # allocates its own (two factors of a 1.8M-unknown tangent are ~3 GB)
+            self._spd.release()
         self._ldl.factor(A)
         self._active = self._ldl
         self.n_negative, self.n_perturbed = self._ldl.n_negative, self._ldl.n_perturbed
-        self._indefinite = self.n_negative > 0
+        if self._spd is not None and self.n_negative > 0 and self._ldl.n >= LDL_ONLY_UNKNOWNS:
+            self._spd.free()
+            self._spd = None
+        self._indefinite = self.n_negative > 0 or self._spd is None
 
     @property
     def alive(self) -> bool:
-        """Whether both analyses are still held by PARDISO."""
-        return self._spd.alive and (self._ldl is None or self._ldl.alive)
+        """Whether the analyses in use are still held by PARDISO."""
+        return all(h.alive for h in (self._spd, self._ldl) if h is not None)
 
     def reset(self) -> None:
-        """Free both numerical factors; the next matrix starts with the Cholesky again."""
-        self._spd.release()
-        if self._ldl is not None:
-            self._ldl.release()
-        self._indefinite = False
-        self._active = self._spd
+        """Free the numerical factors; the next matrix starts with the Cholesky again
+        (unless it was freed, see :data:`LDL_ONLY_UNKNOWNS`)."""
+        for h in (self._spd, self._ldl):
+            if h is not None:
+                h.release()
+        self._indefinite = self._spd is None
+        self._active = self._spd or self._ldl
         self.n_negative = self.n_perturbed = 0
 
     def solve(self, b: np.ndarray) -> np.ndarray:
