@@ -664,10 +664,11 @@ class PathSolver:
                             secant = (z - prev[1]) / (u_now - prev[0]) if u_now != prev[0] else None
                             slope = self._slope(s, solve, secant)
                         dz_du = slope
-                    if self.refactored is not None:
+                    if self.large and self.refactored is not None:
                         # the slope's refined solve factorised this state's tangent: hand
                         # that on; a call of the earlier, stale one re-analyses and
-                        # refactorises its own matrix beside it (300×300 cells: +3.7 GB)
+                        # refactorises its own matrix beside it (300×300 cells: +3.7 GB).
+                        # (Small systems keep their iterates: the bundled data stay.)
                         solve, self.refactored = self.refactored, None
                     if o.chord > 0:
                         kept = [solve]
