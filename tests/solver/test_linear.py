@@ -269,3 +269,20 @@ def test_large_symmetric_pardiso_keeps_one_analysis(monkeypatch):
         assert F.n_negative == 0 and (F._active is F._spd) is keeps
         np.testing.assert_allclose(A @ F.solve(b), b, rtol=1e-9)
         assert F.alive
+
+
+def test_stale_single_precision_solve_raises():
+    """A single-precision factorisation keeps no matrix: solving with it after its pattern
+    was refactorised is an error naming the cause, not a silently wrong answer."""
+    from bipanto.solver.linear import available_methods
+
+    if "pardiso" not in available_methods():
+        pytest.skip("pypardiso not installed")
+    fac = Factorizer("pardiso", pool=False, single_from=100)
+    A1 = _laplacian(20)
+    s1 = fac(A1)
+    s2 = fac((A1 + sp.eye(400)).tocsr())
+    b = np.ones(400)
+    assert np.abs((A1 + sp.eye(400)) @ s2(b) - b).max() < 1e-4
+    with pytest.raises(RuntimeError, match="single-precision factorisation of 400 unknowns"):
+        s1(b)

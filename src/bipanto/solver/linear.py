@@ -138,7 +138,8 @@ class _Generation:
 
     The backend object is refactorised in place by the next Newton iteration;
     a solve kept from an earlier factorisation then refactorises its own
-    matrix afresh instead of silently using newer values.
+    matrix afresh instead of silently using newer values (``A is None``: it
+    raises instead).
     """
 
     def __init__(self, owner, A: sp.spmatrix, rebuild) -> None:
@@ -149,6 +150,12 @@ class _Generation:
         if self._own is None and self._owner.generation == self._gen:
             return self._owner.solve(b)
         if self._own is None:
+            if self._A is None:
+                raise RuntimeError(
+                    f"a single-precision factorisation of {self._owner.key[0][0]} unknowns "
+                    "was solved with after its pattern was refactorised (it keeps no matrix "
+                    "to rebuild from); solve with the newest factorisation"
+                )
             self._own = self._rebuild(self._A)
         return self._own(b)
 
@@ -373,7 +380,10 @@ class Factorizer:
             # sheet), its own for good: a pooled one would be reset under the solve
             return Factorizer(method, pool=False, single_from=single_from)(M)
 
-        solve = _Generation(R, A, rebuild)
+        # a single-precision factorisation (large systems, Factorizer.single_from) keeps
+        # no reference to A: its owner hands the newest factorisation on, and holding A
+        # kept one more reduced tangent alive (300×300 cells: 0.36 GB)
+        solve = _Generation(R, None if R.single else A, rebuild)
         if self.method == "qdldl" or (R.n_perturbed and not R.single):
             # no pivoting (qdldl) or perturbed pivots (PARDISO): accept solves by residual
             return _CheckedSolve(solve, A, lambda: factorize(A, "splu", True))
