@@ -67,7 +67,8 @@ CHILD = textwrap.dedent(
         # MKL threads of large patterns, chosen once per process (0: all cores)
         "pardiso_threads": os.environ.get("BIPANTO_PARDISO_THREADS") or pardiso._LARGE_THREADS,
         "phases_s": S.timings,
-        "linear_solver": S.factorizer.method, "force_N": float(r.force[-1]),
+        "linear_solver": S.factorizer.method, "single_precision": S.single,
+        "force_N": float(r.force[-1]),
         "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }))
     """
