@@ -47,11 +47,22 @@ CHILD = textwrap.dedent(
     done = [0]
     per_step = []  # factorisations of each step (the first includes the reference state's)
 
+    rss_steps = []  # resident MB after each step (Linux: /proc/self/statm)
+
+    def rss_now():
+        try:
+            with open("/proc/self/statm") as f:
+                return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+        except OSError:
+            return float("nan")
+
     def step(k):  # progress on stderr, so that long sizes show signs of life
         done[0] += k
         per_step.append(S.n_factorizations - sum(per_step))
+        rss_steps.append(round(rss_now()))
         print(f"  {n}x{n}: {done[0]}/10 steps, {S.n_factorizations} factorisations, "
-              f"{time.perf_counter() - t1:.0f} s", file=sys.stderr, flush=True)
+              f"{time.perf_counter() - t1:.0f} s, {rss_steps[-1]} MB", file=sys.stderr,
+              flush=True)
 
     r = S.solve_path(np.linspace(0.1, 1.0, 10) * 1.7 * n, progress=step)
     t2, c2 = time.perf_counter(), time.process_time()
@@ -63,7 +74,7 @@ CHILD = textwrap.dedent(
         "shifted_minres": S.factorizer.shifted,
         "solves": S.n_solves, "krylov_solves": S.n_krylov,
         "inexact_corrections": S.n_inexact, "predictors": S.predictors,
-        "per_step_factorizations": per_step,
+        "per_step_factorizations": per_step, "rss_per_step_MB": rss_steps,
         # MKL threads of large patterns, chosen once per process (0: all cores)
         "pardiso_threads": os.environ.get("BIPANTO_PARDISO_THREADS") or pardiso._LARGE_THREADS,
         "phases_s": S.timings,
