@@ -185,3 +185,45 @@ def test_reduced_pattern_refills_are_independent_matrices():
     np.testing.assert_array_equal(a @ x, ref @ x)
     a.data[:] = 0.0
     np.testing.assert_array_equal(b.toarray(), 2.0 * ref.toarray())
+
+
+@pytest.mark.parametrize("chunk", [1, 3, 7, 100])
+@pytest.mark.parametrize("weighted", [False, True])
+def test_reduced_pattern_chunked_fill_is_the_whole_fill(chunk, weighted):
+    """Blocks given ``chunk`` elements at a time (masked entries of dropped dofs, weights,
+    a repeated dof) refill the same matrix as all blocks at once, byte for byte: the same
+    additions in the same order."""
+    n, nz = 25, 19
+    dofs, blocks, _ = random_terms(n, 11)
+    rng = np.random.default_rng(12)
+    index = np.full(n, -1)
+    index[rng.permutation(n)[:22]] = rng.permutation(np.r_[np.arange(nz), [15, 16, 17]])
+    w = rng.uniform(-2.0, 2.0, n) if weighted else None
+    pat = ReducedPattern(dofs, index, nz, weighted=weighted)
+    whole = pat.fill(blocks, w)
+    chunks = (
+        (k, e0, min(e0 + chunk, len(b)), b[e0 : e0 + chunk])
+        for k, b in enumerate(blocks)
+        for e0 in range(0, len(b), chunk)
+    )
+    parts = pat.fill_chunks(chunks, w)
+    assert parts.data.tobytes() == whole.data.tobytes()
+
+
+def test_model_tangent_chunks_are_its_element_tangents():
+    """``SpringModel.tangent_chunks`` yields, chunk by chunk, the element tangents that
+    ``element_values`` gives for the whole term (the kernels are per element), and
+    ``term_tangent`` those of any subset."""
+    net = bipantographic(4, 3)
+    model = SpringModel(net, PAPER_PARAMS)
+    q = perturbed(net.q0, 0.05, seed=3)
+    vals, _ = model.element_values(q, 2)
+    got: dict[int, list] = {}
+    for k, e0, e1, K in model.tangent_chunks(q, 7):
+        assert K.shape == (e1 - e0, *vals[k].tangent.shape[1:])
+        got.setdefault(k, []).append(K)
+    assert sorted(got) == list(range(len(vals)))
+    for k, v in enumerate(vals):
+        assert np.concatenate(got[k]).tobytes() == v.tangent.tobytes()
+        sel = np.arange(0, len(v.tangent), 5)
+        assert model.term_tangent(k, q, sel).tobytes() == v.tangent[sel].tobytes()

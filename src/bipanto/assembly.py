@@ -21,7 +21,7 @@ from __future__ import annotations
 import copy
 import threading
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -222,6 +222,7 @@ class ReducedPattern:
         self.indptr = np.searchsorted(ukeys // self.nz, np.arange(self.nz + 1)).astype(np.int32)
         self.nnz = len(ukeys)
         self._diag: dict[tuple[int, int], np.ndarray] = {}
+        self._kept: dict[int, np.ndarray] = {}
         #: identifies the matrices :meth:`fill` returns as having this pattern
         self.token = object()
         self._template: sp.csr_matrix | None = None
@@ -244,30 +245,60 @@ class ReducedPattern:
 
     def fill(self, blocks: Sequence[np.ndarray], w: np.ndarray | None = None) -> sp.csr_matrix:
         """Reduced CSR matrix from element blocks and dof weights ``w`` (``None``: all 1)."""
+        return self.fill_chunks(((k, 0, len(b), b) for k, b in enumerate(blocks)), w)
+
+    def fill_chunks(
+        self, chunks: Iterable[tuple[int, int, int, np.ndarray]], w: np.ndarray | None = None
+    ) -> sp.csr_matrix:
+        """:meth:`fill` from blocks that come in chunks ``(term, e0, e1, blocks)``: the
+        ``(e1 - e0, n, n)`` blocks of elements ``e0 … e1 - 1`` of term ``term``.
+
+        A generator's chunk is scattered and dropped before the next is made, so a large
+        sheet's tangent is assembled without holding every element block (300×300 cells:
+        about 1 GB of them). Chunks in term and element order add in :meth:`fill`'s order.
+        """
         data = np.zeros(self.nnz)
-        if compiled.AVAILABLE:
-            # one fused pass per term (numba) instead of mask copy + weight gathers + bincount
-            for b, (m, slot, rc, needw) in zip(blocks, self._terms):
-                if w is not None and rc is None:
-                    raise ValueError("this pattern was built without weights (weighted=False)")
-                vals = np.ascontiguousarray(b).reshape(-1)
-                mask = _NONE_B if m is None else m
-                if w is None:
-                    compiled.scatter_block(
-                        data, slot, vals, mask, _NONE_F, _NONE_I, _NONE_I, _NONE_B
-                    )
-                else:
-                    some = _NONE_B if needw is None else needw
-                    compiled.scatter_block(data, slot, vals, mask, w, rc[0], rc[1], some)
-        else:
-            for b, (m, slot, rc, _) in zip(blocks, self._terms):
-                vals = b.ravel() if m is None else b.ravel()[m]
-                if w is not None:
-                    if rc is None:
-                        raise ValueError("this pattern was built without weights (weighted=False)")
-                    vals = vals * (w[rc[0]] * w[rc[1]])
-                data += np.bincount(slot, weights=vals, minlength=self.nnz)
+        for k, e0, e1, b in chunks:
+            self._scatter(data, k, e0, e1, b, w)
         return self._matrix(data)
+
+    def _scatter(self, data, k: int, e0: int, e1: int, b: np.ndarray, w) -> None:
+        """Add the blocks ``b`` of elements ``e0 … e1 - 1`` of term ``k`` into ``data``."""
+        m, slot, rc, needw = self._terms[k]
+        if w is not None and rc is None:
+            raise ValueError("this pattern was built without weights (weighted=False)")
+        n2 = self.shapes[k][1] ** 2
+        if e0 == 0 and e1 == self.shapes[k][0]:
+            j0, j1 = 0, len(slot)  # the whole term
+        elif m is None:
+            j0, j1 = e0 * n2, e1 * n2
+        else:
+            kept = self._kept_before(k)
+            j0, j1 = int(kept[e0]), int(kept[e1])
+        mask = None if m is None else m[e0 * n2 : e1 * n2]
+        slot = slot[j0:j1]
+        if compiled.AVAILABLE:
+            # one fused pass (numba) instead of mask copy + weight gathers + bincount
+            vals = np.ascontiguousarray(b).reshape(-1)
+            mask = _NONE_B if mask is None else mask
+            if w is None:
+                compiled.scatter_block(data, slot, vals, mask, _NONE_F, _NONE_I, _NONE_I, _NONE_B)
+            else:
+                some = _NONE_B if needw is None else needw[j0:j1]
+                compiled.scatter_block(data, slot, vals, mask, w, rc[0][j0:j1], rc[1][j0:j1], some)
+            return
+        vals = b.ravel() if mask is None else b.ravel()[mask]
+        if w is not None:
+            vals = vals * (w[rc[0][j0:j1]] * w[rc[1][j0:j1]])
+        data += np.bincount(slot, weights=vals, minlength=self.nnz)
+
+    def _kept_before(self, k: int) -> np.ndarray:
+        """Kept block entries of term ``k`` before each element ``(n_elements + 1,)`` (cached)."""
+        if k not in self._kept:
+            m = self._terms[k][0]
+            n2 = self.shapes[k][1] ** 2
+            self._kept[k] = np.r_[0, np.cumsum(m.reshape(-1, n2).sum(axis=1))]
+        return self._kept[k]
 
     def _matrix(self, data: np.ndarray) -> sp.csr_matrix:
         """A CSR matrix of this pattern holding ``data``.

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -197,7 +197,7 @@ class SpringModel:
         fused = compiled.AVAILABLE
         x = np.ascontiguousarray(q).reshape(-1, 2) if fused else None
         for t in self.terms:
-            if fused and type(t) is SpringTerm and type(t.law) is Linear:
+            if self._fused(t):
                 psi, fe, K = _hookean_term(
                     x, t.conn, t.rest, t.k, t.dofs, _NO_FORCE if f is None else f,
                     t.kind == "truss", order >= 2,
@@ -207,6 +207,43 @@ class SpringModel:
             vals.append(_scattered(t.evaluate(q, order), f))
         extra = [_scattered(t.evaluate(q, order), f) for t in self.extra_terms]
         return vals, extra, f
+
+    def tangent_chunks(
+        self, q: np.ndarray, chunk: int
+    ) -> Iterator[tuple[int, int, int, np.ndarray]]:
+        """Element tangents of the spring terms, ``chunk`` elements at a time.
+
+        Yields ``(term, e0, e1, K)`` with ``K`` ``(e1 - e0, n, n)`` N/mm, in term and
+        element order, for :meth:`~bipanto.assembly.ReducedPattern.fill_chunks`: a large
+        sheet's tangent is assembled without holding every element block. Hookean terms
+        are evaluated chunk by chunk (the same values as :meth:`element_values`: the
+        kernels are per element); other terms whole, once.
+        """
+        for k, t in enumerate(self.terms):
+            n = len(t.conn)
+            if not self._fused(t):
+                yield k, 0, n, t.evaluate(q, 2).tangent
+                continue
+            for e0 in range(0, n, chunk):  # chunks of elements, not a loop over springs
+                e1 = min(e0 + chunk, n)
+                yield k, e0, e1, self.term_tangent(k, q, slice(e0, e1))
+
+    def term_tangent(self, k: int, q: np.ndarray, sel: slice | np.ndarray) -> np.ndarray:
+        """Tangents ``(m, n, n)`` N/mm of the elements ``sel`` of spring term ``k``."""
+        t = self.terms[k]
+        if not self._fused(t):
+            return t.evaluate(q, 2).tangent[sel]
+        x = np.ascontiguousarray(q, dtype=float).reshape(-1, 2)
+        conn = np.ascontiguousarray(t.conn[sel])
+        _, _, K = _hookean_term(
+            x, conn, t.rest[sel], t.k[sel], t.dofs[sel], _NO_FORCE, t.kind == "truss", True
+        )
+        return K
+
+    @staticmethod
+    def _fused(t: SpringTerm) -> bool:
+        """Whether term ``t`` goes through :func:`_hookean_term` (compiled, Hookean)."""
+        return compiled.AVAILABLE and type(t) is SpringTerm and type(t.law) is Linear
 
     def evaluate(
         self, q: np.ndarray, order: int = 2

@@ -24,6 +24,7 @@ PATH = np.linspace(0.1, 1.0, 10) * 1.7 * N  # bench_scale.py's path: 10 % nomina
 
 def _sheet(monkeypatch, large: bool):
     monkeypatch.setattr(newton, "LARGE_SYSTEM", 1000 if large else 10**9)
+    monkeypatch.setattr(newton, "TANGENT_CHUNK", 997)  # tangents assembled in chunks
     exp = build("sheet", "extension", N, N)
     ps = PathSolver(bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS), exp.reduction())
     assert ps.large is large

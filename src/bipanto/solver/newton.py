@@ -74,6 +74,9 @@ KRYLOV_FORCING = 1e-3
 #: 10× of the 1000× asked)
 KRYLOV_FORCING_MAX = 0.1
 NEWTON_KRYLOV_MAXITER = 12
+#: elements per chunk of a large system's element tangents (:meth:`PathSolver.reduced_tangent`):
+#: a chunk of 6×6 hinge blocks is 72 MB, against ≈ 1 GB for all of a 300×300-cell sheet's
+TANGENT_CHUNK = 250_000
 
 
 @dataclass
@@ -224,10 +227,24 @@ class PathSolver:
             m += float(s.c @ s.c) * max(s.level, 1.0) ** 2
         return np.sqrt(m)
 
+    def _chunked(self, s: _State) -> bool:
+        """Whether the tangent of ``s`` is assembled from element tangents made in chunks
+        (:data:`TANGENT_CHUNK`): a large system's spring model without extra terms, whose
+        state carries none yet."""
+        return (
+            self.large
+            and isinstance(self.model, SpringModel)
+            and type(self.model).element_values is SpringModel.element_values
+            and not self.model.extra_terms
+            and all(v.tangent is None for v in s.vals)
+        )
+
     def reduced_tangent(self, s: _State) -> sp.spmatrix:
         """Reduced tangent at a state (augmented with constraint rows if any)."""
         red = self.red
-        self.ensure_tangent(s)
+        chunked = self._chunked(s)
+        if not chunked:
+            self.ensure_tangent(s)
         if self._rpattern is None:
             weighted = red.weights(red.z0()) is not None
             self._rpattern = reduced_pattern(
@@ -238,7 +255,12 @@ class PathSolver:
                 # the free dofs' weights are 1 (constraints.Reduction.weights)
                 unit=(red.index >= 0) & (red.index < red.nf) if weighted else None,
             )
-        Kr = self._rpattern.fill([v.tangent for v in s.vals], s.w)
+        if chunked:
+            t0 = time.perf_counter()
+            Kr = self._rpattern.fill_chunks(self.model.tangent_chunks(s.q, TANGENT_CHUNK), s.w)
+            self.timings["elements"] += time.perf_counter() - t0  # kernels and scatter
+        else:
+            Kr = self._rpattern.fill([v.tangent for v in s.vals], s.w)
         if red.rigid:
             # the rotation angles' diagonal entries are in the pattern (their bodies'
             # springs couple them to themselves): add the curvature there, no sparse
@@ -344,7 +366,9 @@ class PathSolver:
         if g is not None and g.z is z and g.u == u:
             s = g  # evaluated by _large_guess (forces only; tangents when factorised)
         else:
-            s = self._state(z, lam, u, order=1 if solve is not None and o.chord > 0 else 2)
+            # large systems: forces only; the tangent is assembled from chunks when needed
+            first = 1 if self.large or (solve is not None and o.chord > 0) else 2
+            s = self._state(z, lam, u, order=first)
         hist = [s.res]
         # residual contraction of the last correction with `solve`; a factorisation
         # handed over from the last equilibrium gets one chord try from the guess
@@ -554,7 +578,7 @@ class PathSolver:
         kept: list = []  # the factorisation handed to the next step's newton()
         if o.predictor in ("tangent", "quadratic", "cubic"):
             # slope at the reference state: saves Newton iterations on the first step
-            s0 = self._state(z, lam, 0.0)
+            s0 = self._state(z, lam, 0.0, order=1 if self.large else 2)
             try:
                 solve0, _ = self._factor(s0)
                 dz_du = self._tangent_direction(s0, solve0)
@@ -778,7 +802,9 @@ class PathSolver:
         sheet: a few per cent of its springs), so only their blocks are multiplied.
         """
         qu = self.red.q_u
-        self.ensure_tangent(s)
+        chunked = self._chunked(s)  # then only the loaded elements' tangents are made
+        if not chunked:
+            self.ensure_tangent(s)
         dofs, prods = [], []
         for k, x in enumerate(s.vals + s.extra):
             sel = self._loaded_elements(k, x.dofs) if k < len(s.vals) else None
@@ -787,7 +813,8 @@ class PathSolver:
             if sel.size:
                 d = x.dofs[sel]
                 dofs.append(d)
-                prods.append(np.einsum("eij,ej->ei", x.tangent[sel], qu[d]))
+                T = self.model.term_tangent(k, s.q, sel) if chunked else x.tangent[sel]
+                prods.append(np.einsum("eij,ej->ei", T, qu[d]))
         Kqu = assemble_vector(dofs, prods, self.red.n_dof)
         H = self._multiplier_curvature(s) if s.G is not None else None
         if H is not None:
