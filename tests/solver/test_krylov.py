@@ -61,3 +61,24 @@ def test_pcg_reports_indefinite_matrices_and_the_iteration_limit():
     assert not out.converged and out.reason == "indefinite"
     out = pcg(A, b, lambda v: v, 1e-13, 3)
     assert not out.converged and out.reason == "maxiter" and out.iterations == 3
+
+
+def test_pcg_patience_lets_cg_resolve_outlying_modes():
+    """Six springs softened by 3e-4 … 0.3 against the preconditioner: in exact arithmetic
+    CG needs about 1 + 6 solves (rank-six change), gaining little over the first four.
+    Projected from those, the rate stops CG (``patience`` 4); with 10 it converges."""
+    k = np.ones(201)
+
+    def chain(k):
+        return sp.diags([-k[1:-1], k[:-1] + k[1:], -k[1:-1]], [-1, 0, 1], format="csc")
+
+    soft = k.copy()
+    soft[[20, 50, 80, 110, 140, 170]] = [1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3]
+    A = chain(soft).tocsr()
+    solve = spla.factorized(chain(k))
+    b = np.random.default_rng(5).standard_normal(200)
+    early = pcg(A, b, solve, 1e-12, 25, patience=4)
+    assert not early.converged and early.reason == "maxiter" and early.iterations == 4
+    out = pcg(A, b, solve, 1e-12, 25, patience=10)
+    assert out.converged and out.iterations <= 1 + 6 + 2
+    np.testing.assert_allclose(A @ out.x, b, atol=1e-9)

@@ -58,6 +58,7 @@ def pcg(
     maxiter: int,
     x0: np.ndarray | None = None,
     atol: float = 0.0,
+    patience: int = 4,
 ) -> KrylovResult:
     """Solve symmetric positive definite ``A x = b`` by preconditioned CG.
 
@@ -79,6 +80,9 @@ def pcg(
     atol
         Also accept when ``‖A x - b‖∞ ≤ atol`` (an inexact Newton correction needs its
         linear residual only below a fraction of the nonlinear one).
+    patience
+        Solves before the rate of the last three may stop CG early (``"maxiter"``) when
+        it projects no convergence within ``maxiter``.
 
     Returns
     -------
@@ -103,7 +107,7 @@ def pcg(
 
     def hopeless(res):
         # the geometric rate of the last solves, projected to the remaining ones
-        if len(hist) < 4 or not res > 0:
+        if len(hist) < max(patience, 4) or not res > 0:
             return False
         target = max(tol * hist[-1] / res, atol)  # ‖r‖∞ at which done() would hold
         rate = (hist[-1] / hist[-4]) ** (1 / 3)

@@ -28,7 +28,7 @@ from ..assembly import assemble_coo, assemble_vector, reduced_pattern
 from ..constraints import Reduction
 from ..elements.springs import ElementValues
 from ..model import SpringModel
-from .krylov import pcg
+from .krylov import KrylovResult, pcg
 from .linear import Factorizer, SingularTangentError
 from .options import NewtonOptions
 from .result import ConvergenceError, PathResult
@@ -74,6 +74,10 @@ KRYLOV_FORCING = 1e-3
 #: 10× of the 1000× asked)
 KRYLOV_FORCING_MAX = 0.1
 NEWTON_KRYLOV_MAXITER = 12
+#: CG solves before its rate may stop it early (:func:`.krylov.pcg`): a solve is ≈ 0.3 s
+#: against ≈ 9 s per factorisation at 300×300 cells, and CG gains slowly over its first
+#: solves (4 of them stopped it at 3e-4 where 1e-8 was asked, on steps 1, 2, 9 and 10)
+KRYLOV_PATIENCE = 10
 #: elements per chunk of a large system's element tangents (:meth:`PathSolver.reduced_tangent`):
 #: a chunk of 6×6 hinge blocks is 72 MB, against ≈ 1 GB for all of a 300×300-cell sheet's
 TANGENT_CHUNK = 250_000
@@ -1061,9 +1065,16 @@ class PathSolver:
         return X
 
     def _pcg(self, A, b, solve, tol: float, maxiter: int, atol: float, what: str):
-        """:func:`.krylov.pcg` with the solver's counters and timers; a miss is logged."""
+        """:func:`.krylov.pcg` with the solver's counters and timers; a miss is logged.
+
+        Not tried when the preconditioner (the last factorisation) is indefinite: CG needs
+        it positive definite and stopped after 2-3 solves on every such try (300×300
+        cells, steps 8-10).
+        """
+        if self.factorizer.n_negative:
+            return KrylovResult(np.zeros_like(b), False, 0, math.inf, "indefinite", [math.inf])
         t0 = time.perf_counter()
-        out = pcg(A, b, solve, tol, maxiter, atol=atol)
+        out = pcg(A, b, solve, tol, maxiter, atol=atol, patience=KRYLOV_PATIENCE)
         self.timings["solve"] += time.perf_counter() - t0
         self.n_solves += out.iterations
         self.n_krylov += out.iterations
