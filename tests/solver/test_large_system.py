@@ -136,3 +136,23 @@ def test_large_strategy_factorises_in_single_precision(paths, monkeypatch):
 
     arc = ArcLengthSolver(PathSolver(model, exp.reduction()))
     assert arc.ps.large and not arc.ps.single and arc.ps.factorizer.single_from is None
+
+
+def test_cg_is_not_tried_on_an_indefinite_preconditioner(monkeypatch):
+    """CG needs a positive definite preconditioner: after an LDLᵀ with negative pivots the
+    large strategy factorises at once instead of spending solves on a CG that stops on
+    the first non-positive ``r·M⁻¹r`` (300×300 cells: 2-3 solves each, steps 8-10)."""
+    monkeypatch.setattr(newton, "LARGE_SYSTEM", 100)
+    exp = build("sheet", "extension", 6, 6)
+    ps = PathSolver(bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS), exp.reduction())
+    s = ps._state(ps.red.z0(), np.zeros(0), 1.0)
+    A = ps.reduced_tangent(s)
+    solve, _ = ps._factor(s, A)
+    b = np.ones(A.shape[0])
+    out = ps._pcg(A, b, solve, 1e-10, 25, 0.0, "test")
+    assert out.converged and out.iterations >= 1  # positive definite: CG runs
+    n = ps.n_solves
+    ps.factorizer.n_negative = 3  # as after an LDLᵀ with three negative pivots
+    out = ps._pcg(A, b, solve, 1e-10, 25, 0.0, "test")
+    assert not out.converged and out.reason == "indefinite" and out.iterations == 0
+    assert ps.n_solves == n
