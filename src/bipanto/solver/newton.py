@@ -74,6 +74,26 @@ KRYLOV_FORCING = 1e-3
 #: 10× of the 1000× asked)
 KRYLOV_FORCING_MAX = 0.1
 NEWTON_KRYLOV_MAXITER = 12
+#: the ``"quintic"`` predictor's slopes (see :meth:`PathSolver._exact_slope`) are corrected
+#: by central differences of the residual along the path, ``(z ± ε dz/du, u ± ε)``, with ε
+#: this fraction of the step: truncation ~(ε/2.5 mm)² ≈ 1e-7 of the slope on the presets,
+#: round-off ~1e-16 / ε
+SLOPE_FD_STEP = 1e-3
+#: a slope correction is followed by another while the error it leaves, estimated as the
+#: correction times the contraction of the factorised iterate's Newton correction
+#: (1e-7-1e-4 once the quintic runs, 1e-2 on the first step), exceeds this fraction of
+#: the slope: one correction mid-path, two or three on the first steps
+SLOPE_FD_AGAIN = 1e-8
+#: rigid-body tangents' slopes (A3: a pivoted body) are refined to this instead of
+#: :data:`SLOPE_TOL` for the quintic: at 1e-10 the scale-aware residual test (its
+#: ``max|A|`` set by the rotations' entries) passed slopes 1e-4-8e-3 off, which the
+#: quintic extrapolation amplifies
+RIGID_SLOPE_TOL = 1e-12
+#: the quintic (cubic) Hermite predictor extrapolates at most this many times its last
+#: knot interval; a longer step drops knots down to the tangent (a step of 0.29 mm after
+#: one of 0.01 mm took a chain of two bars onto its folded branch). A regular path has 1,
+#: the re-growth after a step cut 2
+HERMITE_REACH = 2.0
 
 
 @dataclass
@@ -156,6 +176,16 @@ class PathSolver:
         self.n_krylov = 0
         self.n_inexact = 0
         self._guess: _State | None = None  # the chosen predictor's state, for newton()
+        #: merit contraction of the Newton correction from :attr:`factored_state`
+        self.factored_rho = math.inf
+        #: the ``"quintic"`` predictor applies (small systems without multipliers or
+        #: history: its slopes are corrected by residual differences, which need neither)
+        self.quintic = (
+            self.opt.predictor == "quintic"
+            and not self.large
+            and self.n_mult == 0
+            and not hasattr(model, "commit")
+        )
 
     # -- one state ----------------------------------------------------------
     def _state(self, z: np.ndarray, lam: np.ndarray, u: float, order: int = 2) -> _State:
@@ -325,22 +355,27 @@ class PathSolver:
         its force evaluation). Every correction before that is a full Newton step,
         so the iterations converge quadratically; a chord step that does not at
         least halve the merit is dropped for a Newton step. A factorisation handed
-        over from the last equilibrium (``solve``) gets one chord try first.
+        over from the last equilibrium (``solve``) gets one chord try first, except
+        for a quintic guess (:attr:`quintic`), which is factorised at once.
 
         Trial states carry forces only; a state gets its element tangents when it is
         factorised (element tangents of a 300×300-cell sheet take ~1 GB per state).
         """
         o = self.opt
+        # a quintic guess (1e-6-1e-5 of the load level mid-path on A1) is factorised at once:
+        # one Newton correction then finishes, where a chord try with the last step's
+        # factorisation gains 10× and the step still needs a factorisation
+        chord_try = solve is not None and o.chord > 0 and not self.quintic
         # forces only when a chord try comes first (it mostly succeeds: A1 17 of 20 steps)
         g, self._guess = self._guess, None
         if g is not None and g.z is z and g.u == u:
             s = g  # evaluated by _large_guess (forces only; tangents when factorised)
         else:
-            s = self._state(z, lam, u, order=1 if solve is not None and o.chord > 0 else 2)
+            s = self._state(z, lam, u, order=1 if chord_try else 2)
         hist = [s.res]
         # residual contraction of the last correction with `solve`; a factorisation
         # handed over from the last equilibrium gets one chord try from the guess
-        rho = 0.0 if solve is not None else math.inf
+        rho = 0.0 if chord_try else math.inf
         chorded = False  # the last correction was a chord step
         chords = 0  # chord steps taken
         if solve is None:
@@ -428,6 +463,8 @@ class PathSolver:
                 return False, best[1], it, hist + [best[1].res], solve
             # a full step's contraction predicts the next chord step's; a damped one none
             rho = best[0] / m0 if alpha == 1.0 and m0 > 0 else math.inf
+            if self.factored_state is s:
+                self.factored_rho = rho
             s = best[1]
             best = t = None
             hist.append(s.res)
@@ -544,12 +581,16 @@ class PathSolver:
         prev: tuple[float, np.ndarray] | None = None
         prev_slope: tuple[float, np.ndarray] | None = None  # (u, dz/du) one state back
         kept: list = []  # the factorisation handed to the next step's newton()
-        if o.predictor in ("tangent", "quadratic", "cubic"):
+        knots: list = []  # (u, z, dz/du) of the last three states (quintic predictor)
+        poly: list | None = None  # the knots of this step's Hermite predictor
+        slopes = ("tangent", "quadratic", "cubic", "quintic")
+        if o.predictor in slopes:
             # slope at the reference state: saves Newton iterations on the first step
             s0 = self._state(z, lam, 0.0)
             try:
                 solve0, _ = self._factor(s0)
                 dz_du = self._tangent_direction(s0, solve0)
+                knots.append((0.0, z, dz_du))
                 del solve0, s0
             except SingularTangentError:
                 dz_du = None
@@ -571,10 +612,22 @@ class PathSolver:
             while True:
                 du = h if abs(ut - u_now) > abs(h) * (1 + 1e-12) else ut - u_now
                 z_guess = z
-                if o.predictor in ("tangent", "quadratic", "cubic") and dz_du is not None:
+                poly = None
+                if o.predictor in slopes and dz_du is not None:
                     z_guess = z + du * dz_du
-                    if (
-                        o.predictor == "cubic"
+                    if self.quintic and knots and knots[-1][0] == u_now:
+                        # Hermite through the last three (two) states' values and slopes
+                        poly = knots[-3:]
+                        while len(poly) > 1 and abs(du) > HERMITE_REACH * abs(
+                            poly[-1][0] - poly[-2][0]
+                        ):
+                            poly = poly[1:]
+                        if len(poly) > 1:
+                            z_guess = hermite_knots(poly, u_now + du)
+                        else:
+                            poly = None
+                    elif (
+                        o.predictor in ("cubic", "quintic")
                         and prev_slope is not None
                         and prev[0] == prev_slope[0]
                     ):
@@ -648,13 +701,16 @@ class PathSolver:
                     if sensitivities and final:
                         # one refined solve for dF/dp, dx/dp and the exact slope
                         sens, slope = self._sensitivities(s, solve, True, positions)
-                    if o.predictor in ("tangent", "quadratic", "cubic"):
+                    if o.predictor in slopes:
                         if dz_du is not None and u_now != prev[0]:
                             prev_slope = (prev[0], dz_du)
-                        if slope is None:
+                        if slope is None and self.quintic:
+                            slope = self._exact_slope(s, solve, poly, u_now - prev[0])
+                        elif slope is None:
                             secant = (z - prev[1]) / (u_now - prev[0]) if u_now != prev[0] else None
                             slope = self._slope(s, solve, secant)
                         dz_du = slope
+                        knots = knots[-2:] + [(u_now, z, dz_du)]
                     if o.chord > 0:
                         kept = [solve]
                     if final:
@@ -823,6 +879,52 @@ class PathSolver:
         out = -self.refined_solve(s, solve, b[:, None], tol)[: self.red.nz, 0]
         self._release_tangents(s)  # the last equilibrium is kept through the next step
         return out
+
+    def _exact_slope(self, s: _State, solve, poly: list | None, du: float) -> np.ndarray:
+        """``dz/du`` at the equilibrium ``s`` to ~1e-9 relative, for the quintic predictor.
+
+        The quintic extrapolation amplifies slope errors: with the factorised iterate's
+        slope (1e-6-1e-4 off, see :meth:`_slope`) its guesses were 100× worse than with
+        exact slopes. A start ``m`` — the derivative at ``s.u`` of this step's Hermite
+        polynomial through the knots ``poly`` (1e-4-1e-3 off, no solve), else the
+        factorised iterate's slope — is corrected by ``m ← m - M⁻¹ (A m + b)`` with this
+        step's factorisation ``M``, where ``A m + b = d/dε r(z + ε m, u + ε)`` is the
+        residual's derivative along the path, by central differences over
+        ``ε =`` :data:`SLOPE_FD_STEP` ``du`` (``du``: this step, mm; two force
+        evaluations, no tangent of ``s`` and no refill). ``M`` is the tangent of an
+        iterate one correction from ``s``, so each correction gains that correction's
+        contraction (1e-7-1e-4). Rigid bodies: :meth:`refined_solve` to
+        :data:`RIGID_SLOPE_TOL` (the differences would carry the rotations' curvature
+        too; the refinement measured as cheap on A3 and is the tested path).
+        """
+        f = self.factored_state if self.factored_state is not None else s
+        if f is s:
+            return self._tangent_direction(s, solve)
+        if self.red.rigid:
+            Kqu, _ = self._load_tangent(s)
+            b = self.red.JT(Kqu, s.w)
+            return -self.refined_solve(s, solve, b[:, None], RIGID_SLOPE_TOL)[:, 0]
+        if poly is not None and f.u == s.u:
+            m = hermite_knots(poly, s.u, derivative=True)[1]
+        else:
+            m = self._tangent_direction(f, solve)
+        if not m.size:  # nothing free: the path is the load map
+            return m
+        eps = SLOPE_FD_STEP * max(abs(du), 1e-12)
+        # a factorisation of an earlier step (the guess met the tolerance: nothing was
+        # factorised in this one) contracts by only ~0.1 per correction
+        rate = min(self.factored_rho, 1.0) if f.u == s.u else 0.1
+        for _ in range(3 if f.u == s.u else 8):
+            up = self._state(s.z + eps * m, s.lam, s.u + eps, order=1)
+            dn = self._state(s.z - eps * m, s.lam, s.u - eps, order=1)
+            t0 = time.perf_counter()
+            dm = solve((up.r - dn.r) / (2 * eps))
+            self.timings["solve"] += time.perf_counter() - t0
+            self.n_solves += 1
+            m = m - dm
+            if rate * np.abs(dm).max() <= SLOPE_FD_AGAIN * np.abs(m).max():
+                break
+        return m
 
     def _large_guess(
         self,
@@ -1045,6 +1147,30 @@ class PathSolver:
             return float(w[0])
         except (RuntimeError, spla.ArpackError):
             return float("nan")
+
+
+def hermite_knots(knots, u, derivative: bool = False):
+    """Hermite interpolation (extrapolation) through values and slopes at knots.
+
+    ``knots``: ``[(u_i, z_i, m_i)]`` with distinct ``u_i``, ``z_i`` and ``m_i = dz/du``
+    arrays of one shape; the polynomial of degree ``2 len(knots) - 1`` (quintic for
+    three knots) at ``u``, by divided differences on the doubled knots (Newton form);
+    with ``derivative``, also its ``d/du``.
+    """
+    t = [k[0] for k in knots for _ in (0, 1)]
+    col = [k[1] for k in knots for _ in (0, 1)]
+    coef = [col[0]]
+    for k in range(1, len(t)):
+        col = [
+            knots[i // 2][2] if k == 1 and i % 2 == 0 else (col[i + 1] - col[i]) / (t[i + k] - t[i])
+            for i in range(len(t) - k)
+        ]
+        coef.append(col[0])
+    val, dval = coef[-1], 0.0
+    for k in range(len(t) - 2, -1, -1):  # Horner, with the derivative alongside
+        dval = val + (u - t[k]) * dval
+        val = coef[k] + (u - t[k]) * val
+    return (val, dval) if derivative else val
 
 
 def hermite(u0, z0, m0, u1, z1, m1, u):

@@ -27,6 +27,11 @@ class NewtonOptions:
     max_backtracks
         Halvings of the step length per line search.
     predictor
+        ``"quintic"`` (Hermite extrapolation through the values and slopes dz/du of
+        the last three states, the slopes made exact at each state: on A1 its guesses
+        start Newton 30-60× closer than the cubic's, so one Newton correction finishes
+        a step; systems without multipliers or history below
+        :data:`~bipanto.solver.newton.LARGE_SYSTEM` unknowns, others take the cubic),
         ``"cubic"`` (Hermite extrapolation through the values and slopes dz/du
         of the last two states: on A1 its guesses start Newton 10× closer than
         the quadratic's), ``"quadratic"`` (tangent plus the path curvature
@@ -67,7 +72,7 @@ class NewtonOptions:
     max_iter: int = 25
     line_search: bool = True
     max_backtracks: int = 8
-    predictor: str = "cubic"
+    predictor: str = "quintic"
     max_cuts: int = 10
     max_correction: float = 1.0
     on_failure: str = "raise"
@@ -87,7 +92,7 @@ class NewtonOptions:
         if self.max_iter < 1:
             raise ValueError("NewtonOptions.max_iter must be >= 1")
         choices = {
-            "predictor": ("cubic", "quadratic", "tangent", "secant", "none"),
+            "predictor": ("quintic", "cubic", "quadratic", "tangent", "secant", "none"),
             "on_failure": ("raise", "return"),
             "linear_solver": ("auto", "pardiso", "cholmod", "qdldl", "splu"),
         }
