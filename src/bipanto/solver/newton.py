@@ -75,10 +75,12 @@ KRYLOV_FORCING = 1e-3
 KRYLOV_FORCING_MAX = 0.1
 NEWTON_KRYLOV_MAXITER = 12
 #: the ``"quintic"`` predictor's slopes (see :meth:`PathSolver._exact_slope`) are corrected
-#: by central differences of the residual along the path, ``(z ± ε dz/du, u ± ε)``, with ε
-#: this fraction of the step: truncation ~(ε/2.5 mm)² ≈ 1e-7 of the slope on the presets,
-#: round-off ~1e-16 / ε
-SLOPE_FD_STEP = 1e-3
+#: by a one-sided difference of the residual along the path, at ``(z + ε dz/du, u + ε)``,
+#: with ε this fraction of the step. A1, a start 1e-3 off: the difference's error is
+#: 0.3 ε/mm (truncation) + 1.2e-11 mm/ε (round-off) of ``A m + b``, least near ε = 5e-6
+#: mm; corrected slopes within 2e-8 of the direct solve's, as with central differences
+#: (which cost a second force evaluation)
+SLOPE_FD_STEP = 2e-6
 #: a slope correction is followed by another while the error it leaves, estimated as the
 #: correction times the contraction of the factorised iterate's Newton correction
 #: (1e-7-1e-4 once the quintic runs, 1e-2 on the first step), exceeds this fraction of
@@ -582,7 +584,8 @@ class PathSolver:
         prev_slope: tuple[float, np.ndarray] | None = None  # (u, dz/du) one state back
         kept: list = []  # the factorisation handed to the next step's newton()
         knots: list = []  # (u, z, dz/du) of the last three states (quintic predictor)
-        poly: list | None = None  # the knots of this step's Hermite predictor
+        # this step's Hermite polynomial's slope at its end (the exact slope's start)
+        m_guess: np.ndarray | None = None
         slopes = ("tangent", "quadratic", "cubic", "quintic")
         if o.predictor in slopes:
             # slope at the reference state: saves Newton iterations on the first step
@@ -612,7 +615,7 @@ class PathSolver:
             while True:
                 du = h if abs(ut - u_now) > abs(h) * (1 + 1e-12) else ut - u_now
                 z_guess = z
-                poly = None
+                m_guess = None
                 if o.predictor in slopes and dz_du is not None:
                     z_guess = z + du * dz_du
                     if self.quintic and knots and knots[-1][0] == u_now:
@@ -623,9 +626,7 @@ class PathSolver:
                         ):
                             poly = poly[1:]
                         if len(poly) > 1:
-                            z_guess = hermite_knots(poly, u_now + du)
-                        else:
-                            poly = None
+                            z_guess, m_guess = hermite_knots(poly, u_now + du, derivative=True)
                     elif (
                         o.predictor in ("cubic", "quintic")
                         and prev_slope is not None
@@ -705,7 +706,7 @@ class PathSolver:
                         if dz_du is not None and u_now != prev[0]:
                             prev_slope = (prev[0], dz_du)
                         if slope is None and self.quintic:
-                            slope = self._exact_slope(s, solve, poly, u_now - prev[0])
+                            slope = self._exact_slope(s, solve, m_guess, u_now - prev[0])
                         elif slope is None:
                             secant = (z - prev[1]) / (u_now - prev[0]) if u_now != prev[0] else None
                             slope = self._slope(s, solve, secant)
@@ -880,18 +881,18 @@ class PathSolver:
         self._release_tangents(s)  # the last equilibrium is kept through the next step
         return out
 
-    def _exact_slope(self, s: _State, solve, poly: list | None, du: float) -> np.ndarray:
+    def _exact_slope(self, s: _State, solve, m_guess: np.ndarray | None, du: float) -> np.ndarray:
         """``dz/du`` at the equilibrium ``s`` to ~1e-9 relative, for the quintic predictor.
 
         The quintic extrapolation amplifies slope errors: with the factorised iterate's
         slope (1e-6-1e-4 off, see :meth:`_slope`) its guesses were 100× worse than with
-        exact slopes. A start ``m`` — the derivative at ``s.u`` of this step's Hermite
-        polynomial through the knots ``poly`` (1e-4-1e-3 off, no solve), else the
+        exact slopes. A start ``m`` — ``m_guess``, the derivative at ``s.u`` of this
+        step's Hermite predictor (1e-4-1e-3 off, no solve), else the
         factorised iterate's slope — is corrected by ``m ← m - M⁻¹ (A m + b)`` with this
         step's factorisation ``M``, where ``A m + b = d/dε r(z + ε m, u + ε)`` is the
-        residual's derivative along the path, by central differences over
-        ``ε =`` :data:`SLOPE_FD_STEP` ``du`` (``du``: this step, mm; two force
-        evaluations, no tangent of ``s`` and no refill). ``M`` is the tangent of an
+        residual's derivative along the path, by a one-sided difference over
+        ``ε =`` :data:`SLOPE_FD_STEP` ``du`` (``du``: this step, mm; one force
+        evaluation, no tangent of ``s`` and no refill). ``M`` is the tangent of an
         iterate one correction from ``s``, so each correction gains that correction's
         contraction (1e-7-1e-4). Rigid bodies: :meth:`refined_solve` to
         :data:`RIGID_SLOPE_TOL` (the differences would carry the rotations' curvature
@@ -904,8 +905,8 @@ class PathSolver:
             Kqu, _ = self._load_tangent(s)
             b = self.red.JT(Kqu, s.w)
             return -self.refined_solve(s, solve, b[:, None], RIGID_SLOPE_TOL)[:, 0]
-        if poly is not None and f.u == s.u:
-            m = hermite_knots(poly, s.u, derivative=True)[1]
+        if m_guess is not None and f.u == s.u:
+            m = m_guess
         else:
             m = self._tangent_direction(f, solve)
         if not m.size:  # nothing free: the path is the load map
@@ -916,9 +917,8 @@ class PathSolver:
         rate = min(self.factored_rho, 1.0) if f.u == s.u else 0.1
         for _ in range(3 if f.u == s.u else 8):
             up = self._state(s.z + eps * m, s.lam, s.u + eps, order=1)
-            dn = self._state(s.z - eps * m, s.lam, s.u - eps, order=1)
             t0 = time.perf_counter()
-            dm = solve((up.r - dn.r) / (2 * eps))
+            dm = solve((up.r - s.r) / eps)
             self.timings["solve"] += time.perf_counter() - t0
             self.n_solves += 1
             m = m - dm
@@ -1154,23 +1154,35 @@ def hermite_knots(knots, u, derivative: bool = False):
 
     ``knots``: ``[(u_i, z_i, m_i)]`` with distinct ``u_i``, ``z_i`` and ``m_i = dz/du``
     arrays of one shape; the polynomial of degree ``2 len(knots) - 1`` (quintic for
-    three knots) at ``u``, by divided differences on the doubled knots (Newton form);
-    with ``derivative``, also its ``d/du``.
+    three knots) at ``u``; with ``derivative``, also its ``d/du``. The divided
+    differences run on the weights of the ``2 len(knots)`` data (scalars), then one
+    weighted sum per result (A1: 15 vector operations of 1.6 k entries were 70 µs).
     """
-    t = [k[0] for k in knots for _ in (0, 1)]
-    col = [k[1] for k in knots for _ in (0, 1)]
+    k = len(knots)
+    n = 2 * k
+    t = [kn[0] for kn in knots for _ in (0, 1)]
+    basis = np.eye(n)  # data order: z_0, m_0, z_1, m_1, ...
+    col = [basis[2 * (i // 2)] for i in range(n)]
     coef = [col[0]]
-    for k in range(1, len(t)):
+    for j in range(1, n):
         col = [
-            knots[i // 2][2] if k == 1 and i % 2 == 0 else (col[i + 1] - col[i]) / (t[i + k] - t[i])
-            for i in range(len(t) - k)
+            basis[i + 1] if j == 1 and i % 2 == 0 else (col[i + 1] - col[i]) / (t[i + j] - t[i])
+            for i in range(n - j)
         ]
         coef.append(col[0])
-    val, dval = coef[-1], 0.0
-    for k in range(len(t) - 2, -1, -1):  # Horner, with the derivative alongside
-        dval = val + (u - t[k]) * dval
-        val = coef[k] + (u - t[k]) * val
-    return (val, dval) if derivative else val
+    w, dw = coef[-1], np.zeros(n)
+    for j in range(n - 2, -1, -1):  # Horner, with the derivative alongside
+        dw = w + (u - t[j]) * dw
+        w = coef[j] + (u - t[j]) * w
+    data = [x for kn in knots for x in (kn[1], kn[2])]
+
+    def combine(c):
+        out = c[0] * data[0]
+        for cj, x in zip(c[1:], data[1:]):
+            out = out + cj * x
+        return out
+
+    return (combine(w), combine(dw)) if derivative else combine(w)
 
 
 def hermite(u0, z0, m0, u1, z1, m1, u):
