@@ -86,11 +86,6 @@ SLOPE_FD_STEP = 2e-6
 #: (1e-7-1e-4 once the quintic runs, 1e-2 on the first step), exceeds this fraction of
 #: the slope: one correction mid-path, two or three on the first steps
 SLOPE_FD_AGAIN = 1e-8
-#: rigid-body tangents' slopes (A3: a pivoted body) are refined to this instead of
-#: :data:`SLOPE_TOL` for the quintic: at 1e-10 the scale-aware residual test (its
-#: ``max|A|`` set by the rotations' entries) passed slopes 1e-4-8e-3 off, which the
-#: quintic extrapolation amplifies
-RIGID_SLOPE_TOL = 1e-12
 #: the quintic (cubic) Hermite predictor extrapolates at most this many times its last
 #: knot interval; a longer step drops knots down to the tangent (a step of 0.29 mm after
 #: one of 0.01 mm took a chain of two bars onto its folded branch). A regular path has 1,
@@ -894,17 +889,15 @@ class PathSolver:
         ``ε =`` :data:`SLOPE_FD_STEP` ``du`` (``du``: this step, mm; one force
         evaluation, no tangent of ``s`` and no refill). ``M`` is the tangent of an
         iterate one correction from ``s``, so each correction gains that correction's
-        contraction (1e-7-1e-4). Rigid bodies: :meth:`refined_solve` to
-        :data:`RIGID_SLOPE_TOL` (the differences would carry the rotations' curvature
-        too; the refinement measured as cheap on A3 and is the tested path).
+        contraction (1e-7-1e-4). The difference carries everything the residual does
+        (rigid bodies' rotations, extra terms); for A3's pivoted body
+        :meth:`_slope`'s refinement to :data:`SLOPE_TOL` passed slopes 1e-4-8e-3 off
+        (the scale-aware test's ``max|A|`` is set by the rotations' entries), these are
+        within 1e-7 of a direct solve.
         """
         f = self.factored_state if self.factored_state is not None else s
         if f is s:
             return self._tangent_direction(s, solve)
-        if self.red.rigid:
-            Kqu, _ = self._load_tangent(s)
-            b = self.red.JT(Kqu, s.w)
-            return -self.refined_solve(s, solve, b[:, None], RIGID_SLOPE_TOL)[:, 0]
         if m_guess is not None and f.u == s.u:
             m = m_guess
         else:
@@ -1156,33 +1149,32 @@ def hermite_knots(knots, u, derivative: bool = False):
     arrays of one shape; the polynomial of degree ``2 len(knots) - 1`` (quintic for
     three knots) at ``u``; with ``derivative``, also its ``d/du``. The divided
     differences run on the weights of the ``2 len(knots)`` data (scalars), then one
-    weighted sum per result (A1: 15 vector operations of 1.6 k entries were 70 µs).
+    product with the stacked data per result (A1: 15 vector operations of 1.6 k entries
+    were 70 µs).
     """
-    k = len(knots)
-    n = 2 * k
+    n = 2 * len(knots)
     t = [kn[0] for kn in knots for _ in (0, 1)]
-    basis = np.eye(n)  # data order: z_0, m_0, z_1, m_1, ...
-    col = [basis[2 * (i // 2)] for i in range(n)]
+    # the weights of the data z_0, m_0, z_1, m_1, ... in each divided difference
+    unit = [[1.0 if j == i else 0.0 for j in range(n)] for i in range(n)]
+    col = [unit[2 * (i // 2)] for i in range(n)]
     coef = [col[0]]
     for j in range(1, n):
         col = [
-            basis[i + 1] if j == 1 and i % 2 == 0 else (col[i + 1] - col[i]) / (t[i + j] - t[i])
+            unit[i + 1]
+            if j == 1 and i % 2 == 0
+            else [(b - a) / (t[i + j] - t[i]) for a, b in zip(col[i], col[i + 1])]
             for i in range(n - j)
         ]
         coef.append(col[0])
-    w, dw = coef[-1], np.zeros(n)
+    w, dw = coef[-1], [0.0] * n
     for j in range(n - 2, -1, -1):  # Horner, with the derivative alongside
-        dw = w + (u - t[j]) * dw
-        w = coef[j] + (u - t[j]) * w
-    data = [x for kn in knots for x in (kn[1], kn[2])]
-
-    def combine(c):
-        out = c[0] * data[0]
-        for cj, x in zip(c[1:], data[1:]):
-            out = out + cj * x
-        return out
-
-    return (combine(w), combine(dw)) if derivative else combine(w)
+        x = u - t[j]
+        dw = [a + x * b for a, b in zip(w, dw)]
+        w = [c + x * a for c, a in zip(coef[j], w)]
+    data = np.array([x for kn in knots for x in (kn[1], kn[2])])  # (2k, ...)
+    if derivative:
+        return np.dot(w, data), np.dot(dw, data)
+    return np.dot(w, data)
 
 
 def hermite(u0, z0, m0, u1, z1, m1, u):
