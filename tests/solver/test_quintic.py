@@ -1,0 +1,118 @@
+"""The quintic Hermite predictor and its exact slopes (``NewtonOptions.predictor``).
+
+References: a polynomial of degree 5 is its own Hermite interpolant through three knots
+(values and derivatives), and two knots give the cubic of :func:`newton.hermite`; the
+slopes the quintic uses are compared with a direct sparse solve of each converged
+state's own reduced tangent, ``dz/du = -K_r⁻¹ Jᵀ K q_u`` (independent of the residual
+differences that correct them); the paths are compared with the cubic predictor's,
+both converged to ``‖r‖∞ ≤ rtol · level + atol`` (so forces agree to a few 1e-8 of F,
+as in ``test_chord.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from bipanto import PAPER_PARAMS, SpringModel
+from bipanto.experiments import preset
+from bipanto.solver import NewtonOptions, PathSolver
+from bipanto.solver.newton import hermite, hermite_knots
+
+U = np.linspace(2.5, 50.0, 20)
+
+
+def test_hermite_knots_reproduce_a_quintic_and_the_cubic():
+    rng = np.random.default_rng(3)
+    c = rng.standard_normal((6, 4))  # four components, degree 5
+
+    def p(u):
+        return sum(c[k] * u**k for k in range(6))
+
+    def dp(u):
+        return sum(k * c[k] * u ** (k - 1) for k in range(1, 6))
+
+    knots = [(u, p(u), dp(u)) for u in (0.0, 0.7, 1.5)]
+    for u in (0.3, 1.5, 2.0, 3.5):  # inside and beyond the knots
+        val, der = hermite_knots(knots, u, derivative=True)
+        np.testing.assert_allclose(val, p(u), rtol=1e-11, atol=1e-11)
+        np.testing.assert_allclose(der, dp(u), rtol=1e-11, atol=1e-11)
+    # two knots: the cubic Hermite extrapolation of the cubic predictor, unequal spacing
+    (u0, z0, m0), (u1, z1, m1) = knots[1:]
+    np.testing.assert_allclose(
+        hermite_knots(knots[1:], 2.4), hermite(u0, z0, m0, u1, z1, m1, 2.4), rtol=1e-13
+    )
+
+
+class _Recording(PathSolver):
+    """Keeps every (state, slope) the quintic predictor was given."""
+
+    def _exact_slope(self, s, solve, m_guess, du):
+        m = super()._exact_slope(s, solve, m_guess, du)
+        self.slopes.append((s, m))
+        return m
+
+
+def _solve(name: str, cls=PathSolver, **kw):
+    exp = preset(name)
+    ps = cls(SpringModel(exp.network, PAPER_PARAMS), exp.reduction(), NewtonOptions(**kw))
+    ps.slopes = []
+    return ps, ps.solve_path(U)
+
+
+@pytest.mark.parametrize("name", ["A1", "A3"])  # A3: a rigid body on a pivot
+def test_slopes_match_a_direct_solve_of_each_state(name):
+    ps, _ = _solve(name, _Recording)
+    assert ps.quintic and len(ps.slopes) == len(U)
+    worst = 0.0
+    for s, m in ps.slopes:
+        A = ps.reduced_tangent(s)
+        Kqu, _ = ps._load_tangent(s)
+        exact = -spla.spsolve(A.tocsc(), ps.red.JT(Kqu, s.w))
+        worst = max(worst, np.abs(m - exact).max() / np.abs(exact).max())
+    # measured: A1 1.5e-8 … 2e-7, A3 2e-8 … 9e-8 (the states themselves are 1e-9 … 1e-13
+    # of the load level from equilibrium); the iterate's slope of the cubic: 1e-6 … 1e-2
+    assert worst < 1e-6
+
+
+@pytest.mark.parametrize("name", ["A1", "A3"])
+def test_quintic_reaches_the_cubic_path_with_fewer_iterates(name):
+    ref_ps, ref = _solve(name, predictor="cubic")
+    ps, res = _solve(name)
+    np.testing.assert_allclose(res.force, ref.force, rtol=5e-8, atol=1e-9)
+    np.testing.assert_allclose(res.positions, ref.positions, rtol=0, atol=1e-5)
+    # measured: factorisations A1 27 -> 23, A3 24 -> 22; solves A1 92 -> 67, A3 130 -> 64
+    assert ps.n_factorizations <= ref_ps.n_factorizations
+    assert ps.n_solves < 0.8 * ref_ps.n_solves
+    for h in res.residual_history:  # every correction lowered the residual of its step
+        assert all(b < a for a, b in zip(h, h[1:]))
+
+
+def test_one_newton_correction_per_step_mid_path():
+    """A1 from 7.5 to 40 mm: the quintic guess (≤ 1e-4 of the load level) is factorised
+    and one Newton correction meets the tolerance (1e-8 of the level)."""
+    _, res = _solve("A1")
+    mid = [h for u, h in zip(res.displacement, res.residual_history) if 7.5 <= u <= 40.0]
+    assert len(mid) == 14
+    assert all(len(h) == 2 for h in mid), [len(h) for h in mid]
+
+
+def test_models_with_history_and_the_cubic_option_take_the_cubic():
+    """The residual differences of the exact slope would see the committed history."""
+    exp = preset("A1")
+
+    class WithHistory(SpringModel):
+        def commit(self, q):  # a model with memory (plasticity) has one
+            pass
+
+    assert PathSolver(SpringModel(exp.network, PAPER_PARAMS), exp.reduction()).quintic
+    assert not PathSolver(WithHistory(exp.network, PAPER_PARAMS), exp.reduction()).quintic
+    cubic = NewtonOptions(predictor="cubic")
+    assert not PathSolver(SpringModel(exp.network, PAPER_PARAMS), exp.reduction(), cubic).quintic
+
+
+def test_the_default_predictor_is_the_quintic():
+    assert NewtonOptions().predictor == "quintic"
+    with pytest.raises(ValueError, match="predictor must be one of"):
+        NewtonOptions(predictor="quartic")
