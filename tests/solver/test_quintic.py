@@ -48,8 +48,8 @@ def test_hermite_knots_reproduce_a_quintic_and_the_cubic():
 class _Recording(PathSolver):
     """Keeps every (state, slope) the quintic predictor was given."""
 
-    def _exact_slope(self, s, solve, m_guess, du):
-        m = super()._exact_slope(s, solve, m_guess, du)
+    def _exact_slope(self, s, solve, m_guess):
+        m = super()._exact_slope(s, solve, m_guess)
         self.slopes.append((s, m))
         return m
 
@@ -71,7 +71,7 @@ def test_slopes_match_a_direct_solve_of_each_state(name):
         Kqu, _ = ps._load_tangent(s)
         exact = -spla.spsolve(A.tocsc(), ps.red.JT(Kqu, s.w))
         worst = max(worst, np.abs(m - exact).max() / np.abs(exact).max())
-    # measured: A1 1.5e-8 … 2e-7, A3 2e-8 … 9e-8 (the states themselves are 1e-9 … 1e-13
+    # measured: A1 1.7e-8 … 5.2e-7, A3 1.9e-8 … 9.3e-8 (the states themselves are 1e-9 … 1e-13
     # of the load level from equilibrium); the iterate's slope of the cubic: 1e-6 … 1e-2
     assert worst < 1e-6
 

@@ -76,11 +76,12 @@ KRYLOV_FORCING_MAX = 0.1
 NEWTON_KRYLOV_MAXITER = 12
 #: the ``"quintic"`` predictor's slopes (see :meth:`PathSolver._exact_slope`) are corrected
 #: by a one-sided difference of the residual along the path, at ``(z + ε dz/du, u + ε)``,
-#: with ε this fraction of the step. A1, a start 1e-3 off: the difference's error is
-#: 0.3 ε/mm (truncation) + 1.2e-11 mm/ε (round-off) of ``A m + b``, least near ε = 5e-6
-#: mm; corrected slopes within 2e-8 of the direct solve's, as with central differences
-#: (which cost a second force evaluation)
-SLOPE_FD_STEP = 2e-6
+#: with ε this fraction of the reference geometry's extent. A1 (160 mm), a start 1e-3
+#: off: the difference's error is 0.3 ε/mm (truncation) + 1.2e-11 mm/ε (round-off) of
+#: ``A m + b``, least near ε = 5e-6 mm; corrected slopes within 2e-8 of the direct
+#: solve's, as with central differences (which cost a second force evaluation). Not a
+#: fraction of the step: a path of 1e-6 mm steps (a grip's slack) gave ε of 1e-12 mm
+SLOPE_FD_STEP = 3e-8
 #: a slope correction is followed by another while the error it leaves, estimated as the
 #: correction times the contraction of the factorised iterate's Newton correction
 #: (1e-7-1e-4 once the quintic runs, 1e-2 on the first step), exceeds this fraction of
@@ -91,6 +92,12 @@ SLOPE_FD_AGAIN = 1e-8
 #: one of 0.01 mm took a chain of two bars onto its folded branch). A regular path has 1,
 #: the re-growth after a step cut 2
 HERMITE_REACH = 2.0
+#: a quintic guess whose residual exceeds this fraction of its load level is compared
+#: with the lower-order ones (cubic through two knots, tangent) and the one of least
+#: residual taken: over large steps near a contact's onset (the open-world generator's
+#: 14 mm steps between shape states) the quintic started at 5-100 times the load level
+#: and failed after ten step cuts; mid-path on the presets it is 1e-6-1e-4
+HERMITE_CHECK = 1e-2
 
 
 @dataclass
@@ -173,6 +180,9 @@ class PathSolver:
         self.n_krylov = 0
         self.n_inexact = 0
         self._guess: _State | None = None  # the chosen predictor's state, for newton()
+        #: extent of the reference geometry, mm (the scale of the slope's differences)
+        q0 = np.asarray(reduction.q0, float).reshape(-1, 2)
+        self.extent = float(np.ptp(q0, axis=0).max()) if q0.size else 1.0
         #: merit contraction of the Newton correction from :attr:`factored_state`
         self.factored_rho = math.inf
         #: the ``"quintic"`` predictor applies (small systems without multipliers or
@@ -620,8 +630,7 @@ class PathSolver:
                             poly[-1][0] - poly[-2][0]
                         ):
                             poly = poly[1:]
-                        if len(poly) > 1:
-                            z_guess, m_guess = hermite_knots(poly, u_now + du, derivative=True)
+                        z_guess, m_guess = self._hermite_guess(z, dz_du, poly, u_now + du, lam)
                     elif (
                         o.predictor in ("cubic", "quintic")
                         and prev_slope is not None
@@ -701,7 +710,7 @@ class PathSolver:
                         if dz_du is not None and u_now != prev[0]:
                             prev_slope = (prev[0], dz_du)
                         if slope is None and self.quintic:
-                            slope = self._exact_slope(s, solve, m_guess, u_now - prev[0])
+                            slope = self._exact_slope(s, solve, m_guess)
                         elif slope is None:
                             secant = (z - prev[1]) / (u_now - prev[0]) if u_now != prev[0] else None
                             slope = self._slope(s, solve, secant)
@@ -876,7 +885,32 @@ class PathSolver:
         self._release_tangents(s)  # the last equilibrium is kept through the next step
         return out
 
-    def _exact_slope(self, s: _State, solve, m_guess: np.ndarray | None, du: float) -> np.ndarray:
+    def _hermite_guess(
+        self, z: np.ndarray, dz_du: np.ndarray, knots: list, u: float, lam: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The quintic predictor's guess at ``u`` and its slope there (``None``: tangent).
+
+        The Hermite polynomial through ``knots`` (three, fewer after a long step); its
+        state is evaluated here with tangents and handed to :meth:`newton`, which
+        factorises it. A residual above :data:`HERMITE_CHECK` of the load level has the
+        lower orders tried too (force evaluations), the least residual kept.
+        """
+        cands = [knots[i:] for i in range(len(knots) - 1)] + [None]  # highest order first
+        best = None
+        for k, kn in enumerate(cands):
+            if kn is None:
+                zg, mg = z + (u - knots[-1][0]) * dz_du, None
+            else:
+                zg, mg = hermite_knots(kn, u, derivative=True)
+            st = self._state(zg, lam, u, order=2 if k == 0 else 1)
+            if best is None or (np.isfinite(st.res) and not st.res >= best[0].res):
+                best = (st, mg)
+            if k == 0 and not st.res > HERMITE_CHECK * st.level:
+                break
+        self._guess = best[0]
+        return best[0].z, best[1]
+
+    def _exact_slope(self, s: _State, solve, m_guess: np.ndarray | None) -> np.ndarray:
         """``dz/du`` at the equilibrium ``s`` to ~1e-9 relative, for the quintic predictor.
 
         The quintic extrapolation amplifies slope errors: with the factorised iterate's
@@ -886,8 +920,8 @@ class PathSolver:
         factorised iterate's slope — is corrected by ``m ← m - M⁻¹ (A m + b)`` with this
         step's factorisation ``M``, where ``A m + b = d/dε r(z + ε m, u + ε)`` is the
         residual's derivative along the path, by a one-sided difference over
-        ``ε =`` :data:`SLOPE_FD_STEP` ``du`` (``du``: this step, mm; one force
-        evaluation, no tangent of ``s`` and no refill). ``M`` is the tangent of an
+        ``ε =`` :data:`SLOPE_FD_STEP` × :attr:`extent` (one force evaluation, no
+        tangent of ``s`` and no refill). ``M`` is the tangent of an
         iterate one correction from ``s``, so each correction gains that correction's
         contraction (1e-7-1e-4). The difference carries everything the residual does
         (rigid bodies' rotations, extra terms); for A3's pivoted body
@@ -904,7 +938,7 @@ class PathSolver:
             m = self._tangent_direction(f, solve)
         if not m.size:  # nothing free: the path is the load map
             return m
-        eps = SLOPE_FD_STEP * max(abs(du), 1e-12)
+        eps = SLOPE_FD_STEP * max(self.extent, 1e-300)
         # a factorisation of an earlier step (the guess met the tolerance: nothing was
         # factorised in this one) contracts by only ~0.1 per correction
         rate = min(self.factored_rho, 1.0) if f.u == s.u else 0.1
