@@ -113,8 +113,10 @@ def main() -> None:
     ap.add_argument("--no-cost", action="store_true", help="skip the cost evaluation")
     ap.add_argument("--json", help="write the rows to this file")
     ap.add_argument("--phases", type=int, default=0, help="split this many cost evaluations")
+    ap.add_argument("--predictor", help="NewtonOptions.predictor (default: the options' own)")
     args = ap.parse_args()
-    o = NewtonOptions(linear_solver=args.solver)
+    kw = {"predictor": args.predictor} if args.predictor else {}
+    o = NewtonOptions(linear_solver=args.solver, **kw)
     u = np.linspace(2.5, 50.0, 20)
     P = bipanto.PAPER_PARAMS
 
@@ -140,7 +142,12 @@ def main() -> None:
         ds = load_dataset(Path(__file__).resolve().parents[1] / "data" / "paper-synthetic")
         ex = make_executor(1)
         try:
-            ev = Evaluator(ds, executor=ex)
+            settings = None
+            if args.predictor:  # the cost's simulations with the same options
+                from bipanto.identification.cost import CostSettings
+
+                settings = CostSettings(options=o)
+            ev = Evaluator(ds, settings=settings, executor=ex)
             ev.evaluate(PAPER_START)
             reps = max(3, args.repeats // 2)
             rows["cost"] = median_wall_cpu(lambda: ev.evaluate(P), reps)

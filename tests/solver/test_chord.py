@@ -26,11 +26,8 @@ def _solve(name: str, sensitivities: bool = False, **kw):
 
 @pytest.mark.parametrize("name", ["A1", "A3"])
 def test_chord_steps_save_factorisations_not_accuracy(name):
-    # the cubic predictor these counts were measured with: the quintic (the default
-    # since) starts Newton so close that pure Newton too needs about one factorisation
-    # per step (A1: 29 against 22 with chord steps; tests/solver/test_quintic.py)
-    ref_ps, ref = _solve(name, chord=0.0, predictor="cubic")
-    ps, res = _solve(name, predictor="cubic")
+    ref_ps, ref = _solve(name, chord=0.0)
+    ps, res = _solve(name)
     assert ref_ps.n_chord == 0 and ps.n_chord > 0
     # measured: A1 47 -> 27, A3 42 -> 24
     assert ps.n_factorizations < 0.7 * ref_ps.n_factorizations

@@ -55,6 +55,7 @@ class _Recording(PathSolver):
 
 
 def _solve(name: str, cls=PathSolver, **kw):
+    kw.setdefault("predictor", "quintic")
     exp = preset(name)
     ps = cls(SpringModel(exp.network, PAPER_PARAMS), exp.reduction(), NewtonOptions(**kw))
     ps.slopes = []
@@ -106,13 +107,15 @@ def test_models_with_history_and_the_cubic_option_take_the_cubic():
         def commit(self, q):  # a model with memory (plasticity) has one
             pass
 
-    assert PathSolver(SpringModel(exp.network, PAPER_PARAMS), exp.reduction()).quintic
-    assert not PathSolver(WithHistory(exp.network, PAPER_PARAMS), exp.reduction()).quintic
-    cubic = NewtonOptions(predictor="cubic")
-    assert not PathSolver(SpringModel(exp.network, PAPER_PARAMS), exp.reduction(), cubic).quintic
+    quintic = NewtonOptions(predictor="quintic")
+    red = exp.reduction()
+    assert PathSolver(SpringModel(exp.network, PAPER_PARAMS), red, quintic).quintic
+    assert not PathSolver(WithHistory(exp.network, PAPER_PARAMS), red, quintic).quintic
+    assert not PathSolver(SpringModel(exp.network, PAPER_PARAMS), red).quintic  # cubic
 
 
-def test_the_default_predictor_is_the_quintic():
-    assert NewtonOptions().predictor == "quintic"
+def test_the_quintic_is_an_option_not_the_default():
+    assert NewtonOptions().predictor == "cubic"
+    assert NewtonOptions(predictor="quintic").predictor == "quintic"
     with pytest.raises(ValueError, match="predictor must be one of"):
         NewtonOptions(predictor="quartic")

@@ -98,6 +98,11 @@ HERMITE_REACH = 2.0
 #: 14 mm steps between shape states) the quintic started at 5-100 times the load level
 #: and failed after ten step cuts; mid-path on the presets it is 1e-6-1e-4
 HERMITE_CHECK = 1e-2
+#: the quintic predictor applies from this many reduced unknowns on: below, a
+#: factorisation costs microseconds and the quintic saves nothing, and chains of a few
+#: bars keep the cubic's tested behaviour at singular states (a compressed column's
+#: exact straight-branch guess lands on its zero-length bars)
+QUINTIC_MIN = 200
 
 
 @dataclass
@@ -187,12 +192,16 @@ class PathSolver:
         self.factored_rho = math.inf
         #: the ``"quintic"`` predictor applies (small systems without multipliers or
         #: history: its slopes are corrected by residual differences, which need neither)
-        self.quintic = (
+        self.quintic_applies = (
             self.opt.predictor == "quintic"
+            and QUINTIC_MIN <= reduction.nz
             and not self.large
             and self.n_mult == 0
             and not hasattr(model, "commit")
         )
+        self.quintic = self.quintic_applies
+        #: the current step was cut: every guess is compared (see :meth:`_hermite_guess`)
+        self.quintic_cut = False
 
     # -- one state ----------------------------------------------------------
     def _state(self, z: np.ndarray, lam: np.ndarray, u: float, order: int = 2) -> _State:
@@ -391,7 +400,11 @@ class PathSolver:
         while True:
             if not np.isfinite(s.res):
                 return False, s, it, hist, solve
-            if self._converged(s):
+            # a quintic guess is accepted only after a correction with its own tangent's
+            # factorisation: on a straight branch the extrapolation is exact, and a
+            # compressed column's guess met the tolerance on its singular state (bars
+            # of zero length) and went on along the inverted branch
+            if self._converged(s) and (it > 0 or not self.quintic_applies):
                 if chorded:
                     s = self._polish(s, solve, hist)
                 return True, s, it, hist, solve
@@ -581,6 +594,8 @@ class PathSolver:
         o = self.opt
         red = self.red
         path = check_path(displacements)
+        self.quintic = self.quintic_applies
+        self.quintic_cut = False
         z = red.z0()
         lam = np.zeros(self.n_mult)
         u_now = 0.0
@@ -617,6 +632,7 @@ class PathSolver:
             h_full = ut - u_now
             h = h_full
             its, cuts, hist = 0, 0, []
+            self.quintic_cut = False  # the guesses of a cut step are all compared
             while True:
                 du = h if abs(ut - u_now) > abs(h) * (1 + 1e-12) else ut - u_now
                 z_guess = z
@@ -723,6 +739,11 @@ class PathSolver:
                     h = h * 2 if abs(2 * h) <= abs(h_full) else h_full  # re-grow after a cut
                     continue
                 cuts += 1
+                # a cut step is irregular (a limit point, contact): its guesses are all
+                # compared, the quintic's, the cubic's through its last two knots and the
+                # tangent (B1 of the diagnosis tutorial failed after ten cuts at 47.8 mm
+                # with the quintic's alone)
+                self.quintic_cut = True
                 log.info(
                     "%s: step cut at u = %.6g mm (residual %.3g N), new step %.3g mm",
                     name,
@@ -905,7 +926,7 @@ class PathSolver:
             st = self._state(zg, lam, u, order=2 if k == 0 else 1)
             if best is None or (np.isfinite(st.res) and not st.res >= best[0].res):
                 best = (st, mg)
-            if k == 0 and not st.res > HERMITE_CHECK * st.level:
+            if k == 0 and not st.res > HERMITE_CHECK * st.level and not self.quintic_cut:
                 break
         self._guess = best[0]
         return best[0].z, best[1]

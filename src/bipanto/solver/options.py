@@ -30,8 +30,9 @@ class NewtonOptions:
         ``"quintic"`` (Hermite extrapolation through the values and slopes dz/du of
         the last three states, the slopes made exact at each state: on A1 its guesses
         start Newton 30-60× closer than the cubic's, so one Newton correction finishes
-        a step; systems without multipliers or history below
-        :data:`~bipanto.solver.newton.LARGE_SYSTEM` unknowns, others take the cubic),
+        a step; 200 to :data:`~bipanto.solver.newton.LARGE_SYSTEM` reduced unknowns
+        without multipliers or history, others take the cubic; not the default: the
+        diagnosis tutorial's baseline fit fails with it, see docs/benchmarks.md),
         ``"cubic"`` (Hermite extrapolation through the values and slopes dz/du
         of the last two states: on A1 its guesses start Newton 10× closer than
         the quadratic's), ``"quadratic"`` (tangent plus the path curvature
@@ -72,7 +73,7 @@ class NewtonOptions:
     max_iter: int = 25
     line_search: bool = True
     max_backtracks: int = 8
-    predictor: str = "quintic"
+    predictor: str = "cubic"
     max_cuts: int = 10
     max_correction: float = 1.0
     on_failure: str = "raise"
