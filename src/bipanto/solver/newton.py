@@ -74,6 +74,35 @@ KRYLOV_FORCING = 1e-3
 #: 10× of the 1000× asked)
 KRYLOV_FORCING_MAX = 0.1
 NEWTON_KRYLOV_MAXITER = 12
+#: the ``"quintic"`` predictor's slopes (see :meth:`PathSolver._exact_slope`) are corrected
+#: by a one-sided difference of the residual along the path, at ``(z + ε dz/du, u + ε)``,
+#: with ε this fraction of the reference geometry's extent. A1 (160 mm), a start 1e-3
+#: off: the difference's error is 0.3 ε/mm (truncation) + 1.2e-11 mm/ε (round-off) of
+#: ``A m + b``, least near ε = 5e-6 mm; corrected slopes within 2e-8 of the direct
+#: solve's, as with central differences (which cost a second force evaluation). Not a
+#: fraction of the step: a path of 1e-6 mm steps (a grip's slack) gave ε of 1e-12 mm
+SLOPE_FD_STEP = 3e-8
+#: a slope correction is followed by another while the error it leaves, estimated as the
+#: correction times the contraction of the factorised iterate's Newton correction
+#: (1e-7-1e-4 once the quintic runs, 1e-2 on the first step), exceeds this fraction of
+#: the slope: one correction mid-path, two or three on the first steps
+SLOPE_FD_AGAIN = 1e-8
+#: the quintic (cubic) Hermite predictor extrapolates at most this many times its last
+#: knot interval; a longer step drops knots down to the tangent (a step of 0.29 mm after
+#: one of 0.01 mm took a chain of two bars onto its folded branch). A regular path has 1,
+#: the re-growth after a step cut 2
+HERMITE_REACH = 2.0
+#: a quintic guess whose residual exceeds this fraction of its load level is compared
+#: with the lower-order ones (cubic through two knots, tangent) and the one of least
+#: residual taken: over large steps near a contact's onset (the open-world generator's
+#: 14 mm steps between shape states) the quintic started at 5-100 times the load level
+#: and failed after ten step cuts; mid-path on the presets it is 1e-6-1e-4
+HERMITE_CHECK = 1e-2
+#: the quintic predictor applies from this many reduced unknowns on: below, a
+#: factorisation costs microseconds and the quintic saves nothing, and chains of a few
+#: bars keep the cubic's tested behaviour at singular states (a compressed column's
+#: exact straight-branch guess lands on its zero-length bars)
+QUINTIC_MIN = 200
 #: CG solves before its rate may stop it early (:func:`.krylov.pcg`): a solve is ≈ 0.3 s
 #: against ≈ 9 s per factorisation at 300×300 cells, and CG gains slowly over its first
 #: solves (4 of them stopped it at 3e-4 where 1e-8 was asked, on steps 1, 2, 9 and 10)
@@ -171,6 +200,23 @@ class PathSolver:
         #: the factorisation :meth:`refined_solve` made when refinement did not converge
         #: (of :attr:`factored_state`); the caller's earlier one is stale from then on
         self.refactored = None
+        #: extent of the reference geometry, mm (the scale of the slope's differences)
+        q0 = np.asarray(reduction.q0, float).reshape(-1, 2)
+        self.extent = float(np.ptp(q0, axis=0).max()) if q0.size else 1.0
+        #: merit contraction of the Newton correction from :attr:`factored_state`
+        self.factored_rho = math.inf
+        #: the ``"quintic"`` predictor applies (small systems without multipliers or
+        #: history: its slopes are corrected by residual differences, which need neither)
+        self.quintic_applies = (
+            self.opt.predictor == "quintic"
+            and QUINTIC_MIN <= reduction.nz
+            and not self.large
+            and self.n_mult == 0
+            and not hasattr(model, "commit")
+        )
+        self.quintic = self.quintic_applies
+        #: the current step was cut: every guess is compared (see :meth:`_hermite_guess`)
+        self.quintic_cut = False
 
     # -- one state ----------------------------------------------------------
     def _state(self, z: np.ndarray, lam: np.ndarray, u: float, order: int = 2) -> _State:
@@ -359,24 +405,28 @@ class PathSolver:
         its force evaluation). Every correction before that is a full Newton step,
         so the iterations converge quadratically; a chord step that does not at
         least halve the merit is dropped for a Newton step. A factorisation handed
-        over from the last equilibrium (``solve``) gets one chord try first.
+        over from the last equilibrium (``solve``) gets one chord try first, except
+        for a quintic guess (:attr:`quintic`), which is factorised at once.
 
         Trial states carry forces only; a state gets its element tangents when it is
         factorised (element tangents of a 300×300-cell sheet take ~1 GB per state).
         """
         o = self.opt
+        # a quintic guess (1e-6-1e-5 of the load level mid-path on A1) is factorised at once:
+        # one Newton correction then finishes, where a chord try with the last step's
+        # factorisation gains 10× and the step still needs a factorisation
+        chord_try = solve is not None and o.chord > 0 and not self.quintic
         # forces only when a chord try comes first (it mostly succeeds: A1 17 of 20 steps)
         g, self._guess = self._guess, None
         if g is not None and g.z is z and g.u == u:
             s = g  # evaluated by _large_guess (forces only; tangents when factorised)
         else:
             # large systems: forces only; the tangent is assembled from chunks when needed
-            first = 1 if self.large or (solve is not None and o.chord > 0) else 2
-            s = self._state(z, lam, u, order=first)
+            s = self._state(z, lam, u, order=1 if self.large or chord_try else 2)
         hist = [s.res]
         # residual contraction of the last correction with `solve`; a factorisation
         # handed over from the last equilibrium gets one chord try from the guess
-        rho = 0.0 if solve is not None else math.inf
+        rho = 0.0 if chord_try else math.inf
         chorded = False  # the last correction was a chord step
         chords = 0  # chord steps taken
         if solve is None:
@@ -385,7 +435,11 @@ class PathSolver:
         while True:
             if not np.isfinite(s.res):
                 return False, s, it, hist, solve
-            if self._converged(s):
+            # a quintic guess is accepted only after a correction with its own tangent's
+            # factorisation: on a straight branch the extrapolation is exact, and a
+            # compressed column's guess met the tolerance on its singular state (bars
+            # of zero length) and went on along the inverted branch
+            if self._converged(s) and (it > 0 or not self.quintic_applies):
                 if chorded:
                     s = self._polish(s, solve, hist)
                 return True, s, it, hist, solve
@@ -464,6 +518,8 @@ class PathSolver:
                 return False, best[1], it, hist + [best[1].res], solve
             # a full step's contraction predicts the next chord step's; a damped one none
             rho = best[0] / m0 if alpha == 1.0 and m0 > 0 else math.inf
+            if self.factored_state is s:
+                self.factored_rho = rho
             s = best[1]
             best = t = None
             hist.append(s.res)
@@ -573,6 +629,8 @@ class PathSolver:
         o = self.opt
         red = self.red
         path = check_path(displacements)
+        self.quintic = self.quintic_applies
+        self.quintic_cut = False
         z = red.z0()
         lam = np.zeros(self.n_mult)
         u_now = 0.0
@@ -580,12 +638,17 @@ class PathSolver:
         prev: tuple[float, np.ndarray] | None = None
         prev_slope: tuple[float, np.ndarray] | None = None  # (u, dz/du) one state back
         kept: list = []  # the factorisation handed to the next step's newton()
-        if o.predictor in ("tangent", "quadratic", "cubic"):
+        knots: list = []  # (u, z, dz/du) of the last three states (quintic predictor)
+        # this step's Hermite polynomial's slope at its end (the exact slope's start)
+        m_guess: np.ndarray | None = None
+        slopes = ("tangent", "quadratic", "cubic", "quintic")
+        if o.predictor in slopes:
             # slope at the reference state: saves Newton iterations on the first step
             s0 = self._state(z, lam, 0.0, order=1 if self.large else 2)
             try:
                 solve0, _ = self._factor(s0)
                 dz_du = self._tangent_direction(s0, solve0)
+                knots.append((0.0, z, dz_du))
                 del solve0, s0
             except SingularTangentError:
                 dz_du = None
@@ -604,13 +667,23 @@ class PathSolver:
             h_full = ut - u_now
             h = h_full
             its, cuts, hist = 0, 0, []
+            self.quintic_cut = False  # the guesses of a cut step are all compared
             while True:
                 du = h if abs(ut - u_now) > abs(h) * (1 + 1e-12) else ut - u_now
                 z_guess = z
-                if o.predictor in ("tangent", "quadratic", "cubic") and dz_du is not None:
+                m_guess = None
+                if o.predictor in slopes and dz_du is not None:
                     z_guess = z + du * dz_du
-                    if (
-                        o.predictor == "cubic"
+                    if self.quintic and knots and knots[-1][0] == u_now:
+                        # Hermite through the last three (two) states' values and slopes
+                        poly = knots[-3:]
+                        while len(poly) > 1 and abs(du) > HERMITE_REACH * abs(
+                            poly[-1][0] - poly[-2][0]
+                        ):
+                            poly = poly[1:]
+                        z_guess, m_guess = self._hermite_guess(z, dz_du, poly, u_now + du, lam)
+                    elif (
+                        o.predictor in ("cubic", "quintic")
                         and prev_slope is not None
                         and prev[0] == prev_slope[0]
                     ):
@@ -685,13 +758,16 @@ class PathSolver:
                     if sensitivities and final:
                         # one refined solve for dF/dp, dx/dp and the exact slope
                         sens, slope = self._sensitivities(s, solve, True, positions)
-                    if o.predictor in ("tangent", "quadratic", "cubic"):
+                    if o.predictor in slopes:
                         if dz_du is not None and u_now != prev[0]:
                             prev_slope = (prev[0], dz_du)
-                        if slope is None:
+                        if slope is None and self.quintic:
+                            slope = self._exact_slope(s, solve, m_guess)
+                        elif slope is None:
                             secant = (z - prev[1]) / (u_now - prev[0]) if u_now != prev[0] else None
                             slope = self._slope(s, solve, secant)
                         dz_du = slope
+                        knots = knots[-2:] + [(u_now, z, dz_du)]
                     if self.large and self.refactored is not None:
                         # the slope's refined solve factorised this state's tangent: hand
                         # that on; a call of the earlier, stale one re-analyses and
@@ -705,6 +781,11 @@ class PathSolver:
                     h = h * 2 if abs(2 * h) <= abs(h_full) else h_full  # re-grow after a cut
                     continue
                 cuts += 1
+                # a cut step is irregular (a limit point, contact): its guesses are all
+                # compared, the quintic's, the cubic's through its last two knots and the
+                # tangent (B1 of the diagnosis tutorial failed after ten cuts at 47.8 mm
+                # with the quintic's alone)
+                self.quintic_cut = True
                 log.info(
                     "%s: step cut at u = %.6g mm (residual %.3g N), new step %.3g mm",
                     name,
@@ -869,6 +950,74 @@ class PathSolver:
         out = -self.refined_solve(s, solve, b[:, None], tol)[: self.red.nz, 0]
         self._release_tangents(s)  # the last equilibrium is kept through the next step
         return out
+
+    def _hermite_guess(
+        self, z: np.ndarray, dz_du: np.ndarray, knots: list, u: float, lam: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The quintic predictor's guess at ``u`` and its slope there (``None``: tangent).
+
+        The Hermite polynomial through ``knots`` (three, fewer after a long step); its
+        state is evaluated here with tangents and handed to :meth:`newton`, which
+        factorises it. A residual above :data:`HERMITE_CHECK` of the load level has the
+        lower orders tried too (force evaluations), the least residual kept.
+        """
+        cands = [knots[i:] for i in range(len(knots) - 1)] + [None]  # highest order first
+        best = None
+        for k, kn in enumerate(cands):
+            if kn is None:
+                zg, mg = z + (u - knots[-1][0]) * dz_du, None
+            else:
+                zg, mg = hermite_knots(kn, u, derivative=True)
+            st = self._state(zg, lam, u, order=2 if k == 0 else 1)
+            if best is None or (np.isfinite(st.res) and not st.res >= best[0].res):
+                best = (st, mg)
+            if k == 0 and not st.res > HERMITE_CHECK * st.level and not self.quintic_cut:
+                break
+        self._guess = best[0]
+        return best[0].z, best[1]
+
+    def _exact_slope(self, s: _State, solve, m_guess: np.ndarray | None) -> np.ndarray:
+        """``dz/du`` at the equilibrium ``s`` to ~1e-9 relative, for the quintic predictor.
+
+        The quintic extrapolation amplifies slope errors: with the factorised iterate's
+        slope (1e-6-1e-4 off, see :meth:`_slope`) its guesses were 100× worse than with
+        exact slopes. A start ``m`` — ``m_guess``, the derivative at ``s.u`` of this
+        step's Hermite predictor (1e-4-1e-3 off, no solve), else the
+        factorised iterate's slope — is corrected by ``m ← m - M⁻¹ (A m + b)`` with this
+        step's factorisation ``M``, where ``A m + b = d/dε r(z + ε m, u + ε)`` is the
+        residual's derivative along the path, by a one-sided difference over
+        ``ε =`` :data:`SLOPE_FD_STEP` × :attr:`extent` (one force evaluation, no
+        tangent of ``s`` and no refill). ``M`` is the tangent of an
+        iterate one correction from ``s``, so each correction gains that correction's
+        contraction (1e-7-1e-4). The difference carries everything the residual does
+        (rigid bodies' rotations, extra terms); for A3's pivoted body
+        :meth:`_slope`'s refinement to :data:`SLOPE_TOL` passed slopes 1e-4-8e-3 off
+        (the scale-aware test's ``max|A|`` is set by the rotations' entries), these are
+        within 1e-7 of a direct solve.
+        """
+        f = self.factored_state if self.factored_state is not None else s
+        if f is s:
+            return self._tangent_direction(s, solve)
+        if m_guess is not None and f.u == s.u:
+            m = m_guess
+        else:
+            m = self._tangent_direction(f, solve)
+        if not m.size:  # nothing free: the path is the load map
+            return m
+        eps = SLOPE_FD_STEP * max(self.extent, 1e-300)
+        # a factorisation of an earlier step (the guess met the tolerance: nothing was
+        # factorised in this one) contracts by only ~0.1 per correction
+        rate = min(self.factored_rho, 1.0) if f.u == s.u else 0.1
+        for _ in range(3 if f.u == s.u else 8):
+            up = self._state(s.z + eps * m, s.lam, s.u + eps, order=1)
+            t0 = time.perf_counter()
+            dm = solve((up.r - s.r) / eps)
+            self.timings["solve"] += time.perf_counter() - t0
+            self.n_solves += 1
+            m = m - dm
+            if rate * np.abs(dm).max() <= SLOPE_FD_AGAIN * np.abs(m).max():
+                break
+        return m
 
     def _large_guess(
         self,
@@ -1103,6 +1252,41 @@ class PathSolver:
             return float(w[0])
         except (RuntimeError, spla.ArpackError):
             return float("nan")
+
+
+def hermite_knots(knots, u, derivative: bool = False):
+    """Hermite interpolation (extrapolation) through values and slopes at knots.
+
+    ``knots``: ``[(u_i, z_i, m_i)]`` with distinct ``u_i``, ``z_i`` and ``m_i = dz/du``
+    arrays of one shape; the polynomial of degree ``2 len(knots) - 1`` (quintic for
+    three knots) at ``u``; with ``derivative``, also its ``d/du``. The divided
+    differences run on the weights of the ``2 len(knots)`` data (scalars), then one
+    product with the stacked data per result (A1: 15 vector operations of 1.6 k entries
+    were 70 µs).
+    """
+    n = 2 * len(knots)
+    t = [kn[0] for kn in knots for _ in (0, 1)]
+    # the weights of the data z_0, m_0, z_1, m_1, ... in each divided difference
+    unit = [[1.0 if j == i else 0.0 for j in range(n)] for i in range(n)]
+    col = [unit[2 * (i // 2)] for i in range(n)]
+    coef = [col[0]]
+    for j in range(1, n):
+        col = [
+            unit[i + 1]
+            if j == 1 and i % 2 == 0
+            else [(b - a) / (t[i + j] - t[i]) for a, b in zip(col[i], col[i + 1])]
+            for i in range(n - j)
+        ]
+        coef.append(col[0])
+    w, dw = coef[-1], [0.0] * n
+    for j in range(n - 2, -1, -1):  # Horner, with the derivative alongside
+        x = u - t[j]
+        dw = [a + x * b for a, b in zip(w, dw)]
+        w = [c + x * a for c, a in zip(coef[j], w)]
+    data = np.array([x for kn in knots for x in (kn[1], kn[2])])  # (2k, ...)
+    if derivative:
+        return np.dot(w, data), np.dot(dw, data)
+    return np.dot(w, data)
 
 
 def hermite(u0, z0, m0, u1, z1, m1, u):

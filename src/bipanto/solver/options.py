@@ -27,6 +27,12 @@ class NewtonOptions:
     max_backtracks
         Halvings of the step length per line search.
     predictor
+        ``"quintic"`` (Hermite extrapolation through the values and slopes dz/du of
+        the last three states, the slopes made exact at each state: on A1 its guesses
+        start Newton 30-60× closer than the cubic's, so one Newton correction finishes
+        a step; 200 to :data:`~bipanto.solver.newton.LARGE_SYSTEM` reduced unknowns
+        without multipliers or history, others take the cubic; not the default: the
+        diagnosis tutorial's baseline fit fails with it, see docs/benchmarks.md),
         ``"cubic"`` (Hermite extrapolation through the values and slopes dz/du
         of the last two states: on A1 its guesses start Newton 10× closer than
         the quadratic's), ``"quadratic"`` (tangent plus the path curvature
@@ -96,7 +102,7 @@ class NewtonOptions:
         if self.max_iter < 1:
             raise ValueError("NewtonOptions.max_iter must be >= 1")
         choices = {
-            "predictor": ("cubic", "quadratic", "tangent", "secant", "none"),
+            "predictor": ("quintic", "cubic", "quadratic", "tangent", "secant", "none"),
             "on_failure": ("raise", "return"),
             "linear_solver": ("auto", "pardiso", "cholmod", "qdldl", "splu"),
             "factor_precision": ("auto", "double"),
