@@ -45,8 +45,8 @@ params = bipanto.PAPER_PARAMS  # k_e = 15.03 N/mm, k_r1 = 14.53, k_r2 = 22.10 N�
 # %%
 # The equilibrium path
 # --------------------
-# Equilibria at ``u = 50/STEPS, …, 50`` mm; Newton–Raphson with a tangent
-# predictor, step cutting when needed.
+# Equilibria at ``u = 50/STEPS, …, 50`` mm; Newton–Raphson from an extrapolated
+# guess, step cutting when needed.
 u = 50.0 * np.arange(1, STEPS + 1) / STEPS
 res = bipanto.simulate(exp, params, u)
 print(res.report())

@@ -47,7 +47,7 @@ def simulate(
     displacements
         Strictly monotone load parameters, mm, starting away from 0.
     options
-        Newton options (defaults: tangent predictor, line search, step cutting,
+        Newton options (defaults: quintic predictor, line search, step cutting,
         raise :class:`~bipanto.solver.result.ConvergenceError` on failure).
     model
         A prepared model for ``experiment.network`` (extensions such as contact

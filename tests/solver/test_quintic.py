@@ -17,7 +17,7 @@ import scipy.sparse.linalg as spla
 
 from bipanto import PAPER_PARAMS, SpringModel
 from bipanto.experiments import preset
-from bipanto.solver import NewtonOptions, PathSolver
+from bipanto.solver import ConvergenceError, NewtonOptions, PathSolver
 from bipanto.solver.newton import hermite, hermite_knots
 
 U = np.linspace(2.5, 50.0, 20)
@@ -111,11 +111,68 @@ def test_models_with_history_and_the_cubic_option_take_the_cubic():
     red = exp.reduction()
     assert PathSolver(SpringModel(exp.network, PAPER_PARAMS), red, quintic).quintic
     assert not PathSolver(WithHistory(exp.network, PAPER_PARAMS), red, quintic).quintic
-    assert not PathSolver(SpringModel(exp.network, PAPER_PARAMS), red).quintic  # cubic
+    cubic = NewtonOptions(predictor="cubic")
+    assert not PathSolver(SpringModel(exp.network, PAPER_PARAMS), red, cubic).quintic
 
 
-def test_the_quintic_is_an_option_not_the_default():
-    assert NewtonOptions().predictor == "cubic"
-    assert NewtonOptions(predictor="quintic").predictor == "quintic"
+def test_the_quintic_is_the_default():
+    assert NewtonOptions().predictor == "quintic"
+    exp = preset("A1")
+    assert PathSolver(SpringModel(exp.network, PAPER_PARAMS), exp.reduction()).quintic
     with pytest.raises(ValueError, match="predictor must be one of"):
         NewtonOptions(predictor="quartic")
+
+
+class _Astray(PathSolver):
+    """The quintic's guesses not a number: its path must fail (a residual of NaN ends
+    Newton's iterations at once, every step cut too)."""
+
+    def _hermite_guess(self, z, dz_du, poly, u, lam):
+        z_guess, m = super()._hermite_guess(z, dz_du, poly, u, lam)
+        return z_guess + np.nan, m
+
+
+def test_a_path_the_quintic_fails_is_followed_again_with_the_cubic():
+    """The whole path again from u = 0 with the cubic: main's cubic path, bit for bit
+    the same forces as ``predictor="cubic"``, each state reported once."""
+    exp = preset("A1")
+    model = SpringModel(exp.network, PAPER_PARAMS)
+    ps = _Astray(model, exp.reduction())
+    calls = []
+    res = ps.solve_path(U[:6], progress=calls.append, name="A1")
+    assert ps.n_fallbacks == 1 and res.complete
+    assert sum(calls) == 6 and res.displacement.size == 6
+    ref = PathSolver(model, exp.reduction(), NewtonOptions(predictor="cubic"))
+    np.testing.assert_array_equal(res.force, ref.solve_path(U[:6]).force)
+    assert ps.quintic  # the next path starts with the quintic again
+
+
+def test_a_path_neither_follows_still_raises():
+    """A failure of the cubic too is reported as before (a ConvergenceError with the
+    partial result), after both tries."""
+    exp = preset("A1")
+    model = SpringModel(exp.network, PAPER_PARAMS)
+    opt = NewtonOptions(max_iter=1, max_cuts=1)
+    ps = _Astray(model, exp.reduction(), opt)
+    with pytest.raises(ConvergenceError) as err:
+        ps.solve_path(U, name="A1")
+    assert ps.n_fallbacks == 1
+    assert not err.value.result.complete
+
+
+def test_the_diagnosis_tutorials_b1_at_its_start_parameters():
+    """B1 of ``data/concealed-contact`` at the diagnosis tutorial's baseline start
+    (``k_e`` 35.9, ``k_r1`` 27.7, ``k_r2`` 15.8; 40 steps to 50 mm): near 47.8 mm the
+    path passes close to a limit point (smallest tangent eigenvalue ~4e-4 N/mm), where
+    the quintic's guesses failed every step cut; the default follows it to 50 mm and
+    ends on the cubic's path."""
+    exp = preset("B1")
+    params = {"k_e": 35.9, "k_r1": 27.7, "k_r2": 15.8}
+    u = np.linspace(0.0, 50.0, 41)[1:]
+    ps = PathSolver(SpringModel(exp.network, params), exp.reduction())
+    res = ps.solve_path(u)
+    ref = PathSolver(
+        SpringModel(exp.network, params), exp.reduction(), NewtonOptions(predictor="cubic")
+    ).solve_path(u)
+    assert res.complete and res.displacement[-1] == 50.0
+    np.testing.assert_allclose(res.force, ref.force, rtol=5e-8, atol=1e-9)

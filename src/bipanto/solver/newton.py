@@ -215,6 +215,8 @@ class PathSolver:
             and not hasattr(model, "commit")
         )
         self.quintic = self.quintic_applies
+        #: paths the quintic failed and the cubic followed again (:meth:`solve_path`)
+        self.n_fallbacks = 0
         #: the current step was cut: every guess is compared (see :meth:`_hermite_guess`)
         self.quintic_cut = False
 
@@ -439,7 +441,7 @@ class PathSolver:
             # factorisation: on a straight branch the extrapolation is exact, and a
             # compressed column's guess met the tolerance on its singular state (bars
             # of zero length) and went on along the inverted branch
-            if self._converged(s) and (it > 0 or not self.quintic_applies):
+            if self._converged(s) and (it > 0 or not self.quintic):
                 if chorded:
                     s = self._polish(s, solve, hist)
                 return True, s, it, hist, solve
@@ -611,6 +613,11 @@ class PathSolver:
     ) -> PathResult:
         """Equilibria at each displacement of a monotone path starting from 0.
 
+        A path the ``"quintic"`` predictor fails to follow is followed again from the
+        start with the cubic (:attr:`n_fallbacks`): near a limit point the quintic's
+        guesses can lead every step cut astray where the cubic's do not, so the quintic
+        never fails a path the cubic follows.
+
         Parameters
         ----------
         displacements
@@ -626,10 +633,52 @@ class PathSolver:
         name
             Experiment name for messages.
         """
+        shown = [0, 0]  # states reported to ``progress``; states recorded in this try
+
+        def counted(n: int) -> None:
+            shown[1] += n
+            if progress is not None and shown[1] > shown[0]:
+                progress(shown[1] - shown[0])
+                shown[0] = shown[1]
+
+        result, failed = self._follow(
+            displacements, sensitivities, counted, name, self.quintic_applies
+        )
+        if not result.complete and self.quintic_applies:
+            log.info(
+                "%s: the quintic predictor stopped at u = %.6g mm; the path again with the "
+                "cubic",
+                name,
+                result.displacement[-1] if result.displacement.size else 0.0,
+            )
+            self.n_fallbacks += 1
+            shown[1] = 0
+            result, failed = self._follow(displacements, sensitivities, counted, name, False)
+            self.quintic = self.quintic_applies
+        if not result.complete:
+            if self.opt.on_failure == "raise":
+                u_last = float(result.displacement[-1]) if result.displacement.size else 0.0
+                raise ConvergenceError(result.message, u_last, failed[0], failed[1], result)
+            warnings.warn(result.message, RuntimeWarning, stacklevel=2)
+        return result
+
+    def _follow(
+        self,
+        displacements: Sequence[float] | np.ndarray,
+        sensitivities: bool | str,
+        progress: Callable[[int], None] | None,
+        name: str,
+        quintic: bool,
+    ) -> tuple[PathResult, tuple[float, float] | None]:
+        """One try of :meth:`solve_path` (with the quintic predictor if ``quintic``).
+
+        Returns the result (``complete=False`` where it stopped) and, if it stopped, the
+        attempted displacement (mm) and its residual (N).
+        """
         o = self.opt
         red = self.red
         path = check_path(displacements)
-        self.quintic = self.quintic_applies
+        self.quintic = quintic
         self.quintic_cut = False
         z = red.z0()
         lam = np.zeros(self.n_mult)
@@ -689,7 +738,9 @@ class PathSolver:
                     ):
                         # cubic through the values and slopes of the last two states
                         z_guess = hermite(*prev, prev_slope[1], u_now, z, dz_du, u_now + du)
-                    elif o.predictor in ("quadratic", "cubic") and prev_slope is not None:
+                    elif (
+                        o.predictor in ("quadratic", "cubic", "quintic") and prev_slope is not None
+                    ):
                         # curvature of the path from the change of slope between states
                         z_guess = z_guess + 0.5 * du * du * (dz_du - prev_slope[1]) / (
                             u_now - prev_slope[0]
@@ -852,11 +903,7 @@ class PathSolver:
             if red.translating
             else {},
         )
-        if not complete:
-            if o.on_failure == "raise":
-                raise ConvergenceError(message, u_now, failed[0], failed[1], result)
-            warnings.warn(message, RuntimeWarning, stacklevel=2)
-        return result
+        return result, (failed if not complete else None)
 
     def _diagnose_failure(self, s: _State | None) -> str:
         """A hint on why the path stopped: the tangent's stability at the last equilibrium."""

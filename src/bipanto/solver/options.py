@@ -31,8 +31,9 @@ class NewtonOptions:
         the last three states, the slopes made exact at each state: on A1 its guesses
         start Newton 30-60× closer than the cubic's, so one Newton correction finishes
         a step; 200 to :data:`~bipanto.solver.newton.LARGE_SYSTEM` reduced unknowns
-        without multipliers or history, others take the cubic; not the default: the
-        diagnosis tutorial's baseline fit fails with it, see docs/benchmarks.md),
+        without multipliers or history, others take the cubic; a path it fails to
+        follow, near a limit point, is followed again from the start with the cubic;
+        the default),
         ``"cubic"`` (Hermite extrapolation through the values and slopes dz/du
         of the last two states: on A1 its guesses start Newton 10× closer than
         the quadratic's), ``"quadratic"`` (tangent plus the path curvature
@@ -81,7 +82,7 @@ class NewtonOptions:
     max_iter: int = 25
     line_search: bool = True
     max_backtracks: int = 8
-    predictor: str = "cubic"
+    predictor: str = "quintic"
     max_cuts: int = 10
     max_correction: float = 1.0
     on_failure: str = "raise"
