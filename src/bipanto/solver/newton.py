@@ -646,8 +646,7 @@ class PathSolver:
         )
         if not result.complete and self.quintic_applies:
             log.info(
-                "%s: the quintic predictor stopped at u = %.6g mm; the path again with the "
-                "cubic",
+                "%s: the quintic predictor stopped at u = %.6g mm; the path again with the cubic",
                 name,
                 result.displacement[-1] if result.displacement.size else 0.0,
             )
