@@ -60,10 +60,15 @@ from bipanto.experiments.recordings import DataSet, Recording, Shapes
 from bipanto.io.atomic import write_text
 from bipanto.lattice.bipantographic import CELL_BARS
 from bipanto.model import DEFAULT_FAMILY_PARAMETERS as FAMILIES
+from bipanto.solver import NewtonOptions
 from bipanto.synthetic.recordings import vertex_shapes
 
 ROOT = Path(__file__).resolve().parents[1]
 U_MAX = 40.0
+#: the solver the bundled sets were made with (the cubic predictor, the library's default
+#: when they were generated): pinned so that they regenerate byte for byte whatever the
+#: library's default predictor is
+SOLVER = NewtonOptions(predictor="cubic")
 NOISE_N = 0.025
 SHAPE_NOISE_MM = 0.02
 SHAPE_AT_MM = (15.0, 28.0, 40.0)
@@ -182,7 +187,7 @@ def machine_record(t: Test, base: dict, u: np.ndarray, us: np.ndarray, truth: di
     laws = {"pin": t.law} if t.law is not None else {}
     model = SpringModel(exp.network, params, fams, laws)
     path = np.union1d(u[u > 0], us)
-    res = simulate(exp, params, path, model=model)
+    res = simulate(exp, params, path, SOLVER, model=model)
     force = np.zeros(u.size)  # u = 0 is the stress-free reference
     force[u > 0] = res.force[np.searchsorted(path, u[u > 0])]
     return force, res.positions[np.searchsorted(path, us), :n0]
@@ -195,7 +200,7 @@ def recording(t: Test, base: dict, rng: np.random.Generator, seed: int, truth: d
     u = np.r_[0.0, np.sort(rng.uniform(0.0, U_MAX, n - 2)), U_MAX]
     us = np.asarray(SHAPE_AT_MM)
     clean, xs = machine_record(t, base, u, us, truth)
-    nominal = np.r_[0.0, simulate(preset(t.name), base, u[1:]).force]
+    nominal = np.r_[0.0, simulate(preset(t.name), base, u[1:], SOLVER).force]
     truth["effect_rms_N"] = round(float(np.sqrt(np.mean((clean - nominal) ** 2))), 6)
     force = clean + rng.normal(0.0, NOISE_N, u.size)
     shapes = None

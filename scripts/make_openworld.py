@@ -75,10 +75,15 @@ from bipanto.experiments.presets import EPS, PRESETS
 from bipanto.experiments.recordings import DataSet, Recording, Shapes
 from bipanto.io.atomic import write_text
 from bipanto.model import DEFAULT_FAMILY_PARAMETERS as FAMILIES
+from bipanto.solver import NewtonOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = ("A1", "B1", "A3")
 U_MAX = 50.0
+#: the solver the bundled sets were made with (the cubic predictor, the library's default
+#: when they were generated): pinned so that they regenerate byte for byte whatever the
+#: library's default predictor is
+SOLVER = NewtonOptions(predictor="cubic")
 NOISE_N = 0.025
 SHAPE_NOISE_MM = 0.02
 SHAPE_AT_MM = (20.0, 35.0, 50.0)
@@ -253,7 +258,7 @@ def _model(exp: Experiment, t: Test) -> SpringModel:
 
 def _path(exp: Experiment, t: Test, v: np.ndarray):
     """Forces ``(n,)`` and positions ``(n, nn, 2)`` of the specimen at displacements ``v``."""
-    res = simulate(exp, t.base, v, model=_model(exp, t))
+    res = simulate(exp, t.base, v, SOLVER, model=_model(exp, t))
     return res.force, res.positions
 
 
@@ -334,7 +339,7 @@ def recording(t: Test, rng: np.random.Generator, seed: int) -> Recording:
     clean, xs = machine_record(t, u, us)
     # size of what was put in: the noise-free record against the baseline model at the
     # same base stiffnesses (a record of the truth, not used by the generation)
-    baseline = np.r_[0.0, simulate(preset(t.name), t.base, u[1:]).force]
+    baseline = np.r_[0.0, simulate(preset(t.name), t.base, u[1:], SOLVER).force]
     t.truth["effect_rms_N"] = round(float(np.sqrt(np.mean((clean - baseline) ** 2))), 6)
     t.truth["effect_max_N"] = round(float(np.abs(clean - baseline).max()), 6)
     force = clean + rng.normal(0.0, NOISE_N, u.size)
