@@ -19,6 +19,8 @@ U = np.linspace(2.5, 50.0, 20)
 
 
 def _solve(name: str, sensitivities: bool = False, **kw):
+    # chord steps serve the cubic predictor (the quintic's guess is factorised at once)
+    kw.setdefault("predictor", "cubic")
     exp = preset(name)
     ps = PathSolver(SpringModel(exp.network, PAPER_PARAMS), exp.reduction(), NewtonOptions(**kw))
     return ps, ps.solve_path(U, sensitivities=sensitivities)

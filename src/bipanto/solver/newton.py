@@ -656,8 +656,7 @@ class PathSolver:
             self.quintic = self.quintic_applies
         if not result.complete:
             if self.opt.on_failure == "raise":
-                u_last = float(result.displacement[-1]) if result.displacement.size else 0.0
-                raise ConvergenceError(result.message, u_last, failed[0], failed[1], result)
+                raise ConvergenceError(result.message, *failed, result)
             warnings.warn(result.message, RuntimeWarning, stacklevel=2)
         return result
 
@@ -668,11 +667,12 @@ class PathSolver:
         progress: Callable[[int], None] | None,
         name: str,
         quintic: bool,
-    ) -> tuple[PathResult, tuple[float, float] | None]:
+    ) -> tuple[PathResult, tuple[float, float, float] | None]:
         """One try of :meth:`solve_path` (with the quintic predictor if ``quintic``).
 
         Returns the result (``complete=False`` where it stopped) and, if it stopped, the
-        attempted displacement (mm) and its residual (N).
+        last converged displacement (mm; a cut step's substeps included), the attempted
+        one (mm) and its residual (N).
         """
         o = self.opt
         red = self.red
@@ -854,7 +854,7 @@ class PathSolver:
                     complete = False
                     break
             if not complete:
-                failed = (u_now + du, s.res)
+                failed = (u_now, u_now + du, s.res)
                 break
             self.record_state(rec, s, its, cuts, hist, u_now)
             if o.stability:
