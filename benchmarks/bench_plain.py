@@ -85,12 +85,12 @@ def phases(ev, params, n: int) -> dict[str, tuple[float, int]]:
         patch(model, "_hookean_term", "element kernels (+ force assembly)")
     else:
         kernels = "element kernels"
-        import bipanto.solver.newton as newton
+        import bipanto.solver.state as state
 
         for name in ("truss_strain", "truss_force_tangent", "rotation_strain"):
             patch(compiled, name, kernels)
         patch(compiled, "rotation_force_tangent", kernels)
-        patch(newton, "assemble_vector", "force assembly (bincount)")
+        patch(state, "assemble_vector", "force assembly (bincount)")
     patch(compiled, "scatter_block", "refill kernel")
     try:
         t0 = time.perf_counter()

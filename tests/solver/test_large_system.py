@@ -16,7 +16,7 @@ import pytest
 
 import bipanto
 from bipanto.experiments import build, preset
-from bipanto.solver import NewtonOptions, PathSolver, newton
+from bipanto.solver import NewtonOptions, PathSolver, newton, sensitivity, state
 
 N = 30
 PATH = np.linspace(0.1, 1.0, 10) * 1.7 * N  # bench_scale.py's path: 10 % nominal strain
@@ -24,7 +24,7 @@ PATH = np.linspace(0.1, 1.0, 10) * 1.7 * N  # bench_scale.py's path: 10 % nomina
 
 def _sheet(monkeypatch, large: bool):
     monkeypatch.setattr(newton, "LARGE_SYSTEM", 1000 if large else 10**9)
-    monkeypatch.setattr(newton, "TANGENT_CHUNK", 997)  # tangents assembled in chunks
+    monkeypatch.setattr(state, "TANGENT_CHUNK", 997)  # tangents assembled in chunks
     exp = build("sheet", "extension", N, N)
     ps = PathSolver(bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS), exp.reduction())
     assert ps.large is large
@@ -93,7 +93,7 @@ def test_a_refactorised_slope_hands_its_factorisation_on(monkeypatch):
     from bipanto.solver import linear
 
     monkeypatch.setattr(newton, "LARGE_SYSTEM", 1000)
-    monkeypatch.setattr(newton, "KRYLOV_MAXITER", 1)
+    monkeypatch.setattr(sensitivity, "KRYLOV_MAXITER", 1)
     rebuilt = []
     call = linear._Generation.__call__
 

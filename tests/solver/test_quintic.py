@@ -1,7 +1,7 @@
 """The quintic Hermite predictor and its exact slopes (``NewtonOptions.predictor``).
 
 References: a polynomial of degree 5 is its own Hermite interpolant through three knots
-(values and derivatives), and two knots give the cubic of :func:`newton.hermite`; the
+(values and derivatives), and two knots give the cubic of :func:`predictors.hermite`; the
 slopes the quintic uses are compared with a direct sparse solve of each converged
 state's own reduced tangent, ``dz/du = -K_r⁻¹ Jᵀ K q_u`` (independent of the residual
 differences that correct them); the paths are compared with the cubic predictor's,
@@ -18,7 +18,7 @@ import scipy.sparse.linalg as spla
 from bipanto import PAPER_PARAMS, SpringModel
 from bipanto.experiments import preset
 from bipanto.solver import ConvergenceError, NewtonOptions, PathSolver
-from bipanto.solver.newton import hermite, hermite_knots
+from bipanto.solver.predictors import hermite, hermite_knots
 
 U = np.linspace(2.5, 50.0, 20)
 

@@ -41,10 +41,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .linear import Factorizer
-from .newton import PathSolver, State
+from .newton import PathSolver
 from .options import ArcLengthOptions
 from .result import ConvergenceError, PathResult
 from .stability import BIFURCATION_TOL, CriticalPoint, count_negative, smallest_eigenpair
+from .state import State
 
 log = logging.getLogger(__name__)
 

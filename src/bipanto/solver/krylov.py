@@ -5,7 +5,7 @@ factorisation costs ≈ 10 s and one solve with it well under 1 s. A system with
 tangent of a state near the factorised one is then solved by CG preconditioned with
 that factorisation: ``M⁻¹A = I + M⁻¹(A - M)`` has few eigenvalues away from 1 when the
 two tangents are alike, so a few solves replace a factorisation. Iterative refinement
-(:meth:`~bipanto.solver.newton.PathSolver.refined_solve`) is the same idea without the
+(:meth:`~bipanto.solver.sensitivity.SensitivityMixin.refined_solve`) is the same idea without the
 Krylov acceleration; it stalls when the contraction ``‖M⁻¹(A - M)‖`` is not small
 (a soft mode whose stiffness changed), where CG still converges.
 """
@@ -72,7 +72,7 @@ def pcg(
         ``M⁻¹ v`` for a symmetric positive definite ``M ≈ A`` (a factorisation's solve).
     tol
         Accept when ``‖A x - b‖∞ ≤ tol (‖b‖∞ + max|A| ‖x‖∞)`` — the scale-aware test of
-        :meth:`~bipanto.solver.newton.PathSolver.refined_solve`.
+        :meth:`~bipanto.solver.sensitivity.SensitivityMixin.refined_solve`.
     maxiter
         Preconditioner applications allowed.
     x0

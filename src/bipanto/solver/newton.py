@@ -8,61 +8,47 @@ with the reduced tangent ``K_r = J^T K J + Σ f_i ∂²q_i/∂z²`` (+ multiplie
 terms). Each recorded displacement is reached from the previous one with a
 tangent predictor, Newton iterations with a residual line search, and step
 halving on failure followed by re-growth.
+
+:class:`PathSolver` is put together from mixins, one concept per module: the
+evaluation of iterates (:mod:`.state`), the predictors (:mod:`.predictors`) and the
+sensitivities with their refined solves (:mod:`.sensitivity`). This module holds
+the constructor, the Newton iterations, the path loop and its failure diagnosis.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..assembly import assemble_coo, assemble_vector, reduced_pattern
 from ..constraints import Reduction
-from ..elements.springs import ElementValues
 from ..model import SpringModel
-from .krylov import KrylovResult, pcg
 from .linear import Factorizer, SingularTangentError
 from .options import NewtonOptions
+from .predictors import PredictorMixin, hermite
+from .predictors import hermite_knots as hermite_knots  # re-exported
 from .result import ConvergenceError, PathResult
+from .sensitivity import SensitivityMixin
 from .stability import count_negative
+from .state import State as State  # re-exported
+from .state import StateMixin, _State
 
 log = logging.getLogger(__name__)
 
-#: relative residual at which :meth:`PathSolver.refined_solve` accepts (a direct solve
-#: of the A1 tangent reaches ~1e-16; sensitivities are compared with FD to 1e-8)
-REFINE_TOL = 1e-13
 #: a converged state whose load level exceeds the last one's by this factor is rejected
 LEVEL_JUMP = 1e3
-#: relative residual to which the predictor's slope is refined (a predictor needs no more)
-SLOPE_TOL = 1e-10
-#: an iterate's slope further than this fraction of the secant from it is refined
-SLOPE_CHECK = 0.5
-#: the same for large systems (:data:`LARGE_SYSTEM`), solved by CG: 1e-10 took CG 25 solves
-#: on a 100×100-cell sheet's tangent where 1e-8 takes a few, and the predictor's start
-#: residual is set by the extrapolation (≈ 1e-3 of the load level), not by the slope
-LARGE_SLOPE_TOL = 1e-8
-#: refinement solves before :meth:`PathSolver.refined_solve` factorises after all
-REFINE_STEPS = 4
-#: the same for the sensitivities (``patient``): a refactorisation also makes the next
-#: step's chord try rebuild the old factor (a new PARDISO analysis, ~4 ms on A1), so slow
-#: refinements (A1, B1: ×0.03 per solve, 6-7 solves of 0.1 ms) are let run
-PATIENT_STEPS = 8
 #: systems of at least this many reduced unknowns without multipliers (large sheets) take
 #: the large-system strategy: predictor chosen by energy, energy line search, slopes by
-#: CG on the converged tangent (see :meth:`PathSolver._large_guess`); a factorisation
-#: costs ≈ 10 s there (300×300 cells, docs/benchmarks.md) and small systems stay as they were
+#: CG on the converged tangent (see :meth:`~.predictors.PredictorMixin._large_guess`); a
+#: factorisation costs ≈ 10 s there (300×300 cells, docs/benchmarks.md) and small systems
+#: stay as they were
 LARGE_SYSTEM = 100_000
-#: preconditioned CG solves (:mod:`.krylov`) before a refined solve of a large system
-#: factorises after all
-KRYLOV_MAXITER = 25
 #: a large system's Newton correction by CG on its own tangent, preconditioned by the last
 #: factorisation, is accepted when its linear residual is below this fraction of the
 #: nonlinear one (inexact Newton); else, or after :data:`NEWTON_KRYLOV_MAXITER` solves,
@@ -74,78 +60,19 @@ KRYLOV_FORCING = 1e-3
 #: 10× of the 1000× asked)
 KRYLOV_FORCING_MAX = 0.1
 NEWTON_KRYLOV_MAXITER = 12
-#: the ``"quintic"`` predictor's slopes (see :meth:`PathSolver._exact_slope`) are corrected
-#: by a one-sided difference of the residual along the path, at ``(z + ε dz/du, u + ε)``,
-#: with ε this fraction of the reference geometry's extent. A1 (160 mm), a start 1e-3
-#: off: the difference's error is 0.3 ε/mm (truncation) + 1.2e-11 mm/ε (round-off) of
-#: ``A m + b``, least near ε = 5e-6 mm; corrected slopes within 2e-8 of the direct
-#: solve's, as with central differences (which cost a second force evaluation). Not a
-#: fraction of the step: a path of 1e-6 mm steps (a grip's slack) gave ε of 1e-12 mm
-SLOPE_FD_STEP = 3e-8
-#: a slope correction is followed by another while the error it leaves, estimated as the
-#: correction times the contraction of the factorised iterate's Newton correction
-#: (1e-7-1e-4 once the quintic runs, 1e-2 on the first step), exceeds this fraction of
-#: the slope: one correction mid-path, two or three on the first steps
-SLOPE_FD_AGAIN = 1e-8
 #: the quintic (cubic) Hermite predictor extrapolates at most this many times its last
 #: knot interval; a longer step drops knots down to the tangent (a step of 0.29 mm after
 #: one of 0.01 mm took a chain of two bars onto its folded branch). A regular path has 1,
 #: the re-growth after a step cut 2
 HERMITE_REACH = 2.0
-#: a quintic guess whose residual exceeds this fraction of its load level is compared
-#: with the lower-order ones (cubic through two knots, tangent) and the one of least
-#: residual taken: over large steps near a contact's onset (the open-world generator's
-#: 14 mm steps between shape states) the quintic started at 5-100 times the load level
-#: and failed after ten step cuts; mid-path on the presets it is 1e-6-1e-4
-HERMITE_CHECK = 1e-2
 #: the quintic predictor applies from this many reduced unknowns on: below, a
 #: factorisation costs microseconds and the quintic saves nothing, and chains of a few
 #: bars keep the cubic's tested behaviour at singular states (a compressed column's
 #: exact straight-branch guess lands on its zero-length bars)
 QUINTIC_MIN = 200
-#: CG solves before its rate may stop it early (:func:`.krylov.pcg`): a solve is ≈ 0.3 s
-#: against ≈ 9 s per factorisation at 300×300 cells, and CG gains slowly over its first
-#: solves (4 of them stopped it at 3e-4 where 1e-8 was asked, on steps 1, 2, 9 and 10)
-KRYLOV_PATIENCE = 10
-#: elements per chunk of a large system's element tangents (:meth:`PathSolver.reduced_tangent`):
-#: a chunk of 6×6 hinge blocks is 72 MB, against ≈ 1 GB for all of a 300×300-cell sheet's
-TANGENT_CHUNK = 250_000
 
 
-@dataclass
-class _State:
-    z: np.ndarray
-    lam: np.ndarray
-    u: float
-    q: np.ndarray
-    #: total energy, N·mm; ``None`` until :attr:`energy` is first read (most iterates
-    #: are never recorded: 5 µs each of A1's 80-µs iterate)
-    energy_: float | None
-    f: np.ndarray
-    vals: list[ElementValues]
-    extra: list[ElementValues]
-    w: np.ndarray | None
-    r: np.ndarray
-    c: np.ndarray
-    G: sp.csr_matrix | None
-    Gq: sp.csr_matrix | None
-    res: float
-    level: float
-
-    @property
-    def energy(self) -> float:
-        """Total energy of the element values, N·mm (summed on first use)."""
-        if self.energy_ is None:
-            self.energy_ = float(sum(v.energy.sum() for v in self.vals + self.extra))
-        return self.energy_
-
-
-#: an equilibrium iterate (reduced coordinates, multipliers, load, forces, element values);
-#: public name for the path followers built on :class:`PathSolver` (arc length)
-State = _State
-
-
-class PathSolver:
+class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
     """Solves equilibria of ``model`` under ``reduction`` along load paths.
 
     Parameters
@@ -170,7 +97,7 @@ class PathSolver:
         self.n_factorizations = 0
         #: corrections made with an earlier factorisation (chord steps, see :meth:`newton`)
         self.n_chord = 0
-        #: refinement solves of :meth:`refined_solve`
+        #: refinement solves of :meth:`~.sensitivity.SensitivityMixin.refined_solve`
         self.n_refinements = 0
         #: predictor slopes refined because they disagreed with the secant
         self.n_slope_refinements = 0
@@ -197,8 +124,9 @@ class PathSolver:
         self.n_krylov = 0
         self.n_inexact = 0
         self._guess: _State | None = None  # the chosen predictor's state, for newton()
-        #: the factorisation :meth:`refined_solve` made when refinement did not converge
-        #: (of :attr:`factored_state`); the caller's earlier one is stale from then on
+        #: the factorisation :meth:`~.sensitivity.SensitivityMixin.refined_solve` made when
+        #: refinement did not converge (of :attr:`factored_state`); the caller's earlier
+        #: one is stale from then on
         self.refactored = None
         #: extent of the reference geometry, mm (the scale of the slope's differences)
         q0 = np.asarray(reduction.q0, float).reshape(-1, 2)
@@ -220,51 +148,6 @@ class PathSolver:
         #: the current step was cut: every guess is compared (see :meth:`_hermite_guess`)
         self.quintic_cut = False
 
-    # -- one state ----------------------------------------------------------
-    def _state(self, z: np.ndarray, lam: np.ndarray, u: float, order: int = 2) -> _State:
-        red = self.red
-        t0 = time.perf_counter()
-        q = red.q(z, u)
-        if isinstance(self.model, SpringModel):  # evaluated and assembled in one pass
-            vals, extra, f = self.model.values_and_force(q, order)
-        else:
-            vals, extra = self.model.element_values(q, order)
-            f = None
-        self.timings["elements"] += time.perf_counter() - t0
-        if f is None:
-            allv = vals + extra
-            f = assemble_vector([v.dofs for v in allv], [v.force for v in allv], red.n_dof)
-        w = red.weights(z)
-        r = red.JT(f, w)
-        c = np.zeros(0)
-        G = Gq = None
-        if red.bilateral:
-            J = red.J(z)
-            gs, Gs = [], []
-            for b in red.bilateral:
-                gs.append(np.atleast_1d(np.asarray(b.g(q), float)))
-                Gs.append(sp.csr_matrix(b.g_q(q)).reshape(len(gs[-1]), red.n_dof))
-            c = np.concatenate(gs)
-            Gq = sp.vstack(Gs).tocsr()
-            G = (Gq @ J).tocsr()
-            r = r + G.T @ lam
-        level = float(np.abs(f[red.constrained]).max()) if red.constrained.size else 0.0
-        if lam.size:
-            level = max(level, float(np.abs(lam).max()))
-        res = float(np.abs(r).max()) if r.size else 0.0
-        return _State(z, lam, u, q, None, f, vals, extra, w, r, c, G, Gq, res, level)
-
-    def tangent_times(self, s: _State, v: np.ndarray) -> np.ndarray:
-        """``K v`` for a global vector ``v`` ``(n_dof,)`` from the element blocks of ``s``."""
-        allv = self.ensure_tangent(s).vals + s.extra
-        prods = [np.einsum("eij,ej->ei", x.tangent, v[x.dofs]) for x in allv]
-        return assemble_vector([x.dofs for x in allv], prods, self.red.n_dof)
-
-    def full_tangent(self, s: _State) -> sp.csr_matrix:
-        """Global tangent ``K`` ``(n_dof, n_dof)`` at a state."""
-        allv = self.ensure_tangent(s).vals + s.extra
-        return assemble_coo([x.dofs for x in allv], [x.tangent for x in allv], self.red.n_dof)
-
     def _converged(self, s: _State) -> bool:
         o = self.opt
         ok = s.res <= o.rtol * s.level + o.atol
@@ -278,117 +161,6 @@ class PathSolver:
             # constraint violation weighted by the tangent scale so units match
             m += float(s.c @ s.c) * max(s.level, 1.0) ** 2
         return np.sqrt(m)
-
-    def _chunked(self, s: _State) -> bool:
-        """Whether the tangent of ``s`` is assembled from element tangents made in chunks
-        (:data:`TANGENT_CHUNK`): a large system's spring model without extra terms, whose
-        state carries none yet."""
-        return (
-            self.large
-            and isinstance(self.model, SpringModel)
-            and type(self.model).element_values is SpringModel.element_values
-            and not self.model.extra_terms
-            and all(v.tangent is None for v in s.vals)
-        )
-
-    def reduced_tangent(self, s: _State) -> sp.spmatrix:
-        """Reduced tangent at a state (augmented with constraint rows if any)."""
-        red = self.red
-        chunked = self._chunked(s)
-        if not chunked:
-            self.ensure_tangent(s)
-        if self._rpattern is None:
-            weighted = red.weights(red.z0()) is not None
-            self._rpattern = reduced_pattern(
-                [t.dofs for t in self.model.terms],
-                red.index,
-                red.nz,
-                weighted=weighted,
-                # the free dofs' weights are 1 (constraints.Reduction.weights)
-                unit=(red.index >= 0) & (red.index < red.nf) if weighted else None,
-            )
-        if chunked:
-            t0 = time.perf_counter()
-            Kr = self._rpattern.fill_chunks(self.model.tangent_chunks(s.q, TANGENT_CHUNK), s.w)
-            self.timings["elements"] += time.perf_counter() - t0  # kernels and scatter
-        else:
-            Kr = self._rpattern.fill([v.tangent for v in s.vals], s.w)
-        if red.rigid:
-            # the rotation angles' diagonal entries are in the pattern (their bodies'
-            # springs couple them to themselves): add the curvature there, no sparse
-            # sum — into the refilled pattern, before extra terms change the structure
-            Kr.data[self._rpattern.diagonal_slots(red.nf, red.nr)] += red.curvature_diagonal(
-                s.z, s.f
-            )
-        if s.extra or s.G is not None:
-            J = red.J(s.z)
-        if s.extra:
-            Kx = assemble_coo([v.dofs for v in s.extra], [v.tangent for v in s.extra], red.n_dof)
-            Kr = Kr + (J.T @ Kx @ J)
-        if s.G is None:
-            return Kr
-        lamterm = self._multiplier_curvature(s)
-        if lamterm is not None:
-            Kr = Kr + J.T @ sp.csr_matrix(lamterm) @ J
-        k = s.G.shape[0]
-        return sp.bmat([[Kr, s.G.T], [s.G, sp.csr_matrix((k, k))]], format="csc")
-
-    def _multiplier_curvature(self, s: _State) -> sp.spmatrix | None:
-        """``Σ_i λ_i ∂²g_i/∂q²`` with each condition given its own slice of ``λ``."""
-        out = None
-        start = 0
-        for b, n in zip(self.red.bilateral, self._mult_sizes):
-            if b.g_qq is not None:
-                term = sp.csr_matrix(b.g_qq(s.q, s.lam[start : start + n]))
-                out = term if out is None else out + term
-            start += n
-        return out
-
-    def record_state(
-        self, rec: dict, s: _State, its: int, cuts: int, hist: list, u: float | None = None
-    ) -> None:
-        """Append converged state ``s`` to the path record ``rec`` (one place for every path
-        driver: displacement control, arc length, histories); ``u`` defaults to ``s.u``."""
-        rec["u"].append(s.u if u is None else u)
-        rec["F"].append(self.reaction(s))
-        rec["x"].append(s.q.reshape(-1, 2).copy())
-        rec["E"].append(s.energy)
-        rec["it"].append(its)
-        rec["res"].append(s.res)
-        rec["cuts"].append(cuts)
-        rec["rot"].append(self.red.rotations(s.z))
-        rec["tr"].append(self.red.translations(s.z))
-        rec["hist"].append(hist)
-
-    def reaction(self, s: _State) -> float:
-        """Reported force ``dE*/du = (f + G_q^T λ) · q_u`` at an equilibrium, N."""
-        F = float(s.f @ self.red.q_u)
-        if s.Gq is not None and s.lam.size:
-            F += float(s.lam @ (s.Gq @ self.red.q_u))
-        return F
-
-    def _factor(self, s: _State, A: sp.spmatrix | None = None):
-        """Factorise the reduced tangent of ``s`` (``A`` if already assembled)."""
-        t0 = time.perf_counter()
-        if A is None:
-            A = self.reduced_tangent(s)
-        t1 = time.perf_counter()
-        self.n_factorizations += 1
-        solve = self.factorizer(A, symmetric=s.G is None)
-        t2 = time.perf_counter()
-        self.timings["assembly"] += t1 - t0
-        self.timings["factorization"] += t2 - t1
-        self._release_tangents(s)
-        return solve, A
-
-    def _release_tangents(self, s: _State) -> None:
-        """Free the element tangents of a large system's state once its reduced tangent
-        is assembled (300×300 cells: ≈ 0.6 GB per state; the factorised state and the
-        iterate whose tangent CG uses held two sets). :meth:`ensure_tangent` evaluates
-        them again where needed (the load column at a converged state)."""
-        if self.large:
-            s.vals = [dataclasses.replace(v, tangent=None) for v in s.vals]
-            s.extra = [dataclasses.replace(v, tangent=None) for v in s.extra]
 
     # -- Newton -------------------------------------------------------------
     def newton(self, z: np.ndarray, lam: np.ndarray, u: float, solve=None):
@@ -594,14 +366,6 @@ class PathSolver:
         zt = s.z + alpha * d[:nz]
         lt = s.lam + alpha * d[nz:] if s.lam.size else s.lam
         return self._state(zt, lt, s.u, order=1)
-
-    def ensure_tangent(self, s: _State) -> _State:
-        """Give ``s`` its element tangents (in place, if it carries forces only); ``s``."""
-        if any(v.tangent is None for v in s.vals + s.extra):
-            t0 = time.perf_counter()
-            s.vals, s.extra = self.model.element_values(s.q, 2)  # forces as before
-            self.timings["elements"] += time.perf_counter() - t0
-        return s
 
     # -- path -----------------------------------------------------------------
     def solve_path(
@@ -926,366 +690,6 @@ class PathSolver:
             )
         return msg
 
-    def _load_tangent(self, s: _State) -> tuple[np.ndarray, np.ndarray]:
-        """``(K + Σλ g_qq) q_u`` ``(n_dof,)`` and ``G_q q_u`` ``(n_mult,)`` at a state.
-
-        Only the elements on a driven dof contribute to ``K q_u`` (a clamp edge of a
-        sheet: a few per cent of its springs), so only their blocks are multiplied.
-        """
-        qu = self.red.q_u
-        chunked = self._chunked(s)  # then only the loaded elements' tangents are made
-        if not chunked:
-            self.ensure_tangent(s)
-        dofs, prods = [], []
-        for k, x in enumerate(s.vals + s.extra):
-            sel = self._loaded_elements(k, x.dofs) if k < len(s.vals) else None
-            if sel is None:
-                sel = np.flatnonzero(np.any(qu[x.dofs] != 0, axis=1))
-            if sel.size:
-                d = x.dofs[sel]
-                dofs.append(d)
-                T = self.model.term_tangent(k, s.q, sel) if chunked else x.tangent[sel]
-                prods.append(np.einsum("eij,ej->ei", T, qu[d]))
-        Kqu = assemble_vector(dofs, prods, self.red.n_dof)
-        H = self._multiplier_curvature(s) if s.G is not None else None
-        if H is not None:
-            Kqu = Kqu + H @ qu
-        gu = s.Gq @ qu if s.Gq is not None else np.zeros(0)
-        return Kqu, gu
-
-    def _loaded_elements(self, k: int, dofs: np.ndarray) -> np.ndarray:
-        """Indices of the elements of spring term ``k`` with a driven dof (cached)."""
-        hit = self._loaded.get(k)
-        if hit is None or hit[0] is not dofs:
-            sel = np.flatnonzero(np.any(self.red.q_u[dofs] != 0, axis=1))
-            hit = self._loaded[k] = (dofs, sel)
-        return hit[1]
-
-    def _slope(self, s: _State, solve, secant: np.ndarray | None = None) -> np.ndarray:
-        """``dz/du`` at the equilibrium ``s`` for the next step's predictor.
-
-        From the factorisation of the last Newton iterate (:attr:`factored_state`),
-        one to three corrections away: accurate to those corrections, unless the
-        tangent is nearly singular (near a limit point ``K⁻¹`` amplifies the
-        difference of the tangents) or rigid bodies rotate. Then it is solved with
-        the converged state's own tangent by :meth:`refined_solve` (to
-        :data:`SLOPE_TOL`): always where rigid bodies rotate (the iterate's slope
-        left the predictor of A3, a point force on a pivoted body, 10-50× worse
-        every other step: 40 → 24 factorisations per 20-step curve), and wherever it
-        differs from the ``secant`` of the last two states by more than
-        :data:`SLOPE_CHECK` of the secant (B1 with contact near a limit point at
-        48 mm: the iterate's slope made every step cut fail).
-        """
-        f = self.factored_state if self.factored_state is not None else s
-        if f is s and not self.single:
-            return self._tangent_direction(s, solve)
-        if not self.red.rigid and not self.large:
-            d = self._tangent_direction(f, solve)
-            if (
-                secant is None
-                or not secant.size
-                or np.abs(d - secant).max() <= SLOPE_CHECK * np.abs(secant).max()
-            ):
-                return d
-            self.n_slope_refinements += 1
-        Kqu, gu = self._load_tangent(s)
-        b = self.red.JT(Kqu, s.w)
-        if s.c.size:
-            b = np.concatenate([b, gu])
-        tol = LARGE_SLOPE_TOL if self.large else SLOPE_TOL
-        out = -self.refined_solve(s, solve, b[:, None], tol)[: self.red.nz, 0]
-        self._release_tangents(s)  # the last equilibrium is kept through the next step
-        return out
-
-    def _hermite_guess(
-        self, z: np.ndarray, dz_du: np.ndarray, knots: list, u: float, lam: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray | None]:
-        """The quintic predictor's guess at ``u`` and its slope there (``None``: tangent).
-
-        The Hermite polynomial through ``knots`` (three, fewer after a long step); its
-        state is evaluated here with tangents and handed to :meth:`newton`, which
-        factorises it. A residual above :data:`HERMITE_CHECK` of the load level has the
-        lower orders tried too (force evaluations), the least residual kept.
-        """
-        cands = [knots[i:] for i in range(len(knots) - 1)] + [None]  # highest order first
-        best = None
-        for k, kn in enumerate(cands):
-            if kn is None:
-                zg, mg = z + (u - knots[-1][0]) * dz_du, None
-            else:
-                zg, mg = hermite_knots(kn, u, derivative=True)
-            st = self._state(zg, lam, u, order=2 if k == 0 else 1)
-            if best is None or (np.isfinite(st.res) and not st.res >= best[0].res):
-                best = (st, mg)
-            if k == 0 and not st.res > HERMITE_CHECK * st.level and not self.quintic_cut:
-                break
-        self._guess = best[0]
-        return best[0].z, best[1]
-
-    def _exact_slope(self, s: _State, solve, m_guess: np.ndarray | None) -> np.ndarray:
-        """``dz/du`` at the equilibrium ``s`` to ~1e-9 relative, for the quintic predictor.
-
-        The quintic extrapolation amplifies slope errors: with the factorised iterate's
-        slope (1e-6-1e-4 off, see :meth:`_slope`) its guesses were 100× worse than with
-        exact slopes. A start ``m`` — ``m_guess``, the derivative at ``s.u`` of this
-        step's Hermite predictor (1e-4-1e-3 off, no solve), else the
-        factorised iterate's slope — is corrected by ``m ← m - M⁻¹ (A m + b)`` with this
-        step's factorisation ``M``, where ``A m + b = d/dε r(z + ε m, u + ε)`` is the
-        residual's derivative along the path, by a one-sided difference over
-        ``ε =`` :data:`SLOPE_FD_STEP` × :attr:`extent` (one force evaluation, no
-        tangent of ``s`` and no refill). ``M`` is the tangent of an
-        iterate one correction from ``s``, so each correction gains that correction's
-        contraction (1e-7-1e-4). The difference carries everything the residual does
-        (rigid bodies' rotations, extra terms); for A3's pivoted body
-        :meth:`_slope`'s refinement to :data:`SLOPE_TOL` passed slopes 1e-4-8e-3 off
-        (the scale-aware test's ``max|A|`` is set by the rotations' entries), these are
-        within 1e-7 of a direct solve.
-        """
-        f = self.factored_state if self.factored_state is not None else s
-        if f is s:
-            return self._tangent_direction(s, solve)
-        if m_guess is not None and f.u == s.u:
-            m = m_guess
-        else:
-            m = self._tangent_direction(f, solve)
-        if not m.size:  # nothing free: the path is the load map
-            return m
-        eps = SLOPE_FD_STEP * max(self.extent, 1e-300)
-        # a factorisation of an earlier step (the guess met the tolerance: nothing was
-        # factorised in this one) contracts by only ~0.1 per correction
-        rate = min(self.factored_rho, 1.0) if f.u == s.u else 0.1
-        for _ in range(3 if f.u == s.u else 8):
-            up = self._state(s.z + eps * m, s.lam, s.u + eps, order=1)
-            t0 = time.perf_counter()
-            dm = solve((up.r - s.r) / eps)
-            self.timings["solve"] += time.perf_counter() - t0
-            self.n_solves += 1
-            m = m - dm
-            if rate * np.abs(dm).max() <= SLOPE_FD_AGAIN * np.abs(m).max():
-                break
-        return m
-
-    def _large_guess(
-        self,
-        z: np.ndarray,
-        z_guess: np.ndarray,
-        dz_du: np.ndarray,
-        prev: tuple[float, np.ndarray] | None,
-        u_now: float,
-        du: float,
-        lam: np.ndarray,
-    ) -> np.ndarray:
-        """The predictor of lowest energy among the configured one, the tangent's and the
-        secant's, for a large system (:data:`LARGE_SYSTEM`).
-
-        At fixed ``u`` the equilibrium minimises the energy, so ``E(guess) - E* ≈ ½ eᵀKe``:
-        the lowest energy is the guess nearest in the energy norm. Each candidate costs a
-        force evaluation (≈ 0.5 s at 300×300 cells) against ≈ 10 s per factorisation; the
-        cubic extrapolation to the next step weighs the last slope with ``4h`` and can be
-        far worse than the tangent (300×300 cells: twice the equilibrium's energy at
-        u = 255 mm, and 11 factorisations for that step). The chosen state is handed to
-        :meth:`newton` (no second evaluation).
-        """
-        u = u_now + du
-        cands = {self.opt.predictor: z_guess, "tangent": z + du * dz_du}
-        if prev is not None and u_now != prev[0]:
-            cands["secant"] = z + du * (z - prev[1]) / (u_now - prev[0])
-        best: tuple[str, _State] | None = None
-        for name, zc in cands.items():
-            st = self._state(zc, lam, u, order=1)
-            if np.isfinite(st.energy) and (best is None or st.energy < best[1].energy):
-                best = (name, st)
-            st = None
-        if best is None:
-            return z_guess
-        self.predictors[best[0]] = self.predictors.get(best[0], 0) + 1
-        self._guess = best[1]
-        return best[1].z
-
-    def _tangent_direction(self, s: _State, solve) -> np.ndarray:
-        """``dz/du`` at an equilibrium from ``d/du [r; g] = 0``."""
-        Kqu, gu = self._load_tangent(s)
-        rhs = self.red.JT(Kqu, s.w)
-        if s.c.size:
-            rhs = np.concatenate([rhs, gu])
-        self.n_solves += 1
-        return -solve(rhs)[: self.red.nz]
-
-    def _sensitivities(self, s: _State, solve, slope: bool = False, positions: bool = True):
-        """``dF/dp`` and ``dx/dp`` by implicit differentiation of the equilibrium.
-
-        ``A [dz; dλ] = -[J^T ∂f/∂p; 0]`` with ``A = [[K_r, G^T], [G, 0]]``, then
-        ``dF/dp = ∂f/∂p·q_u + ((K + Σλ g_qq) q_u)·(J dz) + dλ·(G_q q_u)``.
-
-        Without ``positions`` only the load column ``A [dz/du; dλ/du] = -[J^T (K +
-        Σλ g_qq) q_u; G_q q_u]`` (the predictor's slope) is solved: ``A`` is
-        symmetric, so the last two terms of ``dF/dp`` are ``(dz/du)·(J^T ∂f/∂p)``
-        (adjoint) — one column instead of one per parameter plus the slope.
-
-        ``solve`` may hold the tangent of an earlier Newton iterate
-        (:attr:`factored_state`): the solve is then refined against this state's
-        own tangent (:meth:`refined_solve`) instead of refactorising.
-
-        Returns ``{p: (dF/dp, dx/dp (n_nodes, 2) or None)}``; with ``slope``, also
-        ``dz/du`` ``(nz,)``, solved in the same refined solve.
-        """
-        red = self.red
-        f_p = self.model.force_parameter_derivatives(s.q) if positions else None
-        Kqu, gu = self._load_tangent(s)
-        b_u = red.JT(Kqu, s.w)
-        if s.c.size:
-            b_u = np.concatenate([b_u, gu])
-        # columns: the parameters' (with positions), then the load's (slope or adjoint)
-        cols = []
-        if positions:
-            names = sorted(f_p)
-            B = np.stack([red.JT(f_p[p], s.w) for p in names], axis=1)
-            cols.append(np.vstack([B, np.zeros((s.c.size, len(names)))]) if s.c.size else B)
-        if slope or not positions:
-            cols.append(b_u[:, None])
-        rhs = np.column_stack(cols)
-        if self.factored_state is s and not self.single:
-            sol = -solve(rhs)
-            self.n_solves += 1
-        else:
-            sol = -self.refined_solve(s, solve, rhs, patient=not positions)
-        dz_du = sol[: red.nz, -1]
-        if not positions:  # (dz/du)·(J^T ∂f/∂p) = ∂f/∂p · (J dz/du): dF/dp = ∂f/∂p · dq/du
-            out = {p: (v, None) for p, v in self._parameter_work(s, red.q_u + red.Jv(dz_du, s.w))}
-            return (out, dz_du) if slope else out
-        out = {}
-        for k, p in enumerate(names):
-            dq = red.Jv(sol[: red.nz, k], s.w)
-            dF = float(f_p[p] @ red.q_u + Kqu @ dq)
-            if gu.size:
-                dF += float(sol[red.nz :, k] @ gu)
-            out[p] = (dF, dq.reshape(-1, 2))
-        if slope:
-            return out, dz_du
-        return out
-
-    def _parameter_work(self, s: _State, dq: np.ndarray) -> list[tuple[str, float]]:
-        """``(p, ∂f/∂p · dq)`` for every parameter, sorted by name, at state ``s``.
-
-        A :class:`~bipanto.model.SpringModel` without extra terms has ``∂f/∂k = f / k``
-        per spring: the products come from the element forces ``s`` carries (0.02 against
-        0.07 ms for A1's assembled ``∂f/∂p``); other models assemble their ``∂f/∂p``.
-        """
-        m = self.model
-        if m.extra_terms or type(m).force_parameter_derivatives is not (
-            SpringModel.force_parameter_derivatives
-        ):
-            f_p = m.force_parameter_derivatives(s.q)
-            return [(p, float(f_p[p] @ dq)) for p in sorted(f_p)]
-        out: dict[str, float] = {}
-        for t, v in zip(m.terms, s.vals):
-            w = np.einsum("ej,ej->e", v.force, dq[v.dofs]) / t.k
-            for p, idx in t.parameter_groups():
-                out[p] = out.get(p, 0.0) + float(w[idx].sum())
-        return sorted(out.items())
-
-    def refined_solve(
-        self, s: _State, solve, B: np.ndarray, tol: float | None = None, patient: bool = False
-    ) -> np.ndarray:
-        """``A⁻¹ B`` for the reduced (augmented) tangent ``A`` of ``s``, by iterative
-        refinement on ``solve``, a factorisation of a nearby tangent.
-
-        From an iterate one Newton correction away, each refinement step gains the
-        factor ``‖A_old⁻¹(A - A_old)‖`` — about the residual contraction of that
-        correction (1e-4 on A1) — so two or three solves give a residual at round-off,
-        for the price of one refill and no factorisation. Accepted when
-        ``‖A X - B‖∞ ≤`` :data:`REFINE_TOL` ``(‖B‖∞ + max|A| ‖X‖∞)``; if the
-        refinement stalls (a solve that does not gain 10×, or :data:`REFINE_STEPS` of
-        them), ``A`` is factorised after all; ``patient``: while each solve gains 2× and
-        the rate projects convergence within :data:`PATIENT_STEPS`. ``tol`` replaces
-        :data:`REFINE_TOL`.
-        """
-        tol = REFINE_TOL if tol is None else tol
-        A = self.reduced_tangent(s)
-        if self.large:
-            X = self._krylov_solve(A, solve, B, tol)
-        else:
-            X = self._refine(A, solve, B, tol, patient)
-        if X is not None:
-            return X
-        # not converged: factorise A itself
-        self.factored_state = None
-        fresh, _ = self._factor(s, A)
-        self.factored_state = s
-        self.refactored = fresh
-        if self.single:  # a single-precision factor: CG on A with it (a few solves)
-            X = self._krylov_solve(A, fresh, B, tol)
-            if X is not None:
-                return X
-        self.n_solves += 1
-        return fresh(B)
-
-    def _refine(
-        self, A: sp.spmatrix, solve, B: np.ndarray, tol: float, patient: bool
-    ) -> np.ndarray | None:
-        """Iterative refinement of ``A⁻¹ B`` on ``solve`` (see :meth:`refined_solve`), or
-        ``None`` when it stalls."""
-        X = solve(B)
-        self.n_solves += 1
-        amax = float(np.abs(A.data).max()) if A.nnz else 0.0  # abs(A) copies: 0.3 ms on A1
-        last = math.inf
-        steps = PATIENT_STEPS if patient else REFINE_STEPS
-        for k in range(steps):
-            R = B - A @ X
-            rel = np.abs(R).max() / max(np.abs(B).max() + amax * np.abs(X).max(), 1e-300)
-            if rel <= tol:
-                return X
-            c = rel / last  # contraction of the last refinement (0 before the first)
-            if not patient and not c < 0.1:
-                break  # not contracting: factorise A itself
-            if patient and (c >= 0.5 or (c > 0 and math.log(tol / rel) / math.log(c) > steps - k)):
-                break  # not contracting, or too slowly to finish in time
-            last = rel
-            X = X + solve(R)
-            self.n_solves += 1
-            self.n_refinements += 1
-        log.debug("refinement stalled at relative residual %.2g: refactorising", last)
-        return None
-
-    def _krylov_solve(self, A, solve, B: np.ndarray, tol: float) -> np.ndarray | None:
-        """``A⁻¹ B`` column by column by CG preconditioned with ``solve``, or ``None``
-        if a column misses ``tol`` within :data:`KRYLOV_MAXITER` solves (see
-        :mod:`.krylov`; accepted by the same residual test as the refinement)."""
-        X = np.empty((A.shape[0], B.shape[1]))
-        for j in range(B.shape[1]):
-            out = self._pcg(A, B[:, j], solve, tol, KRYLOV_MAXITER, 0.0, "refined solve")
-            if not out.converged:
-                return None
-            X[:, j] = out.x
-        return X
-
-    def _pcg(self, A, b, solve, tol: float, maxiter: int, atol: float, what: str):
-        """:func:`.krylov.pcg` with the solver's counters and timers; a miss is logged.
-
-        Not tried when the preconditioner (the last factorisation) is indefinite: CG needs
-        it positive definite and stopped after 2-3 solves on every such try (300×300
-        cells, steps 8-10).
-        """
-        if self.factorizer.n_negative:
-            return KrylovResult(np.zeros_like(b), False, 0, math.inf, "indefinite", [math.inf])
-        t0 = time.perf_counter()
-        out = pcg(A, b, solve, tol, maxiter, atol=atol, patience=KRYLOV_PATIENCE)
-        self.timings["solve"] += time.perf_counter() - t0
-        self.n_solves += out.iterations
-        self.n_krylov += out.iterations
-        if not out.converged:
-            log.info(
-                "CG (%s) on a %d-unknown tangent: %s after %d solves (residual %.2g N, "
-                "relative %.2g): factorising",
-                what,
-                A.shape[0],
-                out.reason,
-                out.iterations,
-                out.history[-1],
-                out.relative_residual,
-            )
-        return out
-
     @staticmethod
     def _min_eig(A: sp.spmatrix) -> float:
         """Eigenvalue of smallest magnitude (shift-invert about 0)."""
@@ -1298,54 +702,6 @@ class PathSolver:
             return float(w[0])
         except (RuntimeError, spla.ArpackError):
             return float("nan")
-
-
-def hermite_knots(knots, u, derivative: bool = False):
-    """Hermite interpolation (extrapolation) through values and slopes at knots.
-
-    ``knots``: ``[(u_i, z_i, m_i)]`` with distinct ``u_i``, ``z_i`` and ``m_i = dz/du``
-    arrays of one shape; the polynomial of degree ``2 len(knots) - 1`` (quintic for
-    three knots) at ``u``; with ``derivative``, also its ``d/du``. The divided
-    differences run on the weights of the ``2 len(knots)`` data (scalars), then one
-    product with the stacked data per result (A1: 15 vector operations of 1.6 k entries
-    were 70 µs).
-    """
-    n = 2 * len(knots)
-    t = [kn[0] for kn in knots for _ in (0, 1)]
-    # the weights of the data z_0, m_0, z_1, m_1, ... in each divided difference
-    unit = [[1.0 if j == i else 0.0 for j in range(n)] for i in range(n)]
-    col = [unit[2 * (i // 2)] for i in range(n)]
-    coef = [col[0]]
-    for j in range(1, n):
-        col = [
-            unit[i + 1]
-            if j == 1 and i % 2 == 0
-            else [(b - a) / (t[i + j] - t[i]) for a, b in zip(col[i], col[i + 1])]
-            for i in range(n - j)
-        ]
-        coef.append(col[0])
-    w, dw = coef[-1], [0.0] * n
-    for j in range(n - 2, -1, -1):  # Horner, with the derivative alongside
-        x = u - t[j]
-        dw = [a + x * b for a, b in zip(w, dw)]
-        w = [c + x * a for c, a in zip(coef[j], w)]
-    data = np.array([x for kn in knots for x in (kn[1], kn[2])])  # (2k, ...)
-    if derivative:
-        return np.dot(w, data), np.dot(dw, data)
-    return np.dot(w, data)
-
-
-def hermite(u0, z0, m0, u1, z1, m1, u):
-    """Cubic Hermite extrapolation of ``z(u)`` from values and slopes at ``u0``, ``u1``."""
-    h = u1 - u0
-    t = (u - u0) / h
-    t2, t3 = t * t, t * t * t
-    return (
-        (2 * t3 - 3 * t2 + 1) * z0
-        + (t3 - 2 * t2 + t) * h * m0
-        + (-2 * t3 + 3 * t2) * z1
-        + (t3 - t2) * h * m1
-    )
 
 
 def check_path(displacements: Sequence[float] | np.ndarray) -> np.ndarray:
