@@ -6,8 +6,9 @@ Equilibrium in reduced coordinates ``z`` (see :mod:`bipanto.constraints`)::
 
 with the reduced tangent ``K_r = J^T K J + Σ f_i ∂²q_i/∂z²`` (+ multiplier
 terms). Each recorded displacement is reached from the previous one with a
-tangent predictor, Newton iterations with a residual line search, and step
-halving on failure followed by re-growth.
+predicted guess (by default the quintic Hermite extrapolation of
+:mod:`.predictors`, the cubic where it fails), Newton iterations with a residual
+line search, and step halving on failure followed by re-growth.
 
 :class:`PathSolver` is put together from mixins, one concept per module: the
 evaluation of iterates (:mod:`.state`), the predictors (:mod:`.predictors`) and the
@@ -83,6 +84,15 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         Eliminated constraints and the load map ``q(z, u)``.
     options
         Newton options.
+
+    Notes
+    -----
+    The public methods on states — :meth:`~.state.StateMixin.reduced_tangent`,
+    :meth:`~.state.StateMixin.full_tangent`, :meth:`~.state.StateMixin.tangent_times`,
+    :meth:`~.state.StateMixin.reaction`, :meth:`~.state.StateMixin.record_state`,
+    :meth:`~.state.StateMixin.ensure_tangent` — come from
+    :class:`~.state.StateMixin`, and :meth:`~.sensitivity.SensitivityMixin.refined_solve`
+    from :class:`~.sensitivity.SensitivityMixin`.
     """
 
     def __init__(
