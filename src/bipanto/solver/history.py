@@ -160,7 +160,7 @@ class _Walker:
         self.dz_du: np.ndarray | None = None  # slope at the reference state (first step)
         self.pts: list[tuple[float, np.ndarray]] = [(0.0, self.z)]  # states of this branch
         self.direction = 0  # sign of the last accepted step
-        self.state = None  # last converged _State
+        self.state = None  # last converged State
         self.travel = 0.0
         self.rec: dict[str, list] = {
             k: []

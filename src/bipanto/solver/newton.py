@@ -37,8 +37,7 @@ from .predictors import hermite_knots as hermite_knots  # re-exported
 from .result import ConvergenceError, PathResult
 from .sensitivity import SensitivityMixin
 from .stability import count_negative
-from .state import State as State  # re-exported
-from .state import StateMixin, _State
+from .state import State, StateMixin  # State re-exported: the arc-length follower's states
 
 log = logging.getLogger(__name__)
 
@@ -112,7 +111,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         #: predictor slopes refined because they disagreed with the secant
         self.n_slope_refinements = 0
         #: the state whose tangent the last factorisation of :meth:`newton` holds
-        self.factored_state: _State | None = None
+        self.factored_state: State | None = None
         #: element indices of each fixed-connectivity term that touch a driven dof
         self._loaded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._rpattern = None  # assembly.ReducedPattern of the tangent, on first need
@@ -133,7 +132,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         #: (large systems), and the Newton corrections CG made without a factorisation
         self.n_krylov = 0
         self.n_inexact = 0
-        self._guess: _State | None = None  # the chosen predictor's state, for newton()
+        self._guess: State | None = None  # the chosen predictor's state, for newton()
         #: the factorisation :meth:`~.sensitivity.SensitivityMixin.refined_solve` made when
         #: refinement did not converge (of :attr:`factored_state`); the caller's earlier
         #: one is stale from then on
@@ -158,14 +157,14 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         #: the current step was cut: every guess is compared (see :meth:`_hermite_guess`)
         self.quintic_cut = False
 
-    def _converged(self, s: _State) -> bool:
+    def _converged(self, s: State) -> bool:
         o = self.opt
         ok = s.res <= o.rtol * s.level + o.atol
         if s.c.size:
             ok = ok and float(np.abs(s.c).max()) <= o.ctol
         return ok
 
-    def _merit(self, s: _State) -> float:
+    def _merit(self, s: State) -> float:
         m = float(s.r @ s.r)
         if s.c.size:
             # constraint violation weighted by the tangent scale so units match
@@ -309,7 +308,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
             hist.append(s.res)
 
     def _inexact_correction(
-        self, s: _State, solve, rhs: np.ndarray, tol: float, prev: float | None = None
+        self, s: State, solve, rhs: np.ndarray, tol: float, prev: float | None = None
     ):
         """A large system's Newton correction ``-A⁻¹ r`` by CG on the tangent ``A`` of
         ``s``, preconditioned by ``solve`` (an earlier iterate's factorisation), and
@@ -336,7 +335,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         self.n_inexact += 1
         return out.x, None
 
-    def _energy_descent(self, s: _State, d: np.ndarray) -> float:
+    def _energy_descent(self, s: State, d: np.ndarray) -> float:
         """``dE/dα = r · d`` of a large system's Newton direction, if usable, else 0.
 
         Without multipliers ``r = ∂E/∂z``, and with a positive definite tangent the
@@ -352,7 +351,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         rd = float(s.r @ d[: self.red.nz])
         return rd if rd < -1e-9 * max(abs(s.energy), 1.0) else 0.0
 
-    def _polish(self, s: _State, solve, hist: list) -> _State:
+    def _polish(self, s: State, solve, hist: list) -> State:
         """One more chord step after a chord step met the tolerance, if it lowers the merit.
 
         A chord step lands just below the tolerance where Newton's last, quadratic step
@@ -370,7 +369,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
             return t
         return s
 
-    def _trial(self, s: _State, d: np.ndarray, alpha: float) -> _State:
+    def _trial(self, s: State, d: np.ndarray, alpha: float) -> State:
         """Force-only state at ``s + alpha d`` (``d`` stacks ``dz`` and ``dλ``)."""
         nz = self.red.nz
         zt = s.z + alpha * d[:nz]
@@ -484,7 +483,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         positions = sensitivities != "force" or hasattr(self.model, "commit")
         message = ""
         complete = True
-        last_ok: _State | None = None
+        last_ok: State | None = None
         for ut in path:
             h_full = ut - u_now
             h = h_full
@@ -678,7 +677,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         )
         return result, (failed if not complete else None)
 
-    def _diagnose_failure(self, s: _State | None) -> str:
+    def _diagnose_failure(self, s: State | None) -> str:
         """A hint on why the path stopped: the tangent's stability at the last equilibrium."""
         if s is None or self.red.nz > 50000:
             return ""

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from .state import _State
+from .state import State
 
 #: relative residual to which the predictor's slope is refined (a predictor needs no more)
 SLOPE_TOL = 1e-10
@@ -54,7 +54,7 @@ class PredictorMixin:
     and evaluate states with its methods.
     """
 
-    def _slope(self, s: _State, solve, secant: np.ndarray | None = None) -> np.ndarray:
+    def _slope(self, s: State, solve, secant: np.ndarray | None = None) -> np.ndarray:
         """``dz/du`` at the equilibrium ``s`` for the next step's predictor.
 
         From the factorisation of the last Newton iterate (:attr:`factored_state`),
@@ -115,7 +115,7 @@ class PredictorMixin:
         self._guess = best[0]
         return best[0].z, best[1]
 
-    def _exact_slope(self, s: _State, solve, m_guess: np.ndarray | None) -> np.ndarray:
+    def _exact_slope(self, s: State, solve, m_guess: np.ndarray | None) -> np.ndarray:
         """``dz/du`` at the equilibrium ``s`` to ~1e-9 relative, for the quintic predictor.
 
         The quintic extrapolation amplifies slope errors: with the factorised iterate's
@@ -183,7 +183,7 @@ class PredictorMixin:
         cands = {self.opt.predictor: z_guess, "tangent": z + du * dz_du}
         if prev is not None and u_now != prev[0]:
             cands["secant"] = z + du * (z - prev[1]) / (u_now - prev[0])
-        best: tuple[str, _State] | None = None
+        best: tuple[str, State] | None = None
         for name, zc in cands.items():
             st = self._state(zc, lam, u, order=1)
             if np.isfinite(st.energy) and (best is None or st.energy < best[1].energy):
@@ -195,7 +195,7 @@ class PredictorMixin:
         self._guess = best[1]
         return best[1].z
 
-    def _tangent_direction(self, s: _State, solve) -> np.ndarray:
+    def _tangent_direction(self, s: State, solve) -> np.ndarray:
         """``dz/du`` at an equilibrium from ``d/du [r; g] = 0``."""
         Kqu, gu = self._load_tangent(s)
         rhs = self.red.JT(Kqu, s.w)

@@ -17,7 +17,7 @@ import scipy.sparse as sp
 
 from ..model import SpringModel
 from .krylov import KrylovResult, pcg
-from .state import _State
+from .state import State
 
 #: the path solver's logger: these records keep the name they had in :mod:`.newton`
 log = logging.getLogger("bipanto.solver.newton")
@@ -47,7 +47,7 @@ class SensitivityMixin:
     reduction, factoriser and counters, and factorise with its methods.
     """
 
-    def _sensitivities(self, s: _State, solve, slope: bool = False, positions: bool = True):
+    def _sensitivities(self, s: State, solve, slope: bool = False, positions: bool = True):
         """``dF/dp`` and ``dx/dp`` by implicit differentiation of the equilibrium.
 
         ``A [dz; dλ] = -[J^T ∂f/∂p; 0]`` with ``A = [[K_r, G^T], [G, 0]]``, then
@@ -100,7 +100,7 @@ class SensitivityMixin:
             return out, dz_du
         return out
 
-    def _parameter_work(self, s: _State, dq: np.ndarray) -> list[tuple[str, float]]:
+    def _parameter_work(self, s: State, dq: np.ndarray) -> list[tuple[str, float]]:
         """``(p, ∂f/∂p · dq)`` for every parameter, sorted by name, at state ``s``.
 
         A :class:`~bipanto.model.SpringModel` without extra terms has ``∂f/∂k = f / k``
@@ -121,7 +121,7 @@ class SensitivityMixin:
         return sorted(out.items())
 
     def refined_solve(
-        self, s: _State, solve, B: np.ndarray, tol: float | None = None, patient: bool = False
+        self, s: State, solve, B: np.ndarray, tol: float | None = None, patient: bool = False
     ) -> np.ndarray:
         """``A⁻¹ B`` for the reduced (augmented) tangent ``A`` of ``s``, by iterative
         refinement on ``solve``, a factorisation of a nearby tangent.
