@@ -49,4 +49,8 @@ fi
 
 .venv/bin/ruff check src tests benchmarks docs scripts
 .venv/bin/ruff format --check src tests benchmarks docs scripts
-.venv/bin/python -m pytest -q "$@"
+# Two test processes (BIPANTO_TEST_WORKERS; 0 runs in this process): most tests use one core,
+# and the diagnosis tests' own two workers leave the second one idle in their serial parts
+# (the serial suite took 28 min on a 2-vCPU AMD EPYC VM). Whole files go to one process, so a
+# module's shared fixture (one diagnosis of a data set) is computed once.
+.venv/bin/python -m pytest -q -n "${BIPANTO_TEST_WORKERS:-2}" --dist loadfile "$@"
