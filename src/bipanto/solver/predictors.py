@@ -180,7 +180,9 @@ class PredictorMixin:
         :meth:`newton` (no second evaluation).
         """
         u = u_now + du
-        cands = {self.opt.predictor: z_guess, "tangent": z + du * dz_du}
+        # large systems take the cubic where the quintic is asked for: name what was made
+        made = "cubic" if self.opt.predictor == "quintic" else self.opt.predictor
+        cands = {made: z_guess, "tangent": z + du * dz_du}
         if prev is not None and u_now != prev[0]:
             cands["secant"] = z + du * (z - prev[1]) / (u_now - prev[0])
         best: tuple[str, State] | None = None
