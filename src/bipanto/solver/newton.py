@@ -421,7 +421,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
             log.info(
                 "%s: the quintic predictor stopped at u = %.6g mm; the path again with the cubic",
                 name,
-                result.displacement[-1] if result.displacement.size else 0.0,
+                failed[0],
             )
             self.n_fallbacks += 1
             shown[1] = 0
