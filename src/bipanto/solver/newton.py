@@ -491,36 +491,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
             self.quintic_cut = False  # the guesses of a cut step are all compared
             while True:
                 du = h if abs(ut - u_now) > abs(h) * (1 + 1e-12) else ut - u_now
-                z_guess = z
-                m_guess = None
-                if o.predictor in slopes and dz_du is not None:
-                    z_guess = z + du * dz_du
-                    if self.quintic and knots and knots[-1][0] == u_now:
-                        # Hermite through the last three (two) states' values and slopes
-                        poly = knots[-3:]
-                        while len(poly) > 1 and abs(du) > HERMITE_REACH * abs(
-                            poly[-1][0] - poly[-2][0]
-                        ):
-                            poly = poly[1:]
-                        z_guess, m_guess = self._hermite_guess(z, dz_du, poly, u_now + du, lam)
-                    elif (
-                        o.predictor in ("cubic", "quintic")
-                        and prev_slope is not None
-                        and prev[0] == prev_slope[0]
-                    ):
-                        # cubic through the values and slopes of the last two states
-                        z_guess = hermite(*prev, prev_slope[1], u_now, z, dz_du, u_now + du)
-                    elif (
-                        o.predictor in ("quadratic", "cubic", "quintic") and prev_slope is not None
-                    ):
-                        # curvature of the path from the change of slope between states
-                        z_guess = z_guess + 0.5 * du * du * (dz_du - prev_slope[1]) / (
-                            u_now - prev_slope[0]
-                        )
-                    if self.large:
-                        z_guess = self._large_guess(z, z_guess, dz_du, prev, u_now, du, lam)
-                elif o.predictor == "secant" and prev is not None and u_now != prev[0]:
-                    z_guess = z + du * (z - prev[1]) / (u_now - prev[0])
+                z_guess, m_guess = self._predict(z, lam, u_now, du, dz_du, knots, prev, prev_slope)
                 solve = None  # the caller's factor must not outlive into the next solve
                 # the last equilibrium's factorisation, for a first chord correction
                 # (popped: newton() holds the only reference and frees it to refactorise)
@@ -529,41 +500,8 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
                 )
                 its += it
                 hist.extend(hh)
-                if (
-                    ok
-                    and o.max_correction > 0
-                    and z_guess is not z
-                    and cuts < o.max_cuts
-                    and z.size
-                ):
-                    # a converged state far from the prediction may lie on another
-                    # branch of equilibria: retry with a smaller step
-                    corr = float(np.abs(s.z - z_guess).max())
-                    incr = float(np.abs(z_guess - z).max())
-                    self.last_ratios.append(corr / max(incr, 1e-300))
-                    if corr > o.max_correction * incr:
-                        ok = False
-                        log.info(
-                            "%s: correction %.3g mm exceeds %.3g x the predicted "
-                            "increment %.3g mm at u = %.6g mm",
-                            name,
-                            corr,
-                            o.max_correction,
-                            incr,
-                            u_now + du,
-                        )
-                if ok and last_ok is not None and s.level > LEVEL_JUMP * last_ok.level > 0:
-                    # a reaction 1000× the last one within one (sub)step is a degenerate
-                    # state (bars of ~zero length give forces of 1e18 N, and a residual of
-                    # 2000 N passes a tolerance relative to them), not a path: cut
+                if ok and self._rejected(s, z, z_guess, cuts, last_ok, name):
                     ok = False
-                    log.info(
-                        "%s: load level jumped from %.3g to %.3g N at u = %.6g mm",
-                        name,
-                        last_ok.level,
-                        s.level,
-                        u_now + du,
-                    )
                 if ok:
                     prev = (u_now, z)
                     z, lam, u_now = s.z, s.lam, s.u
@@ -643,8 +581,126 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
                         sens_x.setdefault(p, []).append(dx)
             if progress is not None:
                 progress(1)
+        result = self._path_result(
+            rec,
+            sens_F if sensitivities else None,
+            sens_x if sensitivities and positions else None,
+            complete,
+            message,
+            path,
+            name,
+        )
+        return result, (failed if not complete else None)
+
+    def _predict(
+        self,
+        z: np.ndarray,
+        lam: np.ndarray,
+        u_now: float,
+        du: float,
+        dz_du: np.ndarray | None,
+        knots: list,
+        prev: tuple[float, np.ndarray] | None,
+        prev_slope: tuple[float, np.ndarray] | None,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The predictor's guess of the state at ``u_now + du`` from the last states.
+
+        Returns the guess (reduced coordinates, mm) and, for the quintic, its
+        polynomial's slope there (where :meth:`_exact_slope` starts; else ``None``).
+        ``knots`` are the ``(u, z, dz/du)`` of the last three states, ``prev`` the
+        ``(u, z)`` one state back and ``prev_slope`` its ``(u, dz/du)``.
+        """
+        o = self.opt
+        slopes = ("tangent", "quadratic", "cubic", "quintic")
+        z_guess = z
+        m_guess = None
+        if o.predictor in slopes and dz_du is not None:
+            z_guess = z + du * dz_du
+            if self.quintic and knots and knots[-1][0] == u_now:
+                # Hermite through the last three (two) states' values and slopes
+                poly = knots[-3:]
+                while len(poly) > 1 and abs(du) > HERMITE_REACH * abs(poly[-1][0] - poly[-2][0]):
+                    poly = poly[1:]
+                z_guess, m_guess = self._hermite_guess(z, dz_du, poly, u_now + du, lam)
+            elif (
+                o.predictor in ("cubic", "quintic")
+                and prev_slope is not None
+                and prev[0] == prev_slope[0]
+            ):
+                # cubic through the values and slopes of the last two states
+                z_guess = hermite(*prev, prev_slope[1], u_now, z, dz_du, u_now + du)
+            elif o.predictor in ("quadratic", "cubic", "quintic") and prev_slope is not None:
+                # curvature of the path from the change of slope between states
+                z_guess = z_guess + 0.5 * du * du * (dz_du - prev_slope[1]) / (
+                    u_now - prev_slope[0]
+                )
+            if self.large:
+                z_guess = self._large_guess(z, z_guess, dz_du, prev, u_now, du, lam)
+        elif o.predictor == "secant" and prev is not None and u_now != prev[0]:
+            z_guess = z + du * (z - prev[1]) / (u_now - prev[0])
+        return z_guess, m_guess
+
+    def _rejected(
+        self,
+        s: State,
+        z: np.ndarray,
+        z_guess: np.ndarray,
+        cuts: int,
+        last_ok: State | None,
+        name: str,
+    ) -> bool:
+        """Whether a converged state ``s`` is refused (and its step cut).
+
+        Refused are a state far from its prediction ``z_guess`` (made from the last
+        state ``z``), which may lie on another branch of equilibria, and a load level
+        that jumped against the last accepted state ``last_ok``, a degenerate state.
+        """
+        o = self.opt
+        if o.max_correction > 0 and z_guess is not z and cuts < o.max_cuts and z.size:
+            # a converged state far from the prediction may lie on another
+            # branch of equilibria: retry with a smaller step
+            corr = float(np.abs(s.z - z_guess).max())
+            incr = float(np.abs(z_guess - z).max())
+            self.last_ratios.append(corr / max(incr, 1e-300))
+            if corr > o.max_correction * incr:
+                log.info(
+                    "%s: correction %.3g mm exceeds %.3g x the predicted "
+                    "increment %.3g mm at u = %.6g mm",
+                    name,
+                    corr,
+                    o.max_correction,
+                    incr,
+                    s.u,
+                )
+                return True
+        if last_ok is not None and s.level > LEVEL_JUMP * last_ok.level > 0:
+            # a reaction 1000× the last one within one (sub)step is a degenerate
+            # state (bars of ~zero length give forces of 1e18 N, and a residual of
+            # 2000 N passes a tolerance relative to them), not a path: cut
+            log.info(
+                "%s: load level jumped from %.3g to %.3g N at u = %.6g mm",
+                name,
+                last_ok.level,
+                s.level,
+                s.u,
+            )
+            return True
+        return False
+
+    def _path_result(
+        self,
+        rec: dict[str, list],
+        sens_F: dict[str, list] | None,
+        sens_x: dict[str, list] | None,
+        complete: bool,
+        message: str,
+        path: np.ndarray,
+        name: str,
+    ) -> PathResult:
+        """The :class:`PathResult` of the recorded states ``rec`` (and sensitivities)."""
+        red, o = self.red, self.opt
         n_nodes = red.n_dof // 2
-        result = PathResult(
+        return PathResult(
             displacement=np.asarray(rec["u"], float),
             force=np.asarray(rec["F"], float),
             positions=np.asarray(rec["x"], float).reshape(-1, n_nodes, 2),
@@ -656,12 +712,12 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
             residual_history=rec["hist"],
             min_eigenvalue=np.asarray(rec["eig"], float) if o.stability else None,
             negative_eigenvalues=np.asarray(rec["neg"], dtype=np.int64) if o.stability else None,
-            force_sensitivity={p: np.asarray(v) for p, v in sens_F.items()}
-            if sensitivities
-            else None,
-            position_sensitivity={p: np.asarray(v) for p, v in sens_x.items()}
-            if sensitivities and positions
-            else None,
+            force_sensitivity=None
+            if sens_F is None
+            else {p: np.asarray(v) for p, v in sens_F.items()},
+            position_sensitivity=None
+            if sens_x is None
+            else {p: np.asarray(v) for p, v in sens_x.items()},
             complete=complete,
             message=message,
             requested=path,
@@ -675,7 +731,6 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
             if red.translating
             else {},
         )
-        return result, (failed if not complete else None)
 
     def _diagnose_failure(self, s: State | None) -> str:
         """A hint on why the path stopped: the tangent's stability at the last equilibrium."""
