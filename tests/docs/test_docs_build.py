@@ -2,8 +2,10 @@
 
 The docs tree is copied to a temporary directory first: autosummary and
 sphinx-gallery write generated sources next to the sources, and the work tree
-must stay clean. The build runs in a subprocess (it executes the tutorials,
-which render off-screen: a GL crash fails this test, not the test run).
+must stay clean. The build runs in a subprocess, with the gallery's execution off
+(``-D plot_gallery=0``): ``test_tutorials.py`` runs every tutorial and checks its
+physics, and a second, full-length run of them here took 6 of the suite's 36 minutes
+on a 2-vCPU machine. The pages are built from the scripts all the same.
 """
 
 from __future__ import annotations
@@ -16,15 +18,12 @@ from pathlib import Path
 
 import pytest
 
-from tests._system import needs_offscreen_gl
-
 pytest.importorskip("sphinx")
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 
 
 @pytest.mark.slow
-@needs_offscreen_gl  # the build executes the tutorials, renders included
 def test_sphinx_build_without_warnings(tmp_path):
     before = sorted(p.relative_to(DOCS) for p in DOCS.rglob("*") if "__pycache__" not in p.parts)
     src = tmp_path / "docs"
@@ -49,6 +48,8 @@ def test_sphinx_build_without_warnings(tmp_path):
             "-b",
             "html",
             "-q",
+            "-D",
+            "plot_gallery=0",
             str(src),
             str(out),
         ],
