@@ -51,6 +51,7 @@ fi
 .venv/bin/ruff format --check src tests benchmarks docs scripts
 # Two test processes (BIPANTO_TEST_WORKERS; 0 runs in this process): most tests use one core,
 # and the diagnosis tests' own two workers leave the second one idle in their serial parts
-# (the serial suite took 28 min on a 2-vCPU AMD EPYC VM). Whole files go to one process, so a
-# module's shared fixture (one diagnosis of a data set) is computed once.
-.venv/bin/python -m pytest -q -n "${BIPANTO_TEST_WORKERS:-2}" --dist loadfile "$@"
+# (the serial suite took 28 min on a 2-vCPU AMD EPYC VM). The work units are modules, split by
+# their module-scoped fixtures' parameters (tests/conftest.py), long ones first: a module's
+# shared fixture (one diagnosis of a data set) is computed once.
+.venv/bin/python -m pytest -q -n "${BIPANTO_TEST_WORKERS:-2}" --dist loadgroup --no-loadscope-reorder "$@"

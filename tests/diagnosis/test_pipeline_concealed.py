@@ -147,7 +147,11 @@ VARIATIONS = {
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", list(VARIATIONS))
+@pytest.mark.parametrize(
+    # one diagnosis each, nothing shared: each its own work unit of the parallel suite
+    "case",
+    [pytest.param(c, marks=pytest.mark.xdist_group(f"variation {c}")) for c in VARIATIONS],
+)
 def test_variations_are_diagnosed(case):
     truth, candidates = VARIATIONS[case]
     d = diagnose(make_dataset(truth), DiagnosisOptions(steps=STEPS), candidates=candidates,

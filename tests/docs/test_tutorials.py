@@ -55,6 +55,8 @@ def _fixture(name: str):
     return tutorial
 
 
+#: the parallel suite's work units are the tutorials (tests/conftest.py), not this module
+UNITS_BY_FIXTURE = True
 RUN = {
     "tutorial_01_bias_extension": "t01",
     "tutorial_02_paraview_overlay": "t02",
