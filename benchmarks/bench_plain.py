@@ -172,13 +172,13 @@ def main() -> None:
             bipanto.simulate(e, P, u, o)
 
     five()  # warm-up: compilation, caches
+    calls = {"A1": lambda: bipanto.simulate("A1", P, u, o), "five": five}
     rows = {
         "python": sys.executable,
         "linear_solver": Factorizer(args.solver).method,
-        "A1": median_wall_cpu(lambda: bipanto.simulate("A1", P, u, o), args.repeats),
+        "A1": median_wall_cpu(calls["A1"], args.repeats),
         "five": median_wall_cpu(five, max(3, args.repeats // 2)),
     }
-    calls = {"A1": lambda: bipanto.simulate("A1", P, u, o), "five": five}
     if args.no_cost and args.calibrate:
         rows["calibrated"] = calibrated(calls, args.calibrate)
     if not args.no_cost:

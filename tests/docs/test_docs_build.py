@@ -36,8 +36,6 @@ def test_sphinx_build_without_warnings(tmp_path):
     )
     out = tmp_path / "html"
     env = dict(os.environ, MPLBACKEND="Agg", BIPANTO_TUTORIAL_OUT=str(tmp_path / "tut"))
-    if not env.get("DISPLAY"):
-        env.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkOSOpenGLRenderWindow")
     p = subprocess.run(
         [
             sys.executable,

@@ -43,6 +43,9 @@ log = logging.getLogger(__name__)
 
 #: a converged state whose load level exceeds the last one's by this factor is rejected
 LEVEL_JUMP = 1e3
+
+#: predictors that need the path's slope ``dz/du`` at each state
+SLOPE_PREDICTORS = ("tangent", "quadratic", "cubic", "quintic")
 #: systems of at least this many reduced unknowns without multipliers (large sheets) take
 #: the large-system strategy: predictor chosen by energy, energy line search, slopes by
 #: CG on the converged tangent (see :meth:`~.predictors.PredictorMixin._large_guess`); a
@@ -462,8 +465,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         knots: list = []  # (u, z, dz/du) of the last three states (quintic predictor)
         # this step's Hermite polynomial's slope at its end (the exact slope's start)
         m_guess: np.ndarray | None = None
-        slopes = ("tangent", "quadratic", "cubic", "quintic")
-        if o.predictor in slopes:
+        if o.predictor in SLOPE_PREDICTORS:
             # slope at the reference state: saves Newton iterations on the first step
             s0 = self._state(z, lam, 0.0, order=1 if self.large else 2)
             try:
@@ -519,7 +521,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
                     if sensitivities and final:
                         # one refined solve for dF/dp, dx/dp and the exact slope
                         sens, slope = self._sensitivities(s, solve, True, positions)
-                    if o.predictor in slopes:
+                    if o.predictor in SLOPE_PREDICTORS:
                         if dz_du is not None and u_now != prev[0]:
                             prev_slope = (prev[0], dz_du)
                         if slope is None and self.quintic:
@@ -611,10 +613,9 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         ``(u, z)`` one state back and ``prev_slope`` its ``(u, dz/du)``.
         """
         o = self.opt
-        slopes = ("tangent", "quadratic", "cubic", "quintic")
         z_guess = z
         m_guess = None
-        if o.predictor in slopes and dz_du is not None:
+        if o.predictor in SLOPE_PREDICTORS and dz_du is not None:
             z_guess = z + du * dz_du
             if self.quintic and knots and knots[-1][0] == u_now:
                 # Hermite through the last three (two) states' values and slopes
