@@ -172,3 +172,38 @@ def test_soft_penalty_cannot_push_through_silently():
     )
     with pytest.raises(ConvergenceError):
         simulate(exp, params, np.linspace(0.5, 4.0, 8), model=model)
+
+
+def test_verlet_list_gives_the_pairs_of_a_fresh_search():
+    """PairRule.near along a deformation: the point–edge pairs of a fresh k-d tree search.
+
+    The list is reused while the sheet moves less than its skin (a common
+    translation does not count) and rebuilt beyond.
+    """
+    from bipanto.experiments import preset
+    from bipanto.physics.contact import point_edge_pairs
+    from bipanto.physics.geometry import candidate_pairs
+
+    net = preset("A1").network
+    rule = PairRule.build(net, ContactSettings())
+    assert rule.skin == pytest.approx(0.5 * 17.0 / np.sqrt(2) / np.sqrt(3), rel=0.01)
+    rng = np.random.default_rng(7)
+    x, t = net.q0.reshape(-1, 2), 1.0
+    rule.near(x, t)
+    first = rule._near[0]
+    rule.near(x + [25.0, -3.0], t)  # a rigid translation: the same list
+    assert rule._near[0] is first
+    rebuilt, touching = 0, 0
+    for k in range(120):  # flattening with a drift and noise: bars come into contact
+        x = x * [1.0, 0.99] + 0.05 * np.c_[np.sin(x[:, 1] / 9.0), np.cos(x[:, 0] / 11.0)]
+        x = x + rng.normal(0, 0.01 * (k % 5), x.shape)
+        before = rule._near[0]
+        pairs = rule.near(x, t)
+        rebuilt += rule._near[0] is not before
+        fresh = candidate_pairs(x, net.bars, t)
+        fresh = fresh[rule.allowed(fresh)]
+        got, want = point_edge_pairs(net.bars, pairs, x, t), point_edge_pairs(net.bars, fresh, x, t)
+        np.testing.assert_array_equal(got, want)
+        touching += len(want)
+    assert touching > 0, touching  # contact did occur
+    assert 0 < rebuilt < 60, rebuilt  # reused, and rebuilt as the sheet deformed

@@ -11,6 +11,7 @@ import numpy as np
 
 from bipanto.physics.geometry import (
     candidate_pairs,
+    moved_apart_bound,
     point_edge_sq_distance,
     segment_distance,
     segments_intersect,
@@ -70,3 +71,18 @@ def test_segment_distance_and_broad_phase_superset():
     close = {(a, b) for a, b, v in zip(i, j, d) if v < reach}
     found = {tuple(p) for p in candidate_pairs(x, bars, reach).tolist()}
     assert close and close <= found  # every close pair is a candidate
+
+
+def test_moved_apart_bound_bounds_every_distance_change():
+    """Distances between bars change by at most the bound; a translation gives 0."""
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0, 30, size=(60, 2))
+    bars = np.stack([np.arange(0, 60, 2), np.arange(1, 60, 2)], axis=1)
+    i, j = np.triu_indices(len(bars), 1)
+    assert moved_apart_bound(x + [4.0, -2.5], x) < 1e-12
+    for scale in (0.01, 0.3, 3.0):
+        y = x + [7.0, 1.0] + rng.normal(0, scale, x.shape)
+        change = np.abs(segment_distance(y, bars, i, j) - segment_distance(x, bars, i, j))
+        bound = moved_apart_bound(y, x)
+        assert change.max() <= bound + 1e-12
+        assert change.max() > 0.2 * bound  # and it is not vacuous

@@ -4,9 +4,12 @@ Model: every bar is a strip of thickness ``t`` around its centre line. For
 each pair (node ``p``, bar ``[a, b]``) of bars that may touch, the energy is
 ``k_c g(d; t)`` with ``d`` the distance of ``p`` to the segment and ``g`` a
 contact potential (:mod:`bipanto.physics.potentials`), zero for ``d ≥ t``.
-Energy, force and exact tangent per active pair; pairs are found anew on
-every call (k-d tree broad phase on bar midpoints), so the term's elements
-change between calls — the model assembles them through skfem ``COOData``.
+Energy, force and exact tangent per active pair; the active pairs are found
+anew on every call, so the term's elements change between calls — the model
+assembles them through skfem ``COOData``. The broad phase is a Verlet list
+(:meth:`PairRule.near`): the pairs that may touch within a skin beyond the
+contact distance, found by a k-d tree on bar midpoints and reused while the
+sheet deforms less than the skin.
 
 Which bars may touch (:class:`ContactSettings`): bars sharing a node never
 (they meet at a pin); optionally also bars joined by a third bar
@@ -24,17 +27,26 @@ check on the trial state in lieu of a CCD step limit.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
 
 from ..elements.springs import ElementValues
 from ..lattice.network import SpringNetwork
-from .geometry import candidate_pairs, point_edge_sq_distance, segments_intersect
+from .geometry import (
+    box_gaps,
+    candidate_pairs,
+    moved_apart_bound,
+    point_edge_sq_distance,
+    segments_intersect,
+)
 from .potentials import POTENTIALS, ContactSettingsError, contact_potential
 
 TOUCH_RULES = ("all", "same_layer", "different_layer")
+#: Verlet skin of the broad phase, as a fraction of the median bar length: larger
+#: skins rebuild the list less often and prune more pairs on every call
+SKIN_FRACTION = 0.5
 EXCLUDE_RULES = ("shared_node", "adjacent")
 
 
@@ -119,12 +131,24 @@ def _adjacent_keys(bars: np.ndarray, n_nodes: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PairRule:
-    """Precomputed touch rule of a network: which bar pairs may touch."""
+    """Precomputed touch rule of a network: which bar pairs may touch.
+
+    Attributes
+    ----------
+    bars, layer, touch, adjacent
+        Bar node ids ``(m, 2)``, print layer per bar ``(m,)``, the layer rule,
+        sorted keys of excluded adjacent pairs (or None).
+    skin
+        Verlet skin of :meth:`near`, mm (≥ 0).
+    """
 
     bars: np.ndarray
     layer: np.ndarray
     touch: str
     adjacent: np.ndarray | None
+    skin: float = 0.0
+    #: the Verlet list: (positions it was built at, reach it covers, allowed pairs, box gaps)
+    _near: list = field(default_factory=list, init=False, repr=False, compare=False)
 
     @classmethod
     def build(cls, network: SpringNetwork, settings: ContactSettings) -> PairRule:
@@ -134,7 +158,46 @@ class PairRule:
             if settings.exclude == "adjacent"
             else None
         )
-        return cls(network.bars, _bar_layers(network, settings), settings.touch, adj)
+        x = network.q0.reshape(-1, 2)
+        length = np.hypot(*(x[network.bars[:, 1]] - x[network.bars[:, 0]]).T)
+        skin = SKIN_FRACTION * float(np.median(length)) if len(length) else 0.0
+        return cls(network.bars, _bar_layers(network, settings), settings.touch, adj, skin)
+
+    def near(self, x: np.ndarray, reach: float) -> np.ndarray:
+        """Bar pairs ``(k, 2)`` (``i < j``) that may touch and whose boxes come within ``reach``.
+
+        The pairs of :func:`~.geometry.candidate_pairs` that :meth:`allowed`
+        keeps, found from a Verlet list: the allowed pairs within ``reach +
+        skin`` with their box gaps, kept from the positions they were found at
+        while no distance can have shrunk by more than the skin since
+        (:func:`~.geometry.moved_apart_bound`). Only pairs whose gap then was
+        within ``reach`` plus that bound are tested, so the cost follows the
+        pairs near contact. The exact distance test is the caller's.
+
+        Parameters
+        ----------
+        x
+            Node positions ``(n_nodes, 2)``, mm.
+        reach
+            Distance of interest, mm (≥ 0).
+        """
+        if not np.all(np.isfinite(x)):  # no list from an inadmissible trial state
+            pairs = candidate_pairs(x, self.bars, reach)
+            return pairs[self.allowed(pairs)]
+        entry = self._near[0] if self._near else None
+        moved = (
+            np.inf if entry is None or entry[0].shape != x.shape else moved_apart_bound(x, entry[0])
+        )
+        if entry is None or reach + moved > entry[1]:
+            cover = reach + self.skin
+            pairs = candidate_pairs(x, self.bars, cover)
+            pairs = pairs[self.allowed(pairs)]
+            entry = (np.array(x, dtype=float), cover, pairs, box_gaps(x, self.bars, pairs))
+            self._near[:] = [entry]  # one assignment: threads see the old list or the new
+            moved = 0.0
+        _, _, pairs, gaps = entry
+        pairs = pairs[gaps <= reach + moved]
+        return pairs[box_gaps(x, self.bars, pairs) <= reach]
 
     def allowed(self, pairs: np.ndarray) -> np.ndarray:
         """Boolean ``(k,)``: may the bar pairs ``(k, 2)`` (``i < j``) touch?"""
@@ -242,8 +305,7 @@ class ContactTerm:
 
     def touching_pairs(self, x: np.ndarray) -> np.ndarray:
         """Bar pairs ``(k, 2)`` that may touch and are within reach of contact at ``x``."""
-        pairs = candidate_pairs(x, self.rule.bars, self.t)
-        return pairs[self.rule.allowed(pairs)]
+        return self.rule.near(x, self.t)
 
     def evaluate(self, q: np.ndarray, order: int = 2) -> ElementValues:
         """Energies ``(k,)`` N·mm, forces ``(k, 6)`` N, tangents ``(k, 6, 6)`` N/mm of active pairs.
@@ -272,9 +334,12 @@ class ContactTerm:
                 bad = pairs[cross]
                 nodes = np.concatenate([bars[bad[:, 0]], bars[bad[:, 1]]], axis=1)
                 return _invalid((2 * nodes[:, :, None] + np.arange(2)).reshape(len(bad), 8), order)
-        pe = point_edge_pairs(bars, pairs, x, t)
+        pe = point_edge_pairs(bars, pairs, x, t) if len(pairs) else np.zeros((0, 2), np.int64)
         nodes = np.concatenate([pe[:, :1], bars[pe[:, 1]]], axis=1)  # (k, 3): p, a, b
         dofs = (2 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6)
+        if len(pe) == 0:  # nothing in contact (most calls): no element
+            tangent = np.zeros((0, 6, 6)) if order >= 2 else None
+            return ElementValues(np.zeros(0), np.zeros((0, 6)), tangent, dofs)
         D, D_x, D_xx = point_edge_sq_distance(
             x[nodes[:, 0]], x[nodes[:, 1]], x[nodes[:, 2]], min(order, 2)
         )

@@ -161,8 +161,45 @@ def candidate_pairs(x: np.ndarray, bars: np.ndarray, reach: float) -> np.ndarray
     if len(pairs) == 0:
         return np.zeros((0, 2), dtype=np.int64)
     pairs = np.sort(pairs.astype(np.int64), axis=1)
-    # exact prune of the k-d tree's superset: axis-aligned boxes grown by reach overlap
+    # exact prune of the k-d tree's superset: the boxes grown by reach overlap
+    return pairs[box_gaps(x, bars, pairs) <= reach]
+
+
+def box_gaps(x: np.ndarray, bars: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """Gaps ``(k,)``, mm, between the bars' axis-aligned bounding boxes (≤ 0: they overlap).
+
+    The larger per-axis separation of the two boxes; a lower bound of the bars'
+    distance, so bars closer than ``reach`` have ``gap < reach``.
+
+    Parameters
+    ----------
+    x
+        Node positions ``(n_nodes, 2)``, mm.
+    bars
+        Bar node ids ``(m, 2)``.
+    pairs
+        Bar index pairs ``(k, 2)``.
+    """
+    xa, xb = x[bars[:, 0]], x[bars[:, 1]]
     lo, hi = np.minimum(xa, xb), np.maximum(xa, xb)
     i, j = pairs[:, 0], pairs[:, 1]
-    keep = np.all((lo[i] <= hi[j] + reach) & (lo[j] <= hi[i] + reach), axis=1)
-    return pairs[keep]
+    return np.maximum(lo[i] - hi[j], lo[j] - hi[i]).max(axis=1, initial=-np.inf)
+
+
+def moved_apart_bound(x: np.ndarray, x_ref: np.ndarray) -> float:
+    """Bound, mm, on how much any distance between two bars changed from ``x_ref`` to ``x``.
+
+    Every point of a bar moves by a convex combination of its end nodes'
+    displacements ``u_i``, and distances do not change under a common
+    translation ``c``; so each distance changed by at most ``2 max_i |u_i - c|``
+    (here ``c`` is the mean displacement). So did each :func:`box_gaps` entry:
+    a box edge moves by at most ``max_i |u_i - c|``.
+
+    Parameters
+    ----------
+    x, x_ref
+        Node positions ``(n_nodes, 2)``, mm.
+    """
+    u = x - x_ref
+    u -= u.mean(axis=0)
+    return 2.0 * float(np.sqrt(np.max(np.einsum("ij,ij->i", u, u))))
