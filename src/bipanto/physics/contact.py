@@ -166,10 +166,11 @@ class PairRule:
     def near(self, x: np.ndarray, reach: float) -> np.ndarray:
         """Bar pairs ``(k, 2)`` (``i < j``) that may touch and whose boxes come within ``reach``.
 
-        The pairs of :func:`~.geometry.candidate_pairs` that :meth:`allowed`
-        keeps, found from a Verlet list: the allowed pairs within ``reach +
-        skin`` with their box gaps, kept from the positions they were found at
-        while no distance can have shrunk by more than the skin since
+        A superset of the allowed pairs closer than ``reach`` (so the same
+        point–edge pairs as :func:`~.geometry.candidate_pairs` filtered by
+        :meth:`allowed`), found from a Verlet list: the allowed pairs within
+        ``reach + skin`` with their box gaps, kept from the positions they were
+        found at while no distance can have shrunk by more than the skin since
         (:func:`~.geometry.moved_apart_bound`). Only pairs whose gap then was
         within ``reach`` plus that bound are tested, so the cost follows the
         pairs near contact. The exact distance test is the caller's.
@@ -194,7 +195,7 @@ class PairRule:
             pairs = pairs[self.allowed(pairs)]
             entry = (np.array(x, dtype=float), cover, pairs, box_gaps(x, self.bars, pairs))
             self._near[:] = [entry]  # one assignment: threads see the old list or the new
-            moved = 0.0
+            return entry[2][entry[3] <= reach]  # the gaps are those at x
         _, _, pairs, gaps = entry
         pairs = pairs[gaps <= reach + moved]
         return pairs[box_gaps(x, self.bars, pairs) <= reach]
