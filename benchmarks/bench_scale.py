@@ -73,7 +73,8 @@ CHILD = textwrap.dedent(
         "factorizations": S.n_factorizations, "indefinite_fallbacks": S.factorizer.fallbacks,
         "shifted_minres": S.factorizer.shifted,
         "solves": S.n_solves, "krylov_solves": S.n_krylov,
-        "inexact_corrections": S.n_inexact, "predictors": S.predictors,
+        "inexact_corrections": S.n_inexact, "short_corrections": S.n_krylov_short,
+        "descents": S.n_descents, "predictors": S.predictors,
         "per_step_factorizations": per_step, "rss_per_step_MB": rss_steps,
         # MKL threads of large patterns, chosen once per process (0: all cores)
         "pardiso_threads": os.environ.get("BIPANTO_PARDISO_THREADS") or pardiso._LARGE_THREADS,

@@ -156,3 +156,86 @@ def test_cg_is_not_tried_on_an_indefinite_preconditioner(monkeypatch):
     out = ps._pcg(A, b, solve, 1e-10, 25, 0.0, "test")
     assert not out.converged and out.reason == "indefinite" and out.iterations == 0
     assert ps.n_solves == n
+
+
+def test_large_strategy_offers_the_quintic_by_energy(paths, monkeypatch):
+    """With the default ``predictor="quintic"`` a large system adds the Hermite quintic
+    through its last three states to the candidates chosen by energy (its slopes are
+    CG-exact); with ``"cubic"`` it is not offered. Either way the equilibria are the
+    reference's (to the solver tolerance, as above)."""
+    (_, ref), (ps, res) = paths
+    assert ps.opt.predictor == "quintic"
+    # steps 3-10 have three knots; 30×30 cells: the quintic was the lowest on 6 of them
+    assert ps.predictors.get("quintic", 0) >= 3
+    monkeypatch.setattr(newton, "LARGE_SYSTEM", 1000)
+    exp = build("sheet", "extension", N, N)
+    model = bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS)
+    cubic = PathSolver(model, exp.reduction(), NewtonOptions(predictor="cubic"))
+    out = cubic.solve_path(PATH)
+    assert "quintic" not in cubic.predictors and sum(cubic.predictors.values()) == len(PATH)
+    for r in (res, out):
+        np.testing.assert_allclose(r.force, ref.force, rtol=5e-8, atol=1e-9)
+
+
+def _large_sheet(monkeypatch, n: int = 10):
+    monkeypatch.setattr(newton, "LARGE_SYSTEM", 100)
+    exp = build("sheet", "extension", n, n)
+    ps = PathSolver(bipanto.SpringModel(exp.network, bipanto.PAPER_PARAMS), exp.reduction())
+    assert ps.large
+    return ps
+
+
+def test_descend_takes_the_chord_step_to_the_energy_minimum(monkeypatch):
+    """:meth:`PathSolver._descend`: the chord direction ``-M⁻¹ r`` of a positive definite
+    ``M`` (here the reference state's tangent) descends the energy; the step goes to the
+    minimum of the quadratic through ``E(0)``, ``E'(0)``, ``E(1)``, which on a smooth
+    energy is near the minimum along the line. The opposite direction ascends: refused."""
+    ps = _large_sheet(monkeypatch)
+    s0 = ps._state(ps.red.z0(), np.zeros(0), 0.0)
+    solve, _ = ps._factor(s0)
+    # an overshooting guess: the reference positions moved by twice the step's slope
+    u = 2.0
+    dz = ps._tangent_direction(s0, solve)
+    s = ps._state(ps.red.z0() + 2.0 * u * dz, np.zeros(0), u)
+    d = -solve(s.r)
+    full = ps._trial(s, d, 1.0)
+    assert float(s.r @ d) < 0
+    t = ps._descend(s, d, full)
+    assert t is not None and ps.n_descents == 1
+    alpha = float(np.abs(t.z - s.z).max() / np.abs(d).max())
+    assert 0 < alpha <= 1
+    # Armijo on the energy, and no worse than the full step or half the chosen one
+    assert t.energy <= s.energy + 1e-4 * alpha * float(s.r @ d)
+    assert t.energy <= full.energy + 1e-12 * abs(full.energy)
+    assert t.energy <= ps._trial(s, d, 0.5 * alpha).energy
+    assert ps._descend(s, -d, ps._trial(s, -d, 1.0)) is None and ps.n_descents == 1
+
+
+def test_a_short_cg_correction_is_taken_once_in_a_row(monkeypatch):
+    """A CG correction that misses the forcing (1e-3 of the residual) within its solves
+    but brought the linear residual below :data:`newton.KRYLOV_SHORT` of the nonlinear
+    one is taken, not twice in a row; one that did not reach it is refused (the caller
+    factorises). 10×10 cells, the reference state's factorisation as preconditioner of
+    the tangent at u = 5 mm (measured: CG at 0.107, 0.015 and 0.0021 of the residual
+    after 1, 3 and 4 solves)."""
+    ps = _large_sheet(monkeypatch)
+    s0 = ps._state(ps.red.z0(), np.zeros(0), 0.0)
+    solve, _ = ps._factor(s0)
+    u = 5.0
+    s = ps._state(ps.red.z0() + u * ps._tangent_direction(s0, solve), np.zeros(0), u, order=1)
+    tol = 1e-8 * s.level
+    monkeypatch.setattr(newton, "NEWTON_KRYLOV_MAXITER", 1)
+    d, A = ps._inexact_correction(s, solve, s.r, tol)
+    assert d is None and A is not None and ps.n_krylov_short == 0  # 0.107 > 0.1: refused
+    monkeypatch.setattr(newton, "NEWTON_KRYLOV_MAXITER", 3)
+    d, A = ps._inexact_correction(s, solve, s.r, tol)
+    assert d is not None and A is None and ps.n_krylov_short == 1
+    K = ps.reduced_tangent(s)
+    linear = np.abs(K @ d + s.r).max()
+    assert 1e-3 * s.res < linear <= newton.KRYLOV_SHORT * s.res
+    d, A = ps._inexact_correction(s, solve, s.r, tol)  # the next miss: refused
+    assert d is None and ps.n_krylov_short == 1
+    monkeypatch.setattr(newton, "NEWTON_KRYLOV_MAXITER", 6)
+    d, A = ps._inexact_correction(s, solve, s.r, tol)  # within the forcing: taken
+    assert d is not None and np.abs(K @ d + s.r).max() <= 1e-3 * s.res
+    assert ps.n_krylov_short == 1 and not ps._short_last

@@ -32,7 +32,7 @@ from ..constraints import Reduction
 from ..model import SpringModel
 from .linear import Factorizer, SingularTangentError
 from .options import NewtonOptions
-from .predictors import PredictorMixin, hermite
+from .predictors import HERMITE_REACH, PredictorMixin, hermite
 from .predictors import hermite_knots as hermite_knots  # re-exported
 from .result import ConvergenceError, PathResult
 from .sensitivity import SensitivityMixin
@@ -63,11 +63,12 @@ KRYLOV_FORCING = 1e-3
 #: 10× of the 1000× asked)
 KRYLOV_FORCING_MAX = 0.1
 NEWTON_KRYLOV_MAXITER = 12
-#: the quintic (cubic) Hermite predictor extrapolates at most this many times its last
-#: knot interval; a longer step drops knots down to the tangent (a step of 0.29 mm after
-#: one of 0.01 mm took a chain of two bars onto its folded branch). A regular path has 1,
-#: the re-growth after a step cut 2
-HERMITE_REACH = 2.0
+#: a CG correction that misses the forcing within :data:`NEWTON_KRYLOV_MAXITER` solves but
+#: brought the linear residual below this fraction of the nonlinear one is taken all the
+#: same, once in a row (the next miss factorises): it still contracts the residual about
+#: that much, for no factorisation (300×300 cells, steps 1 and 2: CG ended at 8e-3 and
+#: 6e-2 of the residual where 1e-3 and 8e-3 were asked, and each miss cost ≈ 10 s)
+KRYLOV_SHORT = 0.1
 #: the quintic predictor applies from this many reduced unknowns on: below, a
 #: factorisation costs microseconds and the quintic saves nothing, and chains of a few
 #: bars keep the cubic's tested behaviour at singular states (a compressed column's
@@ -134,6 +135,11 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         #: preconditioned CG iterations (solves) of refined solves and corrections
         #: (large systems), and the Newton corrections CG made without a factorisation
         self.n_krylov = 0
+        #: CG corrections taken short of the forcing (:data:`KRYLOV_SHORT`)
+        self.n_krylov_short = 0
+        self._short_last = False  # the last correction was one of them
+        #: first chord steps shortened to the energy's minimum (:meth:`_descend`)
+        self.n_descents = 0
         self.n_inexact = 0
         self._guess: State | None = None  # the chosen predictor's state, for newton()
         #: the factorisation :meth:`~.sensitivity.SensitivityMixin.refined_solve` made when
@@ -192,7 +198,9 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         so the iterations converge quadratically; a chord step that does not at
         least halve the merit is dropped for a Newton step. A factorisation handed
         over from the last equilibrium (``solve``) gets one chord try first, except
-        for a quintic guess (:attr:`quintic`), which is factorised at once.
+        for a quintic guess (:attr:`quintic`), which is factorised at once; on a large
+        system a try that does not halve the merit is shortened to the energy's minimum
+        along it (:meth:`_descend`) before the first factorisation.
 
         Trial states carry forces only; a state gets its element tangents when it is
         factorised (element tangents of a 300×300-cell sheet take ~1 GB per state).
@@ -252,6 +260,14 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
                     chorded = True
                     chords += 1
                     continue
+                if self.large and it == 1:
+                    t = self._descend(s, d, t)
+                    if t is not None:
+                        s = t
+                        hist.append(s.res)
+                        chords += 1
+                        rho = math.inf  # the next correction factorises
+                        continue
                 t = None  # not contracting: a fresh Newton step from s instead
             chorded = False
             d = A = None
@@ -263,6 +279,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
                 prev = hist[-2] if len(hist) > 1 else None
                 d, A = self._inexact_correction(s, solve, rhs, tol, prev)
             if d is None:
+                self._short_last = False
                 self.factored_state = None  # the previous tangent goes before the next one
                 try:
                     solve = None  # free the previous factor before building the next
@@ -319,7 +336,8 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         below :data:`KRYLOV_FORCING` of ``‖r‖∞`` (nor below a tenth of the tolerance
         ``tol``) within :data:`NEWTON_KRYLOV_MAXITER` solves (``A`` is factorised then).
         ``prev``: the last iterate's residual; a slow contraction ``r/prev`` loosens the
-        forcing up to :data:`KRYLOV_FORCING_MAX`.
+        forcing up to :data:`KRYLOV_FORCING_MAX`; a miss that still reached
+        :data:`KRYLOV_SHORT` is taken (not twice in a row).
 
         A solve costs a fraction of a factorisation on large sheets (300×300 cells: well
         under 1 s against ≈ 10 s), and the corrections after the first of a step have
@@ -334,7 +352,15 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         atol = max(eta * s.res, 0.1 * tol)
         out = self._pcg(A, -rhs, solve, 0.0, NEWTON_KRYLOV_MAXITER, atol, "correction")
         if not out.converged:
+            # short of the forcing but a contraction all the same: taken once in a row
+            short = out.reason == "maxiter" and out.history[-1] <= KRYLOV_SHORT * s.res
+            if short and not self._short_last and np.all(np.isfinite(out.x)):
+                self._short_last = True
+                self.n_inexact += 1
+                self.n_krylov_short += 1
+                return out.x, None
             return None, A
+        self._short_last = False
         self.n_inexact += 1
         return out.x, None
 
@@ -353,6 +379,33 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
             return 0.0
         rd = float(s.r @ d[: self.red.nz])
         return rd if rd < -1e-9 * max(abs(s.energy), 1.0) else 0.0
+
+    def _descend(self, s: State, d: np.ndarray, full: State) -> State | None:
+        """A large system's first chord step, shortened to the energy's minimum along it.
+
+        ``d = -M⁻¹ r`` from the last step's factorisation ``M`` (positive definite where
+        the last equilibrium was stable: ``d`` descends the energy) and ``full`` the
+        state ``s + d``, whose residual did not halve. The step length is the minimum
+        of the quadratic through ``E(0)``, ``dE/dα(0) = r·d`` and ``E(1)``, taken if it
+        satisfies Armijo on the energy; the next correction then factorises. A
+        predictor that overshoots along soft modes (300×300 cells, steps 2 and 8-10:
+        residual 0.15-1 of the load level) lands where the tangent is indefinite (4-49
+        negative pivots), and the Newton step of that LDLᵀ barely lowers the residual:
+        one factorisation of the step was spent there. ``None`` when the energy does
+        not descend.
+        """
+        g = self._energy_descent(s, d)
+        if not g < 0 or not np.isfinite(full.energy):
+            return None
+        curv = full.energy - s.energy - g  # the quadratic's α² coefficient
+        alpha = 1.0 if curv <= 0 else min(1.0, -0.5 * g / curv)
+        if alpha < 1e-3:
+            return None
+        t = full if alpha == 1.0 else self._trial(s, d, alpha)
+        if np.isfinite(t.energy) and t.energy <= s.energy + 1e-4 * alpha * g:
+            self.n_descents += 1
+            return t
+        return None
 
     def _polish(self, s: State, solve, hist: list) -> State:
         """One more chord step after a chord step met the tolerance, if it lowers the merit.
@@ -636,7 +689,7 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
                     u_now - prev_slope[0]
                 )
             if self.large:
-                z_guess = self._large_guess(z, z_guess, dz_du, prev, u_now, du, lam)
+                z_guess = self._large_guess(z, z_guess, dz_du, prev, u_now, du, lam, knots)
         elif o.predictor == "secant" and prev is not None and u_now != prev[0]:
             z_guess = z + du * (z - prev[1]) / (u_now - prev[0])
         return z_guess, m_guess

@@ -16,6 +16,11 @@ import numpy as np
 
 from .state import State
 
+#: the quintic (cubic) Hermite predictor extrapolates at most this many times its last
+#: knot interval; a longer step drops knots down to the tangent (a step of 0.29 mm after
+#: one of 0.01 mm took a chain of two bars onto its folded branch). A regular path has 1,
+#: the re-growth after a step cut 2
+HERMITE_REACH = 2.0
 #: relative residual to which the predictor's slope is refined (a predictor needs no more)
 SLOPE_TOL = 1e-10
 #: an iterate's slope further than this fraction of the secant from it is refined
@@ -167,9 +172,12 @@ class PredictorMixin:
         u_now: float,
         du: float,
         lam: np.ndarray,
+        knots: list | None = None,
     ) -> np.ndarray:
-        """The predictor of lowest energy among the configured one, the tangent's and the
-        secant's, for a large system (:data:`LARGE_SYSTEM`).
+        """The predictor of lowest energy among the configured one, the tangent's, the
+        secant's and, for ``predictor="quintic"``, the Hermite quintic through the last
+        three states' values and slopes (``knots``), for a large system
+        (:data:`LARGE_SYSTEM`).
 
         At fixed ``u`` the equilibrium minimises the energy, so ``E(guess) - E* ≈ ½ eᵀKe``:
         the lowest energy is the guess nearest in the energy norm. Each candidate costs a
@@ -180,9 +188,21 @@ class PredictorMixin:
         :meth:`newton` (no second evaluation).
         """
         u = u_now + du
-        # large systems take the cubic where the quintic is asked for: name what was made
+        # the configured guess is the cubic where the quintic is asked for (_predict)
         made = "cubic" if self.opt.predictor == "quintic" else self.opt.predictor
         cands = {made: z_guess, "tangent": z + du * dz_du}
+        if (
+            self.opt.predictor == "quintic"
+            and knots is not None
+            and len(knots) >= 3
+            and knots[-1][0] == u_now
+            and abs(du) <= HERMITE_REACH * abs(knots[-1][0] - knots[-2][0])
+        ):
+            # the slopes of a large system are CG-exact (relative 1e-8, :meth:`_slope`),
+            # which the quintic needs (it amplifies slope errors); no exact-slope
+            # correction (:meth:`_exact_slope`) and no guess factorised at once: a
+            # candidate like the others, kept only if its energy is the lowest
+            cands["quintic"] = hermite_knots(knots[-3:], u)
         if prev is not None and u_now != prev[0]:
             cands["secant"] = z + du * (z - prev[1]) / (u_now - prev[0])
         best: tuple[str, State] | None = None

@@ -212,7 +212,7 @@ class SensitivityMixin:
         if not out.converged:
             log.info(
                 "CG (%s) on a %d-unknown tangent: %s after %d solves (residual %.2g N, "
-                "relative %.2g): factorising",
+                "relative %.2g)",
                 what,
                 A.shape[0],
                 out.reason,
