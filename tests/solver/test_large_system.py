@@ -165,7 +165,7 @@ def test_large_strategy_offers_the_quintic_by_energy(paths, monkeypatch):
     reference's (to the solver tolerance, as above)."""
     (_, ref), (ps, res) = paths
     assert ps.opt.predictor == "quintic"
-    # steps 3-10 have three knots; 30×30 cells: the quintic was the lowest on 6 of them
+    # steps 3-10 have three knots; 30×30 cells: the quintic was the lowest on 7 of them
     assert ps.predictors.get("quintic", 0) >= 3
     monkeypatch.setattr(newton, "LARGE_SYSTEM", 1000)
     exp = build("sheet", "extension", N, N)

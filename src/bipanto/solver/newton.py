@@ -354,13 +354,10 @@ class PathSolver(StateMixin, PredictorMixin, SensitivityMixin):
         if not out.converged:
             # short of the forcing but a contraction all the same: taken once in a row
             short = out.reason == "maxiter" and out.history[-1] <= KRYLOV_SHORT * s.res
-            if short and not self._short_last and np.all(np.isfinite(out.x)):
-                self._short_last = True
-                self.n_inexact += 1
-                self.n_krylov_short += 1
-                return out.x, None
-            return None, A
-        self._short_last = False
+            if not short or self._short_last or not np.all(np.isfinite(out.x)):
+                return None, A
+            self.n_krylov_short += 1
+        self._short_last = not out.converged
         self.n_inexact += 1
         return out.x, None
 
